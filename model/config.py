@@ -1,0 +1,60 @@
+"""Training configuration: defaults from the paper (Section V-B), every field overridable."""
+import argparse
+from dataclasses import asdict, dataclass, fields
+
+
+@dataclass
+class TrainConfig:
+    dataset: str = "h36m"
+    data_dir: str = "../shared/data"
+    out: str = "pvred.npz"
+    hidden_size: int = 1024          # paper: 1024 for Human3.6M, 512 for CMU
+    batch_size: int = 128
+    lr: float = 1e-4                 # paper: Adam, constant 1e-4
+    lr_final: float = None           # if set: cosine decay from lr to lr_final over `iterations`
+    iterations: int = 100000
+    observed: int = 50
+    predicted: int = 25
+    dropout: float = 0.2
+    velocity: bool = True            # VEL
+    position: bool = True            # POS
+    qt: bool = True                  # QT: loss in quaternion space (Eq. 13)
+    loss: str = None                 # qt_l1 | qt_l1_sign | expmap_l1 | expmap_l2 (default from qt)
+    odd_frames: bool = True          # also train on the odd 25 fps phase (as the official code)
+    train_subjects: str = "1,6,7,8,9"
+    val_subject: int = 11
+    val_every: int = 500
+    val_windows: int = 8
+    checkpoint: str = None           # optimizer + RNG state, for --resume (never commit it)
+    checkpoint_every: int = 250
+    resume: bool = False
+    init: str = None                 # warm start from an exported model file
+    seed: int = 0
+    threads: int = 0                 # torch CPU threads (0 = torch's default)
+    max_minutes: float = None        # stop (and export) after this wall-clock budget
+    log: str = None                  # JSON lines: iteration, seconds, loss, validation
+    float16: bool = False            # store the exported weights as float16
+    device: str = None               # cuda if available, else cpu
+
+    def resolved_loss(self):
+        return self.loss or ("qt_l1" if self.qt else "expmap_l1")
+
+
+def parser():
+    p = argparse.ArgumentParser(prog="python -m model.train", description="Train PVRED on Human3.6M or CMU exp-map data.")
+    for f in fields(TrainConfig):
+        flag = "--" + f.name.replace("_", "-")
+        if f.type is bool or f.type == "bool":
+            p.add_argument(flag, dest=f.name, action=argparse.BooleanOptionalAction, default=f.default)
+        else:
+            typ = {"int": int, "float": float, "str": str}.get(f.type if isinstance(f.type, str) else f.type.__name__, str)
+            p.add_argument(flag, dest=f.name, type=typ, default=f.default)
+    return p
+
+
+def from_args(argv=None):
+    return TrainConfig(**vars(parser().parse_args(argv)))
+
+
+def to_dict(cfg):
+    return asdict(cfg)

@@ -1,0 +1,185 @@
+"""Human3.6M and CMU data sets: file discovery, 25 fps sequences, training windows.
+
+Layouts (../shared/data/README.md): h3.6m/dataset/S{n}/{action}_{subact}.txt[.gz] (99 columns,
+50 fps) and cmu_mocap/{train,test}/{action}/{action}_{n}.txt[.gz] (117 columns). Missing files are
+skipped with a warning, as the public copies lack some.
+"""
+import hashlib
+import os
+import warnings
+from dataclasses import dataclass
+
+import numpy as np
+
+from pvred_blender.core import clips, skeletons
+from pvred_blender.core.errors import PVREDError
+
+H36M_ACTIONS = ("walking", "eating", "smoking", "discussion", "directions", "greeting", "phoning",
+                "posing", "purchases", "sitting", "sittingdown", "takingphoto", "waiting",
+                "walkingdog", "walkingtogether")
+H36M_TRAIN_SUBJECTS = (1, 6, 7, 8, 9)   # the standard list adds 11; here S11 is the validation subject
+H36M_VALIDATION_SUBJECT = 11
+H36M_TEST_SUBJECT = 5
+CMU_ACTIONS = ("basketball", "basketball_signal", "directing_traffic", "jumping", "running",
+               "soccer", "walking", "washwindow")
+DATASETS = ("h36m", "cmu")
+
+
+@dataclass
+class Sequence:
+    name: str            # e.g. "S1/walking_1/even"
+    action: str
+    frames: np.ndarray   # (T, columns) at 25 fps, float64
+
+
+def _find(path_without_ext):
+    for ext in (".txt", ".txt.gz"):
+        if os.path.isfile(path_without_ext + ext):
+            return path_without_ext + ext
+    return None
+
+
+def h36m_root(data_dir):
+    """The folder holding S1, S5, ...: accepts it, its parent `dataset/` or `h3.6m/dataset/`."""
+    for cand in (data_dir, os.path.join(data_dir, "dataset"), os.path.join(data_dir, "h3.6m", "dataset")):
+        if os.path.isdir(cand) and any(n.startswith("S") and n[1:].isdigit() for n in os.listdir(cand)):
+            return cand
+    raise PVREDError(f"{data_dir}: no Human3.6M data folder (expected S1, S5, ... subject folders, or dataset/ or h3.6m/dataset/ holding them)")
+
+
+def cmu_root(data_dir):
+    """The folder holding train/ and test/: accepts it or its child `cmu_mocap/`."""
+    for cand in (data_dir, os.path.join(data_dir, "cmu_mocap")):
+        if os.path.isdir(os.path.join(cand, "train")) or os.path.isdir(os.path.join(cand, "test")):
+            return cand
+    raise PVREDError(f"{data_dir}: no CMU data folder (expected train/ or test/ folders, or cmu_mocap/ holding them)")
+
+
+def h36m_file(data_dir, subject, action, subact):
+    return _find(os.path.join(h36m_root(data_dir), f"S{subject}", f"{action}_{subact}"))
+
+
+def cmu_files(data_dir, split, action):
+    """Present files of one CMU action, sorted by their number."""
+    folder = os.path.join(cmu_root(data_dir), split, action)
+    if not os.path.isdir(folder):
+        return []
+    found = {}
+    for name in os.listdir(folder):
+        stem = name[:-7] if name.endswith(".txt.gz") else name[:-4] if name.endswith(".txt") else None
+        if stem and stem.startswith(action + "_") and stem[len(action) + 1:].isdigit():
+            found.setdefault(int(stem[len(action) + 1:]), os.path.join(folder, name))
+    return [found[k] for k in sorted(found)]
+
+
+def cache_dir():
+    return os.environ.get("PVRED_CACHE", os.path.join(os.path.expanduser("~"), ".cache", "pvred_blender"))
+
+
+def load_clip_cached(path, n_columns):
+    """clips.read_clip with a binary cache keyed by path, size and mtime (parsing text is slow)."""
+    st = os.stat(path)
+    key = hashlib.sha1(f"{os.path.abspath(path)}|{st.st_size}|{st.st_mtime_ns}|{n_columns}".encode()).hexdigest()
+    cached = os.path.join(cache_dir(), key + ".npy")
+    if os.path.isfile(cached):
+        try:
+            return np.load(cached, allow_pickle=False)
+        except (OSError, ValueError):
+            pass
+    data = clips.read_clip(path, n_columns)
+    try:
+        os.makedirs(cache_dir(), exist_ok=True)
+        tmp = cached + f".{os.getpid()}.tmp.npy"
+        np.save(tmp, data)
+        os.replace(tmp, cached)
+    except OSError:
+        pass  # a read-only home only costs speed
+    return data
+
+
+def _warn_missing(what):
+    warnings.warn(f"skipping missing file {what}", stacklevel=3)
+
+
+def load_h36m(data_dir, subjects, actions=H36M_ACTIONS, phases=(0,)):
+    """25 fps sequences of the given subjects; phases (0,) = even frames, (0, 1) adds odd frames."""
+    n_cols = skeletons.H36M.n_columns
+    out = []
+    for subject in subjects:
+        for action in actions:
+            for subact in (1, 2):
+                path = h36m_file(data_dir, subject, action, subact)
+                if path is None:
+                    _warn_missing(f"S{subject}/{action}_{subact}")
+                    continue
+                raw = load_clip_cached(path, n_cols)
+                for phase in phases:
+                    out.append(Sequence(f"S{subject}/{action}_{subact}/{'even' if phase == 0 else 'odd'}",
+                                        action, clips.downsample(raw, 2, phase)))
+    if not out:
+        raise PVREDError(f"{data_dir}: no Human3.6M files for subjects {', '.join('S%d' % s for s in subjects)}")
+    return out
+
+
+def cmu_split_files(data_dir, split, action):
+    """Files of one action in a split. 'train' and 'validation' divide the training files: the
+    highest-numbered file of each action is held out for validation, the others train."""
+    if split == "test":
+        return cmu_files(data_dir, "test", action)
+    files = cmu_files(data_dir, "train", action)
+    if split == "validation":
+        return files[-1:] if len(files) > 1 else []
+    if split == "train":
+        return files[:-1] if len(files) > 1 else files
+    if split == "train_all":
+        return files
+    raise PVREDError(f"unknown CMU split {split!r} (train, validation, train_all, test)")
+
+
+def load_cmu(data_dir, split, actions=CMU_ACTIONS, phases=(0,)):
+    n_cols = skeletons.CMU.n_columns
+    out = []
+    for action in actions:
+        files = cmu_split_files(data_dir, split, action)
+        if not files:
+            _warn_missing(f"{split}/{action}/* (no file for this action)")
+        for path in files:
+            raw = load_clip_cached(path, n_cols)
+            stem = os.path.basename(path).split(".")[0]
+            for phase in phases:
+                out.append(Sequence(f"{split}/{stem}/{'even' if phase == 0 else 'odd'}", action,
+                                    clips.downsample(raw, 2, phase)))
+    if not out:
+        raise PVREDError(f"{data_dir}: no CMU files in split {split!r}")
+    return out
+
+
+class WindowSampler:
+    """Uniformly sampled training windows: every valid start of every sequence equally likely.
+
+    Sequences are concatenated once, so a batch is one fancy-indexing gather.
+    """
+
+    def __init__(self, sequences, window, pose_columns, rng):
+        self.window = window
+        usable = [s for s in sequences if len(s.frames) >= window]
+        if not usable:
+            raise PVREDError(f"no sequence has the {window} frames a training window needs")
+        self.data = np.concatenate([s.frames[:, pose_columns] for s in usable]).astype(np.float32)
+        starts, offset = [], 0
+        for s in usable:
+            starts.append(offset + np.arange(len(s.frames) - window + 1))
+            offset += len(s.frames)
+        self.starts = np.concatenate(starts)
+        self.rng = rng
+
+    def sample(self, batch_size):
+        idx = self.starts[self.rng.integers(0, len(self.starts), batch_size)]
+        return self.data[idx[:, None] + np.arange(self.window)]
+
+
+def active_columns(sequences, pose_columns, threshold=1e-4):
+    """Pose dimensions whose std over all training frames is >= threshold; the rest are always
+    zero in the data and must stay exactly zero in predictions (training-notes.md)."""
+    frames = np.concatenate([s.frames[:, pose_columns] for s in sequences])
+    return frames.std(axis=0) >= threshold

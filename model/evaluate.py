@@ -1,0 +1,161 @@
+"""Standard evaluation: python -m model.evaluate --dataset {h36m,cmu} --data-dir DIR
+   [--subject S5] (--model FILE | --baseline NAME) [--windows 8|256] [--json OUT] [--dump OUT.npz] [--plot OUT.png]
+
+Human3.6M defaults to the test subject S5 with 8 SRNN windows and the SRNN Euler error; CMU
+defaults to the test split with 80 windows and reports both Euler conventions (the official
+evaluator's quaternion 'zyx', which the paper's CMU tables use, first). The model runs in the
+extension's numpy engine, exactly as shipped.
+"""
+import argparse
+import json
+import os
+import sys
+
+import numpy as np
+
+from pvred_blender.core.engine import Engine
+from pvred_blender.core.errors import PVREDError
+
+from . import protocol
+
+PRIMARY_EULER = {"h36m": "srnn", "cmu": "zyx"}
+
+
+def engine_predictor(engine):
+    cols = engine.input_columns
+
+    def predict(observed, n_future):
+        out = np.repeat(observed[:, -1:], n_future, axis=1).astype(np.float64)
+        out[:, :, engine.output_columns] = engine.predict(observed[:, :, cols], n_future)
+        return out
+    return predict
+
+
+def parse_subject(text):
+    t = str(text).upper().lstrip("S")
+    if not t.isdigit():
+        raise PVREDError(f"subject {text!r} is not like S5")
+    return int(t)
+
+
+def run(dataset, data_dir, predictor, subject=None, split=None, windows=None, n_predicted=protocol.PREDICTED, conventions=None):
+    wins, skipped = protocol.collect_windows(dataset, data_dir, subject=subject, split=split, n_windows=windows, n_predicted=n_predicted)
+    if not wins:
+        raise PVREDError(f"{data_dir}: no {dataset} evaluation data (every action skipped)")
+    results = {}
+    preds = None
+    for conv in conventions or [PRIMARY_EULER[dataset]]:
+        curves, preds = protocol.evaluate_predictor(predictor, wins, conv, n_predicted)
+        results[conv] = curves
+    return wins, results, preds, skipped
+
+
+def table_text(title, curves, ms=protocol.REPORT_MS):
+    """Paper Table I layout: one row per action, milliseconds across."""
+    frames = [int(round(m / 40.0)) - 1 for m in ms]
+    lines = [title, f"{'milliseconds':<18}" + "".join(f"{m:>7}" for m in ms)]
+    rows = {a: [c[f] for f in frames] for a, c in curves.items()}
+    for a, r in rows.items():
+        lines.append(f"{a:<18}" + "".join(f"{v:7.3f}" for v in r))
+    lines.append(f"{'average':<18}" + "".join(f"{v:7.3f}" for v in np.mean(list(rows.values()), axis=0)))
+    return "\n".join(lines)
+
+
+def main(argv=None):
+    p = argparse.ArgumentParser(prog="python -m model.evaluate", description=__doc__.splitlines()[0])
+    p.add_argument("--dataset", choices=("h36m", "cmu"), required=True)
+    p.add_argument("--data-dir", required=True)
+    p.add_argument("--subject", default=None, help="Human3.6M subject (default S5, the test subject)")
+    p.add_argument("--split", default=None, help="CMU split: test (default), validation, train")
+    g = p.add_mutually_exclusive_group(required=True)
+    g.add_argument("--model", help="a pvred_blender model file (.npz)")
+    g.add_argument("--baseline", choices=protocol.BASELINES)
+    p.add_argument("--windows", type=int, default=None, help="windows per action (H3.6M 8 or 256, CMU 80)")
+    p.add_argument("--predicted", type=int, default=protocol.PREDICTED, help="frames to predict (25 = 1 s; 100 = 4 s)")
+    p.add_argument("--json", help="write the results as JSON")
+    p.add_argument("--dump", help="write predictions and ground truth (npz: ACTION/pred, ACTION/gt)")
+    p.add_argument("--plot", help="PNG of error against milliseconds, with the baselines")
+    a = p.parse_args(argv)
+
+    subject = parse_subject(a.subject) if a.subject else None
+    if a.dataset == "cmu" and subject is not None:
+        raise PVREDError("--subject is for Human3.6M; CMU uses --split")
+    if a.model:
+        engine = Engine(a.model)
+        if engine.model.skeleton.name != a.dataset:
+            raise PVREDError(f"{a.model}: a model of the {engine.model.skeleton.name} skeleton cannot be evaluated on {a.dataset}")
+        predictor, label = engine_predictor(engine), os.path.basename(a.model)
+    else:
+        predictor, label = (lambda o, n: protocol.baseline_predict(a.baseline, o, n)), a.baseline
+    conventions = ["zyx", "srnn"] if a.dataset == "cmu" else ["srnn"]
+    wins, results, preds, skipped = run(a.dataset, a.data_dir, predictor, subject, a.split, a.windows, a.predicted, conventions)
+    n_win = len(next(iter(wins.values())).observed)
+    where = f"S{subject or 5}" if a.dataset == "h36m" else f"CMU {a.split or 'test'}"
+    ms = [m for m in protocol.REPORT_MS if m <= 40 * a.predicted]
+    if a.predicted > protocol.PREDICTED:
+        ms = ms + [40 * a.predicted]
+    for conv in conventions:
+        name = {"srnn": "SRNN Euler", "zyx": "official-code quaternion 'zyx' Euler"}[conv]
+        print(table_text(f"{label} on {where}, {n_win} windows per action, {name} error (radians)", results[conv], ms))
+        print()
+    if skipped:
+        print("skipped (data missing): " + ", ".join(skipped))
+    primary = results[conventions[0]]
+    frames = [int(round(m / 40.0)) - 1 for m in ms]
+    actions = {act: [float(c[f]) for f in frames] for act, c in primary.items()}
+    out = {"dataset": a.dataset, "subject": where, "windows": n_win, "ms": ms, "actions": actions,
+           "average": np.mean(list(actions.values()), axis=0).tolist(), "skipped": skipped,
+           "euler": conventions[0], "model": label}
+    if len(conventions) > 1:
+        alt = {act: [float(c[f]) for f in frames] for act, c in results[conventions[1]].items()}
+        out["alternate"] = {"euler": conventions[1], "actions": alt, "average": np.mean(list(alt.values()), axis=0).tolist()}
+    if a.json:
+        _atomic_write(a.json, lambda f: f.write(json.dumps(out, indent=1).encode()))
+    if a.dump:
+        arrays = {}
+        for act, w in wins.items():
+            arrays[f"{act}/pred"] = preds[act]
+            arrays[f"{act}/gt"] = w.target
+        _atomic_write(a.dump, lambda f: np.savez(f, **arrays))
+    if a.plot:
+        plot(a, predictor, label, primary, wins, conventions[0], a.plot)
+    return 0
+
+
+def _atomic_write(path, write):
+    tmp = path + ".tmp"
+    with open(tmp, "wb") as f:
+        write(f)
+    os.replace(tmp, path)
+
+
+def plot(a, predictor, label, curves, wins, convention, path):
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    ms = 40 * (np.arange(a.predicted) + 1)
+    fig, ax = plt.subplots(figsize=(7, 4.5))
+    series = {label: curves}
+    for b in protocol.BASELINES:
+        if b != label:
+            series[b] = protocol.evaluate_predictor(lambda o, n: protocol.baseline_predict(b, o, n), wins, convention, a.predicted)[0]
+    for name, c in series.items():
+        ax.plot(ms, np.mean(list(c.values()), axis=0), label=name, lw=2 if name == label else 1.2)
+    ax.set_xlabel("milliseconds after the last observed frame")
+    ax.set_ylabel(f"mean Euler angle error ({convention}, radians)")
+    ax.set_title(f"{a.dataset}: average over {len(curves)} actions")
+    ax.grid(alpha=0.3)
+    ax.legend()
+    fig.tight_layout()
+    tmp = path + ".tmp.png"
+    fig.savefig(tmp, dpi=110)
+    plt.close(fig)
+    os.replace(tmp, path)
+
+
+if __name__ == "__main__":
+    try:
+        sys.exit(main())
+    except PVREDError as err:
+        print(f"error: {err}", file=sys.stderr)
+        sys.exit(2)

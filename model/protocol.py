@@ -1,0 +1,156 @@
+"""The standard motion-prediction evaluation protocol (../shared/docs/protocol.md).
+
+Human3.6M (SRNN / Martinez seeds): per action a fresh RandomState(1234567890), windows
+alternating subactions 1 and 2, start idx = randint(16, T - 150) on the 25 fps sequence; frames
+idx..idx+49 are observed (the 50th is the decoder's first input), idx+50..idx+74 are the targets.
+CMU (PVRED paper): per action a fresh RandomState(1234567890), 80 windows of test file 1,
+idx = randint(0, T - 75). Error: Euler-angle distance per frame averaged over windows.
+"""
+from dataclasses import dataclass
+
+import numpy as np
+
+from pvred_blender.core import rotations
+from pvred_blender.core.errors import PVREDError
+
+from . import data
+
+SEED = 1234567890
+OBSERVED = 50
+PREDICTED = 25
+REPORT_MS = (80, 160, 320, 400, 560, 1000)
+REPORT_FRAMES = tuple(int(round(ms / 40.0)) - 1 for ms in REPORT_MS)  # 1, 3, 7, 9, 13, 24 at 25 fps
+EULER_CONVENTIONS = ("srnn", "zyx")
+
+
+@dataclass
+class ActionWindows:
+    action: str
+    observed: np.ndarray   # (W, 50, columns)
+    target: np.ndarray     # (W, 25, columns)
+    starts: list           # [(file label, idx)]
+
+
+def h36m_windows(data_dir, subject, action, n_windows=8, n_predicted=PREDICTED):
+    """SRNN windows of one action, or None when a subaction file is missing (seeds need both)."""
+    seqs = {}
+    for subact in (1, 2):
+        path = data.h36m_file(data_dir, subject, action, subact)
+        if path is None:
+            return None
+        raw = data.load_clip_cached(path, 99)
+        seqs[subact] = raw[::2]
+    rng = np.random.RandomState(SEED)
+    obs, tgt, starts = [], [], []
+    for i in range(n_windows):
+        subact = i % 2 + 1
+        seq = seqs[subact]
+        # prefix 50 + suffix 100 as in the published code, independent of n_predicted
+        high = len(seq) - OBSERVED - 100
+        if high <= 16:
+            raise PVREDError(f"S{subject}/{action}_{subact}: {len(seq)} frames at 25 fps, too short for the SRNN windows")
+        idx = rng.randint(16, high)
+        if idx + OBSERVED + n_predicted > len(seq):
+            raise PVREDError(f"S{subject}/{action}_{subact}: too short for {n_predicted} predicted frames")
+        obs.append(seq[idx:idx + OBSERVED])
+        tgt.append(seq[idx + OBSERVED:idx + OBSERVED + n_predicted])
+        starts.append((f"{subact}", int(idx)))
+    return ActionWindows(action, np.stack(obs), np.stack(tgt), starts)
+
+
+def cmu_windows(data_dir, split, action, n_windows=80, n_predicted=PREDICTED):
+    files = data.cmu_split_files(data_dir, split, action)
+    if not files:
+        return None
+    seq = data.load_clip_cached(files[0], 117)[::2]
+    total = OBSERVED + n_predicted
+    if len(seq) < total:
+        raise PVREDError(f"{files[0]}: {len(seq)} frames at 25 fps, fewer than the {total} a window needs")
+    rng = np.random.RandomState(SEED)
+    obs, tgt, starts = [], [], []
+    for _ in range(n_windows):
+        # the published rule uses T - 75 whatever the horizon
+        idx = rng.randint(0, len(seq) - OBSERVED - PREDICTED) if len(seq) > OBSERVED + PREDICTED else 0
+        idx = min(idx, len(seq) - total)
+        obs.append(seq[idx:idx + OBSERVED])
+        tgt.append(seq[idx + OBSERVED:idx + total])
+        starts.append(("1", int(idx)))
+    return ActionWindows(action, np.stack(obs), np.stack(tgt), starts)
+
+
+def euler_error(pred, gt, convention="srnn"):
+    """Mean over windows of the per-frame Euler distance; pred, gt (W, T, columns) exp maps.
+
+    srnn: SRNN Euler of every joint triplet, root position and global rotation (columns 0:6)
+    zeroed, only columns whose std over the window's ground-truth frames exceeds 1e-4.
+    zyx: the official PVRED evaluator (quaternion 'zyx' Euler), columns 6: only, no std filter.
+    """
+    pred = np.asarray(pred, dtype=np.float64)
+    gt = np.asarray(gt, dtype=np.float64)
+    if pred.shape != gt.shape:
+        raise PVREDError(f"prediction shape {pred.shape} differs from ground truth {gt.shape}")
+    W, T, C = gt.shape
+    trip_p = pred[..., 3:].reshape(W, T, -1, 3)
+    trip_g = gt[..., 3:].reshape(W, T, -1, 3)
+    if convention == "srnn":
+        ep = np.concatenate([np.zeros((W, T, 3)), rotations.expmap_to_euler_srnn(trip_p).reshape(W, T, -1)], -1)
+        eg = np.concatenate([np.zeros((W, T, 3)), rotations.expmap_to_euler_srnn(trip_g).reshape(W, T, -1)], -1)
+        ep[..., :6] = 0.0
+        eg[..., :6] = 0.0
+        errors = np.empty((W, T))
+        for w in range(W):
+            keep = np.std(eg[w], axis=0) > 1e-4
+            errors[w] = np.sqrt(np.sum((eg[w][:, keep] - ep[w][:, keep]) ** 2, axis=-1))
+    elif convention == "zyx":
+        ep = rotations.expmap_to_euler_zyx(trip_p[:, :, 1:]).reshape(W, T, -1)
+        eg = rotations.expmap_to_euler_zyx(trip_g[:, :, 1:]).reshape(W, T, -1)
+        errors = np.sqrt(np.sum((eg - ep) ** 2, axis=-1))
+    else:
+        raise PVREDError(f"unknown Euler convention {convention!r} ({', '.join(EULER_CONVENTIONS)})")
+    return errors.mean(axis=0)
+
+
+def at_report_frames(curve):
+    """The 80/160/320/400/560/1000 ms entries of a per-frame error curve."""
+    return [float(curve[f]) for f in REPORT_FRAMES if f < len(curve)]
+
+
+def baseline_predict(name, observed, n_future):
+    """zero_velocity: repeat the last observed frame; moving_average_2: mean of the last two."""
+    if name == "zero_velocity":
+        last = observed[:, -1:]
+    elif name == "moving_average_2":
+        last = observed[:, -2:].mean(axis=1, keepdims=True)
+    else:
+        raise PVREDError(f"unknown baseline {name!r} (zero_velocity, moving_average_2)")
+    return np.repeat(last, n_future, axis=1)
+
+
+BASELINES = ("zero_velocity", "moving_average_2")
+
+
+def collect_windows(dataset, data_dir, subject=None, split=None, n_windows=None, n_predicted=PREDICTED, actions=None):
+    """{action: ActionWindows} and the list of skipped actions for one evaluation set."""
+    out, skipped = {}, []
+    if dataset == "h36m":
+        subject = data.H36M_TEST_SUBJECT if subject is None else subject
+        for action in actions or data.H36M_ACTIONS:
+            w = h36m_windows(data_dir, subject, action, n_windows or 8, n_predicted)
+            (skipped.append(action) if w is None else out.__setitem__(action, w))
+    elif dataset == "cmu":
+        for action in actions or data.CMU_ACTIONS:
+            w = cmu_windows(data_dir, split or "test", action, n_windows or 80, n_predicted)
+            (skipped.append(action) if w is None else out.__setitem__(action, w))
+    else:
+        raise PVREDError(f"unknown dataset {dataset!r} ({', '.join(data.DATASETS)})")
+    return out, skipped
+
+
+def evaluate_predictor(predict, windows, convention="srnn", n_predicted=PREDICTED):
+    """predict(observed (W, 50, columns), n) -> (W, n, columns). Returns {action: curve}, preds."""
+    curves, preds = {}, {}
+    for action, w in windows.items():
+        p = predict(w.observed, n_predicted)
+        curves[action] = euler_error(p, w.target, convention)
+        preds[action] = p
+    return curves, preds

@@ -1,0 +1,198 @@
+"""Train PVRED: python -m model.train --dataset h36m --data-dir ../shared/data --out h36m.npz
+
+Adam on uniformly sampled windows (50 observed + 25 future frames), validation on the held-out
+subject/files with the standard protocol, checkpoints (--checkpoint, --resume), warm start from
+an exported model (--init). Under `torchrun --nproc_per_node N` it uses DistributedDataParallel
+(gloo on CPU, nccl on CUDA); every rank samples its own windows, rank 0 validates and exports.
+"""
+import json
+import math
+import os
+import sys
+import time
+
+import numpy as np
+import torch
+
+from pvred_blender.core import modelfile, skeletons
+from pvred_blender.core.errors import PVREDError
+
+from . import config as config_mod
+from . import data, protocol
+from .export import export, module_from_model, torch_predictor
+from .losses import get_loss
+from .network import PVRED
+
+
+def learning_rate(cfg, iteration):
+    if cfg.lr_final is None:
+        return cfg.lr
+    frac = min(iteration / max(cfg.iterations, 1), 1.0)
+    return cfg.lr_final + 0.5 * (cfg.lr - cfg.lr_final) * (1.0 + math.cos(math.pi * frac))
+
+
+def load_training_data(cfg):
+    phases = (0, 1) if cfg.odd_frames else (0,)
+    if cfg.dataset == "h36m":
+        subjects = [int(s) for s in str(cfg.train_subjects).split(",") if s.strip()]
+        if cfg.val_subject in subjects:
+            print(f"warning: validation subject S{cfg.val_subject} is also a training subject", file=sys.stderr)
+        return data.load_h36m(cfg.data_dir, subjects, phases=phases), skeletons.H36M
+    if cfg.dataset == "cmu":
+        return data.load_cmu(cfg.data_dir, "train", phases=phases), skeletons.CMU
+    raise PVREDError(f"unknown dataset {cfg.dataset!r} ({', '.join(data.DATASETS)})")
+
+
+def validation_windows(cfg):
+    if cfg.dataset == "h36m":
+        return protocol.collect_windows("h36m", cfg.data_dir, subject=cfg.val_subject, n_windows=cfg.val_windows)[0], "srnn"
+    return protocol.collect_windows("cmu", cfg.data_dir, split="validation", n_windows=80)[0], "zyx"
+
+
+def validate(net, windows, convention, columns, device):
+    curves, _ = protocol.evaluate_predictor(torch_predictor(net, columns, device), windows, convention)
+    table = {a: protocol.at_report_frames(c) for a, c in curves.items()}
+    table["average"] = np.mean([table[a] for a in curves], axis=0).tolist()
+    return table
+
+
+def format_table(table):
+    lines = [f"{'ms':<16}" + "".join(f"{ms:>7}" for ms in protocol.REPORT_MS)]
+    for a, row in table.items():
+        lines.append(f"{a:<16}" + "".join(f"{v:7.3f}" for v in row))
+    return "\n".join(lines)
+
+
+def main(argv=None):
+    cfg = config_mod.from_args(argv)
+    world = int(os.environ.get("WORLD_SIZE", "1"))
+    rank = int(os.environ.get("RANK", "0"))
+    device = torch.device(cfg.device or ("cuda" if torch.cuda.is_available() else "cpu"))
+    if world > 1:
+        import torch.distributed as dist
+        backend = "nccl" if device.type == "cuda" else "gloo"
+        if device.type == "cuda":
+            device = torch.device("cuda", int(os.environ.get("LOCAL_RANK", "0")))
+            torch.cuda.set_device(device)
+        dist.init_process_group(backend)
+    if cfg.threads:
+        torch.set_num_threads(cfg.threads)
+    torch.manual_seed(cfg.seed + rank)
+    rng = np.random.default_rng(cfg.seed + rank)
+
+    sequences, skel = load_training_data(cfg)
+    cols = skel.pose_columns
+    mask = data.active_columns(sequences, cols)
+    sampler = data.WindowSampler(sequences, cfg.observed + cfg.predicted, cols, rng)
+    net = PVRED(len(cols), cfg.hidden_size, cfg.velocity, cfg.position, cfg.dropout, cfg.observed, mask)
+    init_info = None
+    if cfg.init:
+        src = modelfile.load_model(cfg.init)
+        loaded = module_from_model(src, cfg.dropout)
+        if loaded.config() | {"dropout": cfg.dropout} != net.config() | {"dropout": cfg.dropout}:
+            raise PVREDError(f"{cfg.init}: its network {loaded.config()} differs from the requested {net.config()}")
+        net.load_state_dict(loaded.state_dict())
+        net.active_mask.copy_(torch.as_tensor(mask, dtype=torch.float32))
+        init_info = {"file": os.path.basename(cfg.init), "iterations": src.meta["training"].get("iterations_total", 0),
+                     "seconds": src.meta["training"].get("seconds_total", 0.0)}
+    net.to(device)
+    model = net
+    if world > 1:
+        from torch.nn.parallel import DistributedDataParallel
+        model = DistributedDataParallel(net, device_ids=[device.index] if device.type == "cuda" else None)
+    optimizer = torch.optim.Adam(net.parameters(), lr=cfg.lr)
+    loss_fn = get_loss(cfg.resolved_loss())
+
+    start_iter, elapsed_before, history = 0, 0.0, []
+    if cfg.resume and cfg.checkpoint and os.path.isfile(cfg.checkpoint):
+        ck = torch.load(cfg.checkpoint, map_location=device, weights_only=False)
+        net.load_state_dict(ck["model"])
+        optimizer.load_state_dict(ck["optimizer"])
+        start_iter, elapsed_before, history = ck["iteration"], ck["seconds"], ck["history"]
+        rng.bit_generator.state = ck["numpy_rng"]
+        torch.set_rng_state(ck["torch_rng"])
+        init_info = ck.get("init_info", init_info)
+        print(f"resumed from {cfg.checkpoint} at iteration {start_iter}", file=sys.stderr)
+    prior_iters = init_info["iterations"] if init_info else 0
+    prior_secs = init_info["seconds"] if init_info else 0.0
+
+    val_windows, convention = validation_windows(cfg) if rank == 0 else (None, None)
+    command = "python -m model.train " + " ".join(sys.argv[1:] if argv is None else argv)
+
+    def save_checkpoint(iteration, seconds):
+        if rank != 0 or not cfg.checkpoint:
+            return
+        tmp = cfg.checkpoint + ".tmp"
+        torch.save({"model": net.state_dict(), "optimizer": optimizer.state_dict(), "iteration": iteration,
+                    "seconds": seconds, "history": history, "numpy_rng": rng.bit_generator.state,
+                    "torch_rng": torch.get_rng_state(), "init_info": init_info, "config": config_mod.to_dict(cfg)}, tmp)
+        os.replace(tmp, cfg.checkpoint)
+
+    def validate_and_export(iteration, seconds, loss_value):
+        table = validate(net, val_windows, convention, cols, device)
+        entry = {"iteration": iteration, "seconds": round(seconds, 1), "loss": loss_value, "validation": table}
+        history.append(entry)
+        print(f"\niteration {iteration}, {seconds / 60:.1f} min, loss {loss_value:.4f}, validation"
+              f" ({'S%d' % cfg.val_subject if cfg.dataset == 'h36m' else 'CMU validation files'}, {convention} Euler):\n"
+              + format_table(table), file=sys.stderr, flush=True)
+        if cfg.log:
+            with open(cfg.log, "a") as f:
+                f.write(json.dumps(entry) + "\n")
+        training = {"command": command, "config": config_mod.to_dict(cfg), "device": str(device), "world_size": world,
+                    "iterations": iteration, "seconds": round(seconds, 1),
+                    "iterations_total": prior_iters + iteration, "seconds_total": round(prior_secs + seconds, 1),
+                    "init": init_info, "data": describe_data(cfg, sequences),
+                    "curve": [{k: e[k] for k in ("iteration", "seconds")} | {"average": e["validation"]["average"]} for e in history]}
+        validation = {"set": f"S{cfg.val_subject}" if cfg.dataset == "h36m" else "CMU validation files (highest-numbered training file per action)",
+                      "euler": convention, "ms": list(protocol.REPORT_MS), "windows": cfg.val_windows if cfg.dataset == "h36m" else 80,
+                      "errors": table}
+        export(net, cfg.out, skel, cfg.qt, cfg.observed, cfg.predicted, training, validation, cfg.float16, name=cfg.dataset)
+
+    from tqdm import tqdm
+    t0 = time.time() - elapsed_before
+    bar = tqdm(range(start_iter, cfg.iterations), initial=start_iter, total=cfg.iterations, disable=rank != 0,
+               dynamic_ncols=True, mininterval=5.0, file=sys.stderr)
+    loss_avg, it = None, start_iter
+    for it in bar:
+        for g in optimizer.param_groups:
+            g["lr"] = learning_rate(cfg, it)
+        batch = torch.from_numpy(sampler.sample(cfg.batch_size)).to(device)
+        pred = model(batch[:, :cfg.observed], cfg.predicted)
+        loss = loss_fn(pred, batch[:, cfg.observed:])
+        optimizer.zero_grad(set_to_none=True)
+        loss.backward()
+        optimizer.step()
+        lv = float(loss)
+        loss_avg = lv if loss_avg is None else 0.98 * loss_avg + 0.02 * lv
+        bar.set_postfix(loss=f"{loss_avg:.4f}", lr=f"{learning_rate(cfg, it):.1e}", refresh=False)
+        done = it + 1
+        seconds = time.time() - t0
+        out_of_time = cfg.max_minutes is not None and seconds - elapsed_before >= 60 * cfg.max_minutes
+        if rank == 0 and (done % cfg.val_every == 0 or done == cfg.iterations or out_of_time):
+            validate_and_export(done, seconds, loss_avg)
+        if done % cfg.checkpoint_every == 0 or done == cfg.iterations or out_of_time:
+            save_checkpoint(done, seconds)
+        if out_of_time:
+            print(f"stopping after {cfg.max_minutes} minutes at iteration {done}", file=sys.stderr)
+            break
+    bar.close()
+    if world > 1:
+        torch.distributed.destroy_process_group()
+    return 0
+
+
+def describe_data(cfg, sequences):
+    if cfg.dataset == "h36m":
+        desc = f"Human3.6M subjects {cfg.train_subjects}"
+    else:
+        desc = "CMU mocap training files except the highest-numbered file of each action"
+    return {"description": desc + (", even and odd 25 fps phases" if cfg.odd_frames else ", even 25 fps phase"),
+            "sequences": len(sequences), "frames": int(sum(len(s.frames) for s in sequences))}
+
+
+if __name__ == "__main__":
+    try:
+        sys.exit(main())
+    except PVREDError as err:
+        print(f"error: {err}", file=sys.stderr)
+        sys.exit(2)

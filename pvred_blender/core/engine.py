@@ -1,0 +1,110 @@
+"""numpy inference for PVRED model files: the same equations as model/network.py, no torch.
+
+Used by the Blender extension; tested against the PyTorch model in eval mode to 1e-5.
+"""
+import numpy as np
+
+from .errors import PVREDError
+from .modelfile import ModelFile, load_model
+
+
+def position_embedding(timestamps, dim):
+    """Eq. 7: p_t(2i) = sin(t / 10000^(2i/d)), p_t(2i-1) = cos(t / 10000^(2i/d)), 1 <= i <= ceil(d/2).
+
+    Dimensions are 1-based in the paper: 0-based column 2i-2 holds the cosine, 2i-1 the sine.
+    Returns (len(timestamps), dim) float64. The only definition; the trainer uses it too.
+    """
+    t = np.asarray(timestamps, dtype=np.float64)[:, None]
+    i = np.arange(1, (dim + 1) // 2 + 1, dtype=np.float64)
+    angle = t / np.power(10000.0, 2.0 * i / dim)
+    table = np.stack([np.cos(angle), np.sin(angle)], axis=-1).reshape(len(t), -1)
+    return table[:, :dim]
+
+
+def _sigmoid(x):
+    return 0.5 * (1.0 + np.tanh(0.5 * x))  # no overflow warnings for large |x|
+
+
+class Engine:
+    """Predicts future pose vectors from observed ones with a loaded model file."""
+
+    def __init__(self, model):
+        if not isinstance(model, ModelFile):
+            model = load_model(model)
+        self.model = model
+        meta, w = model.meta, model.weights
+        self.pose_dim = int(meta["pose_dim"])
+        self.hidden_size = int(meta["hidden_size"])
+        self.observed_length = int(meta["observed_length"])
+        self.use_velocity = bool(meta["switches"]["velocity"])
+        self.use_position = bool(meta["switches"]["position"])
+        self.input_columns = np.asarray(meta["input_columns"], dtype=int)
+        self.output_columns = np.asarray(meta["output_columns"], dtype=int)
+        # Stored as (out, in) like torch; transposed once so each step is a row-vector product.
+        self.U = np.ascontiguousarray(w["cell.input_weights.weight"].T)
+        self.b = w["cell.input_weights.bias"].copy()
+        self.W_zr = np.ascontiguousarray(w["cell.gate_weights.weight"].T)
+        self.W_h = np.ascontiguousarray(w["cell.candidate_weights.weight"].T)
+        self.W_out = np.ascontiguousarray(w["velocity_out.weight"].T)
+        self.b_out = w["velocity_out.bias"].copy()
+        self.active_mask = w["active_mask"].astype(np.float32)
+
+    def _step_inputs(self, x, v, p):
+        parts = [x]
+        if self.use_velocity:
+            parts.append(v)
+        if self.use_position:
+            parts.append(np.broadcast_to(p, x.shape[:-1] + p.shape[-1:]))
+        return np.concatenate(parts, axis=-1)
+
+    def _gru(self, projected, h):
+        H = self.hidden_size
+        zr = _sigmoid(projected[..., :2 * H] + h @ self.W_zr)
+        z, r = zr[..., :H], zr[..., H:]
+        candidate = np.tanh(projected[..., 2 * H:] + (r * h) @ self.W_h)
+        return (1.0 - z) * h + z * candidate
+
+    def predict(self, observed, n_future):
+        """observed: (M, D) or (B, M, D) pose vectors (M >= 2); returns (n_future, D) or (B, n_future, D)."""
+        observed = np.asarray(observed, dtype=np.float32)
+        single = observed.ndim == 2
+        if single:
+            observed = observed[None]
+        if observed.ndim != 3 or observed.shape[-1] != self.pose_dim:
+            raise PVREDError(f"observed poses have shape {observed.shape}, expected (frames, {self.pose_dim})")
+        B, n, D = observed.shape
+        if n < 2:
+            raise PVREDError(f"{n} observed frame(s): the model needs at least 2 (it uses velocities)")
+        if int(n_future) < 1:
+            raise PVREDError(f"frames to predict must be at least 1, got {n_future}")
+        if not np.all(np.isfinite(observed)):
+            raise PVREDError("observed poses contain NaN or infinite values")
+        first = self.observed_length - n + 1
+        pos = position_embedding(np.arange(first, first + n + n_future), D).astype(np.float32)
+        velocity = np.concatenate([np.zeros_like(observed[:, :1]), np.diff(observed, axis=1)], axis=1)
+        h = np.zeros((B, self.hidden_size), dtype=np.float32)
+        projected = self._step_inputs(observed[:, :-1], velocity[:, :-1], pos[:n - 1]) @ self.U + self.b
+        for t in range(n - 1):
+            h = self._gru(projected[:, t], h)
+        x, v = observed[:, -1], velocity[:, -1]
+        out = np.empty((B, n_future, D), dtype=np.float32)
+        for k in range(n_future):
+            h = self._gru(self._step_inputs(x, v, pos[n - 1 + k]) @ self.U + self.b, h)
+            v = (h @ self.W_out + self.b_out) * self.active_mask
+            x = x + v
+            out[:, k] = x
+        return out[0] if single else out
+
+    def predict_clip(self, frames, n_future):
+        """Dataset-layout frames (M, columns) -> the next n_future frames in the same layout.
+
+        Columns the model does not produce (the root position) repeat the last observed frame.
+        """
+        frames = np.asarray(frames, dtype=np.float64)
+        n_cols = self.model.skeleton.n_columns
+        if frames.ndim != 2 or frames.shape[1] != n_cols:
+            raise PVREDError(f"clip has shape {frames.shape}, expected (frames, {n_cols}) for skeleton {self.model.skeleton.name}")
+        pred = self.predict(frames[:, self.input_columns], n_future)
+        out = np.repeat(frames[-1:], n_future, axis=0)
+        out[:, self.output_columns] = pred
+        return out
