@@ -63,12 +63,12 @@ class PVRED(nn.Module):
                 "use_velocity": self.use_velocity, "use_position": self.use_position,
                 "dropout": self.dropout.p, "observed_length": self.observed_length}
 
-    def _positions(self, n_observed, n_future, device):
+    def _positions(self, n_observed, n_future, like):
         """Eq. 7 rows for every frame. Time stamps are 1-based and aligned so that the last
         observed frame has t = observed_length (the training layout) for any n_observed."""
         first = self.observed_length - n_observed + 1
         table = position_embedding(np.arange(first, first + n_observed + n_future), self.pose_dim)
-        return torch.as_tensor(table, dtype=torch.float32, device=device)
+        return torch.as_tensor(table, dtype=like.dtype, device=like.device)
 
     def _step_inputs(self, x, v, p):
         parts = [x]
@@ -81,7 +81,7 @@ class PVRED(nn.Module):
     def forward(self, observed, n_future):
         """observed: (B, n, D) exp maps x_1..x_n; returns predictions x_{n+1}..x_{n+m}, (B, m, D)."""
         B, n, D = observed.shape
-        pos = self._positions(n, n_future, observed.device)
+        pos = self._positions(n, n_future, observed)
         velocity = torch.cat([torch.zeros_like(observed[:, :1]), observed[:, 1:] - observed[:, :-1]], dim=1)
         h = observed.new_zeros(B, self.hidden_size)
         # Encoder, t = 1 .. n-1 (Algorithm 1 lines 3-5): input projections in one matmul.

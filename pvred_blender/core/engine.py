@@ -28,10 +28,12 @@ def _sigmoid(x):
 class Engine:
     """Predicts future pose vectors from observed ones with a loaded model file."""
 
-    def __init__(self, model):
+    def __init__(self, model, dtype=np.float32):
+        """model: a ModelFile or a path. dtype: float32 (fast, as trained) or float64."""
         if not isinstance(model, ModelFile):
             model = load_model(model)
         self.model = model
+        self.dtype = np.dtype(dtype)
         meta, w = model.meta, model.weights
         self.pose_dim = int(meta["pose_dim"])
         self.hidden_size = int(meta["hidden_size"])
@@ -41,13 +43,14 @@ class Engine:
         self.input_columns = np.asarray(meta["input_columns"], dtype=int)
         self.output_columns = np.asarray(meta["output_columns"], dtype=int)
         # Stored as (out, in) like torch; transposed once so each step is a row-vector product.
-        self.U = np.ascontiguousarray(w["cell.input_weights.weight"].T)
-        self.b = w["cell.input_weights.bias"].copy()
-        self.W_zr = np.ascontiguousarray(w["cell.gate_weights.weight"].T)
-        self.W_h = np.ascontiguousarray(w["cell.candidate_weights.weight"].T)
-        self.W_out = np.ascontiguousarray(w["velocity_out.weight"].T)
-        self.b_out = w["velocity_out.bias"].copy()
-        self.active_mask = w["active_mask"].astype(np.float32)
+        t = lambda name: np.ascontiguousarray(w[name].T, dtype=self.dtype)  # noqa: E731
+        self.U = t("cell.input_weights.weight")
+        self.b = w["cell.input_weights.bias"].astype(self.dtype)
+        self.W_zr = t("cell.gate_weights.weight")
+        self.W_h = t("cell.candidate_weights.weight")
+        self.W_out = t("velocity_out.weight")
+        self.b_out = w["velocity_out.bias"].astype(self.dtype)
+        self.active_mask = w["active_mask"].astype(self.dtype)
 
     def _step_inputs(self, x, v, p):
         parts = [x]
@@ -66,7 +69,7 @@ class Engine:
 
     def predict(self, observed, n_future):
         """observed: (M, D) or (B, M, D) pose vectors (M >= 2); returns (n_future, D) or (B, n_future, D)."""
-        observed = np.asarray(observed, dtype=np.float32)
+        observed = np.asarray(observed, dtype=self.dtype)
         single = observed.ndim == 2
         if single:
             observed = observed[None]
@@ -80,14 +83,14 @@ class Engine:
         if not np.all(np.isfinite(observed)):
             raise PVREDError("observed poses contain NaN or infinite values")
         first = self.observed_length - n + 1
-        pos = position_embedding(np.arange(first, first + n + n_future), D).astype(np.float32)
+        pos = position_embedding(np.arange(first, first + n + n_future), D).astype(self.dtype)
         velocity = np.concatenate([np.zeros_like(observed[:, :1]), np.diff(observed, axis=1)], axis=1)
-        h = np.zeros((B, self.hidden_size), dtype=np.float32)
+        h = np.zeros((B, self.hidden_size), dtype=self.dtype)
         projected = self._step_inputs(observed[:, :-1], velocity[:, :-1], pos[:n - 1]) @ self.U + self.b
         for t in range(n - 1):
             h = self._gru(projected[:, t], h)
         x, v = observed[:, -1], velocity[:, -1]
-        out = np.empty((B, n_future, D), dtype=np.float32)
+        out = np.empty((B, n_future, D), dtype=self.dtype)
         for k in range(n_future):
             h = self._gru(self._step_inputs(x, v, pos[n - 1 + k]) @ self.U + self.b, h)
             v = (h @ self.W_out + self.b_out) * self.active_mask
