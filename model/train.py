@@ -162,7 +162,7 @@ def main(argv=None):
         optimizer.zero_grad(set_to_none=True)
         loss.backward()
         optimizer.step()
-        lv = float(loss)
+        lv = loss.item()
         loss_avg = lv if loss_avg is None else 0.98 * loss_avg + 0.02 * lv
         bar.set_postfix(loss=f"{loss_avg:.4f}", lr=f"{learning_rate(cfg, it):.1e}", refresh=False)
         done = it + 1

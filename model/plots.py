@@ -1,0 +1,65 @@
+"""Pictures: skeleton filmstrips of observed, predicted and real frames (matplotlib, no Blender)."""
+import os
+
+import numpy as np
+
+from pvred_blender.core import rotations, skeletons
+
+
+def _project(skel, frames):
+    """Dataset clip (T, columns) -> joint positions seen from the side, root kept at the origin."""
+    J = skel.n_joints
+    e = frames[:, 3:3 + 3 * J].reshape(len(frames), J, 3)
+    pos = skeletons.forward_kinematics(skel, e)
+    # side view: the first frame's facing direction across the picture, y up (both datasets are
+    # y-up; the rest pose's left-right axis is x, rotated by the root as x @ G_0)
+    lateral = _root_x_axis(e[0, 0])
+    lateral = np.array([lateral[0], 0.0, lateral[2]])
+    forward = np.cross(lateral, [0.0, 1.0, 0.0])
+    forward /= np.linalg.norm(forward) + 1e-12
+    return pos @ forward, pos[..., 1]
+
+
+def _root_x_axis(root_expmap):
+    """Where the root's rotation takes the x axis, in the dataset's row-vector convention."""
+    return np.array([1.0, 0.0, 0.0]) @ rotations.expmap_to_rotmat(root_expmap)
+
+
+def filmstrip(path, skel, rows, every=5, title=None):
+    """rows: [(label, clip (T, columns), colour)], drawn one row each, a pose every `every` frames."""
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    n = max(len(c) for _, c, _ in rows)
+    cols = list(range(0, n, every))
+    fig, axes = plt.subplots(len(rows), len(cols), figsize=(1.3 * len(cols), 2.2 * len(rows)), squeeze=False)
+    allx, ally = [], []
+    proj = []
+    for _, clip, _ in rows:
+        x, y = _project(skel, clip)
+        proj.append((x, y))
+        allx.append(x)
+        ally.append(y)
+    span = max(np.ptp(np.concatenate([a.ravel() for a in allx])), np.ptp(np.concatenate([a.ravel() for a in ally]))) * 0.55
+    for r, ((label, clip, colour), (x, y)) in enumerate(zip(rows, proj)):
+        for c, f in enumerate(cols):
+            ax = axes[r][c]
+            ax.set_xticks([])
+            ax.set_yticks([])
+            ax.set_aspect("equal")
+            ax.set_xlim(-span, span)
+            ax.set_ylim(y.min() - 0.05 * span, y.min() + 2 * span)
+            if f < len(clip):
+                for j, p in enumerate(skel.parents):
+                    if p >= 0:
+                        ax.plot([x[f, p], x[f, j]], [y[f, p], y[f, j]], color=colour, lw=1.5)
+            if r == 0:
+                ax.set_title(f"+{f * 40} ms", fontsize=7)
+        axes[r][0].set_ylabel(label, fontsize=8)
+    if title:
+        fig.suptitle(title, fontsize=9)
+    fig.tight_layout()
+    tmp = path + ".tmp.png"
+    fig.savefig(tmp, dpi=90)
+    plt.close(fig)
+    os.replace(tmp, path)

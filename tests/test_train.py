@@ -1,0 +1,96 @@
+import json
+import os
+import shutil
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+from pvred_blender.core import modelfile
+from model import train
+
+from conftest import ROOT, SAMPLE_CLIP
+
+
+@pytest.fixture(scope="module")
+def tiny_cmu(tmp_path_factory):
+    """A CMU-layout folder made of the shipped sample clip: two training files and one for validation."""
+    root = tmp_path_factory.mktemp("cmu")
+    for n in (1, 2, 3):
+        d = root / "train" / "walking"
+        d.mkdir(parents=True, exist_ok=True)
+        shutil.copy(SAMPLE_CLIP, d / f"walking_{n}.txt.gz")
+    return str(root)
+
+
+def run_train(tiny_cmu, out, *extra):
+    args = ["--dataset", "cmu", "--data-dir", tiny_cmu, "--out", str(out), "--hidden-size", "24",
+            "--batch-size", "8", "--iterations", "4", "--val-every", "2", "--threads", "1", *extra]
+    assert train.main(args) == 0
+    return modelfile.load_model(str(out))
+
+
+def test_train_exports_a_model_with_metadata(tiny_cmu, tmp_path):
+    log = tmp_path / "log.jsonl"
+    mf = run_train(tiny_cmu, tmp_path / "m.npz", "--log", str(log), "--seed", "3")
+    t = mf.meta["training"]
+    assert t["iterations"] == 4 and t["config"]["hidden_size"] == 24 and "python -m model.train" in t["command"]
+    assert mf.meta["validation"]["errors"]["walking"] and len(mf.meta["validation"]["errors"]["walking"]) == 6
+    assert [json.loads(l)["iteration"] for l in log.read_text().splitlines()] == [2, 4]
+    assert mf.meta["skeleton"]["name"] == "cmu" and mf.meta["switches"] == {"velocity": True, "position": True, "qt": True}
+
+
+def test_deterministic_with_seed(tiny_cmu, tmp_path):
+    a = run_train(tiny_cmu, tmp_path / "a.npz", "--seed", "7")
+    b = run_train(tiny_cmu, tmp_path / "b.npz", "--seed", "7")
+    c = run_train(tiny_cmu, tmp_path / "c.npz", "--seed", "8")
+    for k in a.weights:
+        np.testing.assert_array_equal(a.weights[k], b.weights[k])
+    assert not np.array_equal(a.weights["velocity_out.weight"], c.weights["velocity_out.weight"])
+
+
+def test_resume_continues_where_it_stopped(tiny_cmu, tmp_path):
+    full = run_train(tiny_cmu, tmp_path / "full.npz", "--seed", "5", "--checkpoint", str(tmp_path / "full.ckpt"), "--checkpoint-every", "2")
+    ck = tmp_path / "half.ckpt"
+    args = ["--seed", "5", "--checkpoint", str(ck), "--checkpoint-every", "2"]
+    run_train(tiny_cmu, tmp_path / "half.npz", *args, "--max-minutes", "0")  # stops after its first iteration
+    resumed = run_train(tiny_cmu, tmp_path / "half.npz", *args, "--resume")
+    assert resumed.meta["training"]["iterations"] == 4
+    for k in full.weights:
+        np.testing.assert_allclose(full.weights[k], resumed.weights[k], atol=1e-6)
+
+
+def test_init_warm_starts_from_an_exported_model(tiny_cmu, tmp_path):
+    first = run_train(tiny_cmu, tmp_path / "first.npz", "--seed", "1")
+    second = run_train(tiny_cmu, tmp_path / "second.npz", "--seed", "1", "--init", str(tmp_path / "first.npz"), "--lr", "0")
+    for k in first.weights:
+        np.testing.assert_array_equal(first.weights[k], second.weights[k])  # lr 0: unchanged weights
+    assert second.meta["training"]["iterations_total"] == 8
+    with pytest.raises(Exception, match="differs"):
+        run_train(tiny_cmu, tmp_path / "x.npz", "--init", str(tmp_path / "first.npz"), "--no-velocity")
+
+
+def test_ablation_switches(tiny_cmu, tmp_path):
+    mf = run_train(tiny_cmu, tmp_path / "gru.npz", "--no-velocity", "--no-position", "--no-qt", "--loss", "expmap_l2")
+    assert mf.meta["switches"] == {"velocity": False, "position": False, "qt": False}
+    assert mf.meta["training"]["config"]["loss"] == "expmap_l2"
+
+
+def test_torchrun_ddp_two_processes(tiny_cmu, tmp_path):
+    torchrun = os.path.join(os.path.dirname(sys.executable), "torchrun")
+    out = tmp_path / "ddp.npz"
+    env = dict(os.environ, PYTHONPATH=ROOT, OMP_NUM_THREADS="1")
+    r = subprocess.run([torchrun, "--nproc_per_node", "2", "--master_port", "29533", "-m", "model.train",
+                        "--dataset", "cmu", "--data-dir", tiny_cmu, "--out", str(out), "--hidden-size", "16",
+                        "--batch-size", "4", "--iterations", "2", "--val-every", "2", "--threads", "1"],
+                       cwd=ROOT, env=env, capture_output=True, text=True, timeout=300)
+    assert r.returncode == 0, r.stderr[-2000:]
+    mf = modelfile.load_model(str(out))
+    assert mf.meta["training"]["world_size"] == 2
+
+
+def test_train_bad_input(tmp_path):
+    from pvred_blender.core.errors import PVREDError
+    with pytest.raises(PVREDError, match="no CMU data folder"):
+        train.main(["--dataset", "cmu", "--data-dir", str(tmp_path), "--out", str(tmp_path / "m.npz")])
