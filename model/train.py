@@ -191,8 +191,5 @@ def describe_data(cfg, sequences):
 
 
 if __name__ == "__main__":
-    try:
-        sys.exit(main())
-    except PVREDError as err:
-        print(f"error: {err}", file=sys.stderr)
-        sys.exit(2)
+    from .cli import main_entry
+    main_entry(main)

@@ -114,7 +114,8 @@ def load_model(path):
     except (zipfile.BadZipFile, EOFError) as err:
         raise PVREDError(f"{path}: not a readable .npz model file ({err}); is it truncated?") from None
     except ValueError as err:
-        raise PVREDError(f"{path}: not a pvred_blender model file ({str(err).splitlines()[0]})") from None
+        why = "not an .npz archive of plain arrays" if "pickle" in str(err) else str(err).splitlines()[0]
+        raise PVREDError(f"{path}: not a pvred_blender model file ({why})") from None
     except (OSError, zipfile.LargeZipFile) as err:
         raise PVREDError(f"{path}: cannot be read as a model file ({err})") from None
     if "meta" not in arrays:
