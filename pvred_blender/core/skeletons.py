@@ -18,6 +18,7 @@ import numpy as np
 from . import rotations
 
 FORMAT_KEYS = ("name", "joint_names", "parents", "offsets", "units_to_meters", "up_axis")
+ROOT_ROTATIONS = ("absolute", "increment")
 
 # (joint name, parent index, offset from the parent in the parent's frame), Human3.6M, millimetres.
 _H36M_JOINTS = (
@@ -108,6 +109,10 @@ class Skeleton:
     offsets: np.ndarray = field(repr=False)
     units_to_meters: float = 1.0
     up_axis: str = "y"
+    # "absolute": columns 0:6 are the root position and orientation. "increment" (Human3.6M):
+    # they are the motion since the previous 50 fps frame, the position step in the previous
+    # frame's root axes (see rootmotion.py).
+    root_rotation: str = "absolute"
 
     @property
     def n_joints(self):
@@ -143,6 +148,7 @@ class Skeleton:
             "joint_columns": [self.joint_columns(j).tolist() for j in range(self.n_joints)],
             "units_to_meters": float(self.units_to_meters),
             "up_axis": self.up_axis,
+            "root_rotation": self.root_rotation,
         }
 
     @classmethod
@@ -153,7 +159,8 @@ class Skeleton:
         names = tuple(str(n) for n in d["joint_names"])
         parents = tuple(int(p) for p in d["parents"])
         offsets = np.asarray(d["offsets"], dtype=np.float64)
-        skel = cls(str(d["name"]), names, parents, offsets, float(d["units_to_meters"]), str(d["up_axis"]))
+        skel = cls(str(d["name"]), names, parents, offsets, float(d["units_to_meters"]), str(d["up_axis"]),
+                   str(d.get("root_rotation", "absolute")))
         skel.validate()
         return skel
 
@@ -168,23 +175,29 @@ class Skeleton:
                 raise ValueError(f"skeleton joint {j} ({self.joint_names[j]}) has parent {p}: parents must precede children, root first")
         if not np.all(np.isfinite(self.offsets)):
             raise ValueError("skeleton offsets are not finite")
+        if self.root_rotation not in ROOT_ROTATIONS or self.up_axis != "y":
+            raise ValueError(f"skeleton root_rotation {self.root_rotation!r} / up_axis {self.up_axis!r} not supported")
 
 
-def _make(name, table, units, up_axis):
+def _make(name, table, units, up_axis, root_rotation):
     names = tuple(t[0] for t in table)
     parents = tuple(t[1] for t in table)
     offsets = np.array([t[2] for t in table], dtype=np.float64)
-    skel = Skeleton(name, names, parents, offsets, units, up_axis)
+    skel = Skeleton(name, names, parents, offsets, units, up_axis, root_rotation)
     skel.validate()
     return skel
 
 
-H36M = _make("h36m", _H36M_JOINTS, 0.001, "y")
-CMU = _make("cmu", _CMU_JOINTS, 25.4 / 0.45 / 1000.0, "y")
+H36M = _make("h36m", _H36M_JOINTS, 0.001, "y", "increment")
+CMU = _make("cmu", _CMU_JOINTS, 25.4 / 0.45 / 1000.0, "y", "absolute")
 SKELETONS = {"h36m": H36M, "cmu": CMU}
 
 # Dataset exp map e_j and the column-vector local rotation of joint j: Rodrigues(sign * e_j).
 local_rotation_sign = -1.0
+
+# Dataset axes (y up) -> Blender axes (z up): v_blender = DATASET_TO_BLENDER @ v_dataset,
+# a +90 degree turn about x, so dataset +z (the subjects' forward) becomes Blender -y.
+DATASET_TO_BLENDER = np.array([[1.0, 0.0, 0.0], [0.0, 0.0, -1.0], [0.0, 1.0, 0.0]])
 
 
 def forward_kinematics(skeleton, expmaps, root_position=None):
@@ -192,6 +205,8 @@ def forward_kinematics(skeleton, expmaps, root_position=None):
 
     expmaps: (..., J, 3) exponential maps of all joints (joint 0 = global rotation).
     root_position: (..., 3) or None (root at the origin). Returns (..., J, 3).
+    Joint 0's exp map is used as the root's orientation: for "increment" skeletons pass the
+    absolute orientation (rootmotion.absolute_root) to place the body in the world.
     """
     expmaps = np.asarray(expmaps, dtype=np.float64)
     R = rotations.expmap_to_rotmat(expmaps)  # (..., J, 3, 3)

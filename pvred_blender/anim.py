@@ -1,0 +1,142 @@
+"""Reading pose-bone channels from F-curves and writing keys in bulk (Blender layer).
+
+Reads evaluate F-curves at (fractional) frames, never `frame_set`: it does not touch the scene
+and does not depend on the rest of the depsgraph. Writes use `keyframe_points.add` +
+`foreach_set`, about 20x faster than `keyframe_insert` (blender-api.md section 2).
+"""
+import math
+
+import mathutils
+import numpy as np
+
+from . import compat
+from .core import rotations
+from .core.errors import PVREDError
+
+ROTATION_PATHS = {"QUATERNION": ("rotation_quaternion", 4), "AXIS_ANGLE": ("rotation_axis_angle", 4)}
+
+
+class ChannelReader:
+    """Evaluates the object's F-curves by (data path, index), falling back to the static value."""
+
+    def __init__(self, obj):
+        self.obj = obj
+        self.curves = {(fc.data_path, fc.array_index): fc for fc in compat.action_fcurves(obj)}
+
+    def channel(self, owner, prop, index, frames):
+        fc = self.curves.get((owner.path_from_id(prop), index))
+        if fc is None:
+            return np.full(len(frames), float(getattr(owner, prop)[index]))
+        return np.array([fc.evaluate(float(f)) for f in frames])
+
+    def is_animated(self, owner, prop, size):
+        return any((owner.path_from_id(prop), i) in self.curves for i in range(size))
+
+    def keyed_range(self, owner, props):
+        """(first, last) key frame over the named properties of one bone, or None."""
+        lo, hi = math.inf, -math.inf
+        for prop, size in props:
+            for i in range(size):
+                fc = self.curves.get((owner.path_from_id(prop), i))
+                if fc is not None and len(fc.keyframe_points):
+                    a, b = fc.range()
+                    lo, hi = min(lo, a), max(hi, b)
+        return None if lo == math.inf else (lo, hi)
+
+
+def rotation_property(pose_bone):
+    mode = pose_bone.rotation_mode
+    return ROTATION_PATHS.get(mode, ("rotation_euler", 3))
+
+
+def sample_rotations(reader, pose_bone, frames):
+    """The bone's local rotation as quaternions (F, 4) at frames, whatever its rotation mode."""
+    mode = pose_bone.rotation_mode
+    prop, size = rotation_property(pose_bone)
+    v = np.stack([reader.channel(pose_bone, prop, i, frames) for i in range(size)], axis=-1)
+    if not np.all(np.isfinite(v)):
+        raise PVREDError(f"bone {pose_bone.name}: its {prop} curves give NaN or infinite values")
+    if mode == "QUATERNION":
+        q = v
+    elif mode == "AXIS_ANGLE":
+        q = np.array([tuple(mathutils.Quaternion(r[1:], r[0])) for r in v])
+    else:
+        q = np.array([tuple(mathutils.Euler(r, mode).to_quaternion()) for r in v])
+    n = np.linalg.norm(q, axis=-1, keepdims=True)
+    if np.any(n < 1e-9):
+        raise PVREDError(f"bone {pose_bone.name}: zero-length rotation quaternion in its curves")
+    return rotations.quat_continuity(q / n)
+
+
+def sample_location(reader, pose_bone, frames):
+    v = np.stack([reader.channel(pose_bone, "location", i, frames) for i in range(3)], axis=-1)
+    if not np.all(np.isfinite(v)):
+        raise PVREDError(f"bone {pose_bone.name}: its location curves give NaN or infinite values")
+    return v
+
+
+def write_keys(obj, pose_bone, prop, frames, values, replace_after=None, replace_range=None):
+    """Keys for each component of pose_bone.<prop>: values (F, size) at frames, in bulk.
+
+    replace_after: remove this channel's keys after that frame first;
+    replace_range: (lo, hi) remove keys inside it first.
+    """
+    frames = np.asarray(frames, dtype=np.float64)
+    values = np.asarray(values, dtype=np.float64)
+    path = pose_bone.path_from_id(prop)
+    for i in range(values.shape[1]):
+        fc = compat.find_fcurve(obj, path, i) or compat.new_fcurve(obj, path, i, pose_bone.name)
+        kp = fc.keyframe_points
+        if replace_after is not None or replace_range is not None:
+            lo, hi = (replace_after, math.inf) if replace_range is None else replace_range
+            doomed = [k for k in range(len(kp)) if (kp[k].co[0] > lo + 1e-6 if replace_range is None else lo - 1e-6 <= kp[k].co[0] <= hi + 1e-6)]
+            for k in reversed(doomed):
+                kp.remove(kp[k], fast=True)
+        n_old = len(kp)
+        kp.add(len(frames))
+        co = np.empty(2 * (n_old + len(frames)), dtype=np.float32)
+        kp.foreach_get("co", co)
+        co[2 * n_old::2] = frames
+        co[2 * n_old + 1::2] = values[:, i]
+        kp.foreach_set("co", co)
+        compat.recalc_handles(fc)
+
+
+def remove_channel(obj, pose_bone, prop, size):
+    path = pose_bone.path_from_id(prop)
+    for i in range(size):
+        fc = compat.find_fcurve(obj, path, i)
+        if fc is not None:
+            compat.remove_fcurve(obj, fc)
+
+
+def convert_to_quaternion(obj, reader, pose_bone):
+    """Switch an Euler or axis-angle bone to quaternion keys without changing its motion:
+    its rotation is sampled on every frame of its keyed range and keyed as quaternions."""
+    if pose_bone.rotation_mode == "QUATERNION":
+        return False
+    prop, size = rotation_property(pose_bone)
+    rng = reader.keyed_range(pose_bone, [(prop, size)])
+    if rng is None:
+        q = sample_rotations(reader, pose_bone, [0.0])[0]
+        pose_bone.rotation_mode = "QUATERNION"
+        pose_bone.rotation_quaternion = q.tolist()
+        return True
+    first, last = math.floor(rng[0]), math.ceil(rng[1])
+    frames = np.arange(first, last + 1, dtype=np.float64)
+    q = sample_rotations(reader, pose_bone, frames)
+    remove_channel(obj, pose_bone, prop, size)
+    pose_bone.rotation_mode = "QUATERNION"
+    write_keys(obj, pose_bone, "rotation_quaternion", frames, q)
+    return True
+
+
+def snapshot(obj):
+    """Every F-curve of the object's action as {(path, index): keyframe array} (tests, checks)."""
+    out = {}
+    for fc in compat.action_fcurves(obj):
+        n = len(fc.keyframe_points)
+        co = np.empty(2 * n, dtype=np.float32)
+        fc.keyframe_points.foreach_get("co", co)
+        out[(fc.data_path, fc.array_index)] = co
+    return out

@@ -1,0 +1,234 @@
+"""The Python API of the extension; the operators and batch mode call these functions.
+
+    import bpy, pvred_blender.api as p
+    p.extend_motion(bpy.data.objects["Armature"], 25)           # 25 scene frames, bundled h36m model
+    p.extend_motion(obj, 100, model="cmu", start="current", key_every=2)
+
+Bad input raises PVREDError (a ValueError) with one line, before anything in the file changes.
+"""
+import math
+import os
+
+import bpy
+import numpy as np
+
+from . import anim, rig
+from .core import bonespace, rootmotion, rotations, timing
+from .core.engine import Engine
+from .core.errors import PVREDError
+from .core.modelfile import ModelFile, load_model
+
+MODELS_DIR = os.path.join(os.path.dirname(os.path.abspath(__file__)), "models")
+BUNDLED = ("h36m", "cmu")
+_cache = {}
+
+
+def bundled_models():
+    """Names of the models shipped in pvred_blender/models."""
+    return [n for n in BUNDLED if os.path.isfile(os.path.join(MODELS_DIR, n + ".npz"))]
+
+
+def get_model(model="h36m"):
+    """A ModelFile from a bundled name, a path, or a ModelFile (loaded once and cached)."""
+    if isinstance(model, ModelFile):
+        return model
+    path = os.path.join(MODELS_DIR, model + ".npz") if model in BUNDLED else bpy.path.abspath(str(model))
+    if model in BUNDLED and not os.path.isfile(path):
+        raise PVREDError(f"the bundled {model} model is not installed ({path})")
+    key = (path, os.path.getmtime(path) if os.path.isfile(path) else None)
+    if key not in _cache:
+        _cache[key] = load_model(path)
+    return _cache[key]
+
+
+def scene_fps(scene):
+    return scene.render.fps / scene.render.fps_base
+
+
+def create_armature(model="h36m", name=None):
+    """An armature object matching the model's skeleton (rest pose from its offsets)."""
+    return rig.create_armature(get_model(model), name)
+
+
+def _check_object(obj, need_action=True):
+    if obj is None:
+        raise PVREDError("no active object: select an armature")
+    if obj.type != "ARMATURE":
+        raise PVREDError(f"{obj.name} is not an armature")
+    if need_action:
+        ad = obj.animation_data
+        if ad is None or ad.action is None:
+            raise PVREDError(f"{obj.name} has no action to extend")
+        if ad.action.library is not None:
+            raise PVREDError(f"action {ad.action.name} is linked from {ad.action.library.filepath}: make it local first")
+
+
+def _read_window(obj, bmap, times):
+    """Dataset-layout frames (T, columns) and the root's absolute state at scene-frame times."""
+    skel = bmap.skeleton
+    reader = anim.ChannelReader(obj)
+    q = np.tile([1.0, 0.0, 0.0, 0.0], (len(times), skel.n_joints, 1))
+    for j in bmap.mapped:
+        q[:, j] = anim.sample_rotations(reader, obj.pose.bones[bmap.bone_names[j]], times)
+    e = bonespace.basis_to_dataset(q, bmap.rest_quats)  # (T, J, 3); joint 0 = absolute orientation
+    root_pb = obj.pose.bones[bmap.bone_names[0]]
+    loc = anim.sample_location(reader, root_pb, times)
+    pos = bonespace.root_position_from_location(loc, bmap.rest_quats[0], bmap.root_rest_head, skel.units_to_meters)
+    G = rotations.expmap_to_rotmat(e[:, 0])
+    return e, pos, G, reader
+
+
+def read_clip(obj, model, frame_start, frame_end):
+    """The action between two scene frames as a dataset clip at the model's fps (frames, columns)."""
+    mf = get_model(model)
+    _check_object(obj)
+    bmap = rig.bone_map(obj, mf.skeleton)
+    step = timing.model_step(scene_fps(bpy.context.scene), mf.meta["fps"])
+    times = frame_start + step * np.arange(int(math.floor((frame_end - frame_start) / step + 1e-9)) + 1)
+    return _clip_from_times(obj, bmap, times, step)
+
+
+def _clip_from_times(obj, bmap, times, step):
+    skel = bmap.skeleton
+    e, pos, G, reader = _read_window(obj, bmap, times)
+    initial = None
+    if skel.root_rotation == "increment":
+        first = reader.keyed_range(obj.pose.bones[bmap.bone_names[0]], [("location", 3), anim.rotation_property(obj.pose.bones[bmap.bone_names[0]])])
+        if first is not None and times[0] - step >= first[0] - 1e-6:
+            _, p0, G0, _ = _read_window(obj, bmap, np.array([times[0] - step]))
+            initial = (p0[0], G0[0])
+    clip = np.zeros((len(times), skel.n_columns))
+    clip[:, 3:] = e.reshape(len(times), -1)
+    clip[:, :6] = rootmotion.relative_root(pos, G, skel, initial)
+    return clip
+
+
+def keyframe_clip(obj, clip, model, start_frame=1):
+    """Key a dataset clip (frames x the dataset's columns, at the model's fps) onto an armature
+    made by create_armature (or one with the same bone names): quaternion keys on every joint's
+    bone, location keys on the root. Returns the last keyed scene frame."""
+    mf = get_model(model)
+    _check_object(obj, need_action=False)
+    skel = mf.skeleton
+    clip = np.asarray(clip, dtype=np.float64)
+    if clip.ndim != 2 or clip.shape[1] != skel.n_columns:
+        raise PVREDError(f"clip has shape {clip.shape}, expected (frames, {skel.n_columns}) for the {skel.name} skeleton")
+    if not np.all(np.isfinite(clip)):
+        raise PVREDError("clip contains NaN or infinite values")
+    bmap = rig.bone_map(obj, skel)
+    step = timing.model_step(scene_fps(bpy.context.scene), mf.meta["fps"])
+    frames = start_frame + step * np.arange(len(clip))
+    pos, G = rootmotion.absolute_root(clip[:, :6], skel)
+    e = clip[:, 3:].reshape(len(clip), skel.n_joints, 3).copy()
+    e[:, 0] = rotations.rotmat_to_expmap(G)
+    _write_pose(obj, bmap, frames, e, pos, replace_range=(frames[0], frames[-1]))
+    return float(frames[-1])
+
+
+def _write_pose(obj, bmap, frames, e, pos, replace_after=None, replace_range=None):
+    from . import compat
+    compat.ensure_action(obj, f"{obj.name}Action")
+    q = rotations.quat_continuity(bonespace.dataset_to_basis(e, bmap.rest_quats), axis=0)
+    for j in bmap.mapped:
+        obj.pose.bones[bmap.bone_names[j]].rotation_mode = "QUATERNION"
+    _write_quaternions(obj, bmap, frames, q, pos, replace_after, replace_range)
+
+
+def extend_motion(obj, frames, model="h36m", observed=None, start="end", key_every=1, progress=None):
+    """Predict `frames` scene frames after the action's last key (start="end") or after the current
+    frame (start="current", replacing later keys of the mapped bones) and key them as quaternions.
+
+    observed: model frames of context (default: the model's training length, 50 = 2 s).
+    key_every: key every Nth scene frame. progress: optional callable(fraction).
+    Returns a summary dict; summary["report"] is the line the operator shows.
+    """
+    report = progress or (lambda f: None)
+    _check_object(obj)
+    try:
+        frames = int(frames)
+    except (TypeError, ValueError):
+        raise PVREDError(f"frames to predict must be a whole number, got {frames!r}") from None
+    if frames <= 0:
+        raise PVREDError(f"frames to predict must be at least 1, got {frames}")
+    if int(key_every) < 1:
+        raise PVREDError(f"key every must be at least 1, got {key_every}")
+    if start not in ("end", "current"):
+        raise PVREDError(f"start must be 'end' or 'current', got {start!r}")
+    mf = get_model(model)
+    engine = Engine(mf)
+    skel = mf.skeleton
+    bmap = rig.bone_map(obj, skel)
+    scene = bpy.context.scene
+    fps = scene_fps(scene)
+    step = timing.model_step(fps, mf.meta["fps"])
+    n_obs = int(observed or mf.meta["observed_length"])
+    if n_obs < 2:
+        raise PVREDError(f"observed frames must be at least 2, got {n_obs}")
+    action = obj.animation_data.action
+    first_key, last_key = action.curve_frame_range
+    end = float(last_key) if start == "end" else float(scene.frame_current)
+    needed = step * (n_obs - 1)
+    if end - needed < first_key - 1e-6:
+        raise PVREDError(f"{obj.name}: the model needs {n_obs} observed frames at {mf.meta['fps']} fps "
+                         f"({needed + 1:.0f} scene frames up to frame {end:g}), the action starts at frame {first_key:g}")
+    report(0.05)
+    times = timing.window_times(end, n_obs, step)
+    clip = _clip_from_times(obj, bmap, times, step)
+    obs_e, obs_pos, obs_G, _ = _read_window(obj, bmap, times)
+    report(0.2)
+    n_model = int(math.ceil(frames / step)) + 1
+    pred = engine.predict_clip(clip, n_model)
+    report(0.7)
+    if skel.root_rotation == "increment":
+        _, pred_G = rootmotion.absolute_root(pred[:, :6], skel, (obs_pos[-1], obs_G[-1]))
+    else:
+        pred_G = rotations.expmap_to_rotmat(pred[:, 3:6])
+    pred_pos = rootmotion.continue_root(obs_pos, obs_G, pred_G, window=int(mf.meta["fps"]))
+    pred_e = pred[:, 3:].reshape(n_model, skel.n_joints, 3).copy()
+    pred_e[:, 0] = rotations.rotmat_to_expmap(pred_G)
+    # unmapped joints stay out; the model's time grid starts at the last observed frame
+    src_t = end + step * np.arange(n_model + 1)
+    all_e = np.concatenate([obs_e[-1:], pred_e])
+    all_q = bonespace.dataset_to_basis(all_e, bmap.rest_quats)
+    all_pos = np.concatenate([obs_pos[-1:], pred_pos])
+    first_new = math.floor(end) + 1
+    dst_t = np.arange(first_new, first_new + frames, int(key_every), dtype=np.float64)
+    q_new = timing.resample_quaternions(src_t, all_q, dst_t)
+    pos_new = timing.resample_linear(src_t, all_pos, dst_t)
+    e_new = bonespace.basis_to_dataset(q_new, bmap.rest_quats)
+    # everything is computed: now change the file
+    reader = anim.ChannelReader(obj)
+    converted = []
+    for j in bmap.mapped:
+        pb = obj.pose.bones[bmap.bone_names[j]]
+        if anim.convert_to_quaternion(obj, reader, pb):
+            converted.append(pb.name)
+    # keep the new keys in the hemisphere of the last existing key of each bone
+    last_q = bonespace.dataset_to_basis(obs_e[-1:], bmap.rest_quats)[0]
+    q_keys = bonespace.dataset_to_basis(e_new, bmap.rest_quats)
+    flip = np.sum(q_keys[:1] * last_q[None], axis=-1) < 0
+    q_keys = rotations.quat_continuity(np.concatenate([np.where(flip[..., None], -q_keys[:1], q_keys[:1]), q_keys[1:]]), axis=0)
+    _write_quaternions(obj, bmap, dst_t, q_keys, pos_new, replace_after=end if start == "current" else None)
+    report(1.0)
+    seconds = frames / fps
+    n_bones = len(bmap.mapped)
+    summary = {
+        "bones": n_bones, "frames": frames, "seconds": seconds, "model": mf.name,
+        "first_frame": float(dst_t[0]), "last_frame": float(dst_t[-1]), "keyed_frames": len(dst_t),
+        "observed": n_obs, "unmapped_joints": bmap.missing, "converted_to_quaternion": converted,
+        "report": f"Extended {n_bones} bones by {frames} frames ({seconds:.1f} s) with PVRED {mf.name}",
+    }
+    if bmap.missing:
+        summary["report"] += f"; {len(bmap.missing)} model joints have no bone"
+    return summary
+
+
+def _write_quaternions(obj, bmap, frames, q, pos, replace_after=None, replace_range=None):
+    """Quaternion keys (frames, J, 4) on the mapped bones and location keys on the root."""
+    skel = bmap.skeleton
+    for j in bmap.mapped:
+        pb = obj.pose.bones[bmap.bone_names[j]]
+        anim.write_keys(obj, pb, "rotation_quaternion", frames, q[:, j], replace_after, replace_range)
+    root = obj.pose.bones[bmap.bone_names[0]]
+    loc = bonespace.root_location_from_position(pos, bmap.rest_quats[0], bmap.root_rest_head, skel.units_to_meters)
+    anim.write_keys(obj, root, "location", frames, loc, replace_after, replace_range)

@@ -1,0 +1,96 @@
+"""Every difference between Blender 3.4, 4.5 and 5.0 that the extension meets, in one place.
+
+- 4.4+ actions are layered: F-curves live in the channelbag of the object's assigned slot;
+  5.0 removed `action.fcurves` (4.4/4.5 keep it as a shim for the first slot).
+- Creating a grouped F-curve: `action.fcurves.new(..., action_group=)` up to 4.x,
+  `fcurve_ensure_for_datablock(..., group_name=)` in 5.0.
+- `keyframe_insert` takes keyword-only arguments in 5.0.
+- `keyframe_points.handles_recalc()` exists from 3.6; `fc.update()` everywhere.
+See ../shared/docs/blender-api.md (measured in 3.4.1 and 5.0.1).
+"""
+import bpy
+
+VERSION = bpy.app.version
+LAYERED_ACTIONS = VERSION >= (4, 4, 0)
+HAS_LEGACY_FCURVES = VERSION < (5, 0, 0)
+
+
+def _channelbag(obj, create=False):
+    ad = obj.animation_data
+    if ad is None or ad.action is None:
+        return None
+    act = ad.action
+    slot = getattr(ad, "action_slot", None)
+    if slot is None:
+        if not create:
+            return None
+        slot = act.slots.new(id_type="OBJECT", name=obj.name)
+        ad.action_slot = slot
+    from bpy_extras import anim_utils
+    bag = anim_utils.action_get_channelbag_for_slot(act, slot)
+    if bag is None and create:
+        bag = anim_utils.action_ensure_channelbag_for_slot(act, slot)
+    return bag
+
+
+def action_fcurves(obj):
+    """F-curves of the object's current action (its assigned slot from 4.4 on)."""
+    ad = obj.animation_data
+    if ad is None or ad.action is None:
+        return []
+    if LAYERED_ACTIONS and getattr(ad.action, "is_action_layered", False):
+        bag = _channelbag(obj)
+        return list(bag.fcurves) if bag is not None else []
+    return list(ad.action.fcurves) if HAS_LEGACY_FCURVES else []
+
+
+def find_fcurve(obj, data_path, index):
+    for fc in action_fcurves(obj):
+        if fc.data_path == data_path and fc.array_index == index:
+            return fc
+    return None
+
+
+def new_fcurve(obj, data_path, index, group):
+    """Create an F-curve in the object's action, grouped under `group` (a bone name)."""
+    act = obj.animation_data.action
+    if not HAS_LEGACY_FCURVES:  # 5.0
+        return act.fcurve_ensure_for_datablock(obj, data_path, index=index, group_name=group)
+    if LAYERED_ACTIONS:  # 4.4, 4.5: no group_name yet
+        fc = act.fcurve_ensure_for_datablock(obj, data_path, index=index)
+        bag = _channelbag(obj)
+        grp = bag.groups.get(group) or bag.groups.new(group)
+        fc.group = grp
+        return fc
+    return act.fcurves.new(data_path, index=index, action_group=group)
+
+
+def remove_fcurve(obj, fc):
+    act = obj.animation_data.action
+    if LAYERED_ACTIONS and getattr(act, "is_action_layered", False):
+        _channelbag(obj).fcurves.remove(fc)
+    else:
+        act.fcurves.remove(fc)
+
+
+def ensure_action(obj, name):
+    """The object's action, created and assigned if it has none."""
+    if obj.animation_data is None:
+        obj.animation_data_create()
+    if obj.animation_data.action is None:
+        obj.animation_data.action = bpy.data.actions.new(name)
+    return obj.animation_data.action
+
+
+def recalc_handles(fc):
+    fc.update()
+
+
+def keyframe_insert(pose_bone, data_path, frame, group):
+    """One key the slow way (the benchmark's reference); keywords work in every version."""
+    pose_bone.keyframe_insert(data_path, frame=frame, group=group)
+
+
+def is_editable(action):
+    """False for an action linked from another file (not made local or overridden)."""
+    return action.library is None and not getattr(action, "is_missing", False)

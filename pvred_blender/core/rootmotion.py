@@ -1,0 +1,76 @@
+"""Root position and orientation: the datasets' conventions and the continuation of root motion.
+
+Arrays use the dataset convention: positions (T, 3) in dataset axes and units, orientations as
+row-vector matrices G (T, 3, 3) (a body-frame vector v is v @ G in the world; G = Rodrigues(e_0)).
+
+Human3.6M ("increment" skeletons) stores, at 50 fps, the rotation D and position step d since the
+previous frame: G_t = D_t G_(t-1), p_t = p_(t-1) + G_(t-1)^T d_t. At 25 fps every second frame
+is kept, so one 25 fps step holds two such increments: G_t = D_t^2 G_(t-1), p_t = p_(t-1) + 2 G_(t-1)^T d_t.
+Before a clip's first frame the state is the identity at the origin unless `initial` says otherwise.
+"""
+import numpy as np
+
+from . import rotations
+
+STEPS_PER_FRAME = 2  # 50 fps increments sampled at 25 fps
+
+
+def absolute_root(root_columns, skeleton, initial=None):
+    """Clip columns 0:6 (T, 6) -> (positions (T, 3), orientations G (T, 3, 3))."""
+    root_columns = np.asarray(root_columns, dtype=np.float64)
+    if skeleton.root_rotation == "absolute":
+        return root_columns[:, :3].copy(), rotations.expmap_to_rotmat(root_columns[:, 3:6])
+    p_prev, G_prev = (np.zeros(3), np.eye(3)) if initial is None else (np.asarray(initial[0], float), np.asarray(initial[1], float))
+    T = len(root_columns)
+    pos, rot = np.empty((T, 3)), np.empty((T, 3, 3))
+    D = rotations.expmap_to_rotmat(STEPS_PER_FRAME * root_columns[:, 3:6])  # same axis: D^2 = exp(2 e)
+    for t in range(T):
+        p_prev = p_prev + STEPS_PER_FRAME * (G_prev.T @ root_columns[t, :3])
+        G_prev = D[t] @ G_prev
+        pos[t], rot[t] = p_prev, G_prev
+    return pos, rot
+
+
+def relative_root(positions, orientations, skeleton, initial=None):
+    """Inverse of absolute_root: (positions, G) -> clip columns 0:6 (T, 6)."""
+    positions = np.asarray(positions, dtype=np.float64)
+    orientations = np.asarray(orientations, dtype=np.float64)
+    if skeleton.root_rotation == "absolute":
+        return np.concatenate([positions, rotations.rotmat_to_expmap(orientations)], axis=1)
+    p_prev, G_prev = (np.zeros(3), np.eye(3)) if initial is None else (np.asarray(initial[0], float), np.asarray(initial[1], float))
+    out = np.empty((len(positions), 6))
+    for t in range(len(positions)):
+        out[t, :3] = G_prev @ (positions[t] - p_prev) / STEPS_PER_FRAME
+        out[t, 3:6] = rotations.rotmat_to_expmap(orientations[t] @ G_prev.T) / STEPS_PER_FRAME
+        p_prev, G_prev = positions[t], orientations[t]
+    return out
+
+
+def heading(orientations):
+    """Heading angle about the up axis (y): where the body's left-right axis (x) points on the ground."""
+    lateral = np.asarray(orientations)[..., 0, :]  # x @ G
+    return np.arctan2(-lateral[..., 2], lateral[..., 0])
+
+
+def _yaw(angle):
+    c, s = np.cos(angle), np.sin(angle)
+    z, o = np.zeros_like(angle), np.ones_like(angle)
+    return np.stack([np.stack([c, z, s], -1), np.stack([z, o, z], -1), np.stack([-s, z, c], -1)], -2)
+
+
+def continue_root(observed_positions, observed_orientations, predicted_orientations, window=25):
+    """Root positions for the predicted frames: the mean velocity of the last `window` observed
+    frames, taken in the heading frame of each frame, applied in the predicted heading frames.
+
+    A walk that turns keeps walking along its (predicted) facing; one that stands stays put.
+    """
+    obs_p = np.asarray(observed_positions, dtype=np.float64)
+    if len(obs_p) < 2:
+        return np.repeat(obs_p[-1:], len(predicted_orientations), axis=0)
+    w = min(window, len(obs_p) - 1)
+    steps = np.diff(obs_p[-w - 1:], axis=0)                          # (w, 3) world steps
+    H = _yaw(heading(np.asarray(observed_orientations)[-w - 1:-1]))  # heading at each step's start
+    local = np.einsum("tji,tj->ti", H, steps).mean(axis=0)          # H^T step
+    Hp = _yaw(heading(np.concatenate([np.asarray(observed_orientations)[-1:], predicted_orientations[:-1]])))
+    world_steps = np.einsum("tij,j->ti", Hp, local)
+    return obs_p[-1] + np.cumsum(world_steps, axis=0)

@@ -1,0 +1,84 @@
+"""Operators: thin wrappers around pvred_blender.api (the batch mode calls the same functions)."""
+import bpy
+from bpy.props import EnumProperty, IntProperty, StringProperty
+
+from . import api
+from .core.errors import PVREDError
+
+MODEL_ITEMS = (
+    ("h36m", "Human3.6M (bundled)", "PVRED trained on Human3.6M, 32-joint skeleton"),
+    ("cmu", "CMU (bundled)", "PVRED trained on CMU mocap, 38-joint skeleton"),
+    ("FILE", "Model file", "A .npz model file made by the project's trainer"),
+)
+START_ITEMS = (
+    ("end", "After last key", "Predict after the action's last key"),
+    ("current", "At current frame", "Predict after the current frame, replacing later keys of the mapped bones"),
+)
+
+
+def _model_arg(model, path):
+    return path if model == "FILE" else model
+
+
+class PVRED_OT_extend_motion(bpy.types.Operator):
+    """Predict the next frames of the active armature's action with PVRED and key them"""
+    bl_idname = "pvred.extend_motion"
+    bl_label = "Extend Motion"
+    bl_options = {"REGISTER", "UNDO"}
+
+    model: EnumProperty(name="Model", items=MODEL_ITEMS, default="h36m")
+    model_path: StringProperty(name="Model File", subtype="FILE_PATH")
+    frames: IntProperty(name="Frames", description="Scene frames to predict", default=25, min=1, soft_max=500)
+    observed: IntProperty(name="Observed", description="Model frames (25 fps) of context", default=50, min=2, soft_max=200)
+    start: EnumProperty(name="Start", items=START_ITEMS, default="end")
+    key_every: IntProperty(name="Key Every", description="Key every Nth frame", default=1, min=1, soft_max=10)
+
+    @classmethod
+    def poll(cls, context):
+        obj = context.active_object
+        return obj is not None and obj.type == "ARMATURE"
+
+    def invoke(self, context, event):
+        settings = getattr(context.scene, "pvred", None)
+        if settings is not None:
+            for name in ("model", "model_path", "frames", "observed", "start", "key_every"):
+                if not self.properties.is_property_set(name):
+                    setattr(self, name, getattr(settings, name))
+        return self.execute(context)
+
+    def execute(self, context):
+        wm = context.window_manager
+        wm.progress_begin(0, 100)
+        try:
+            summary = api.extend_motion(context.active_object, self.frames, _model_arg(self.model, self.model_path),
+                                        observed=self.observed, start=self.start, key_every=self.key_every,
+                                        progress=lambda f: wm.progress_update(int(100 * f)))
+        except PVREDError as err:
+            self.report({"ERROR"}, str(err))
+            return {"CANCELLED"}
+        finally:
+            wm.progress_end()
+        self.report({"INFO"}, summary["report"])
+        return {"FINISHED"}
+
+
+class PVRED_OT_create_armature(bpy.types.Operator):
+    """Add an armature with a model's skeleton, in its rest pose"""
+    bl_idname = "pvred.create_armature"
+    bl_label = "Add Model Armature"
+    bl_options = {"REGISTER", "UNDO"}
+
+    model: EnumProperty(name="Model", items=MODEL_ITEMS, default="h36m")
+    model_path: StringProperty(name="Model File", subtype="FILE_PATH")
+
+    def execute(self, context):
+        try:
+            obj = api.create_armature(_model_arg(self.model, self.model_path))
+        except PVREDError as err:
+            self.report({"ERROR"}, str(err))
+            return {"CANCELLED"}
+        self.report({"INFO"}, f"Added armature {obj.name} ({len(obj.data.bones)} bones)")
+        return {"FINISHED"}
+
+
+classes = (PVRED_OT_extend_motion, PVRED_OT_create_armature)
