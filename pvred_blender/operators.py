@@ -16,6 +16,9 @@ START_ITEMS = (
 )
 
 
+SETTINGS = ("model", "model_path", "frames", "observed", "start", "key_every")
+
+
 def _model_arg(model, path):
     return path if model == "FILE" else model
 
@@ -33,20 +36,15 @@ class PVRED_OT_extend_motion(bpy.types.Operator):
     start: EnumProperty(name="Start", items=START_ITEMS, default="end")
     key_every: IntProperty(name="Key Every", description="Key every Nth frame", default=1, min=1, soft_max=10)
 
-    @classmethod
-    def poll(cls, context):
-        obj = context.active_object
-        return obj is not None and obj.type == "ARMATURE"
-
-    def invoke(self, context, event):
-        settings = getattr(context.scene, "pvred", None)
-        if settings is not None:
-            for name in ("model", "model_path", "frames", "observed", "start", "key_every"):
-                if not self.properties.is_property_set(name):
-                    setattr(self, name, getattr(settings, name))
-        return self.execute(context)
+    # no poll: execute checks the context itself, so a wrong selection gets a clear message
 
     def execute(self, context):
+        # settings the caller did not give come from the sidebar's (menus pass none)
+        settings = getattr(context.scene, "pvred", None)
+        if settings is not None:
+            for name in SETTINGS:
+                if not self.properties.is_property_set(name):
+                    setattr(self, name, getattr(settings, name))
         wm = context.window_manager
         wm.progress_begin(0, 100)
         try:

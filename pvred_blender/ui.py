@@ -2,7 +2,7 @@
 import bpy
 from bpy.props import EnumProperty, IntProperty, PointerProperty, StringProperty
 
-from .operators import MODEL_ITEMS, START_ITEMS, PVRED_OT_create_armature, PVRED_OT_extend_motion
+from .operators import MODEL_ITEMS, SETTINGS, START_ITEMS, PVRED_OT_create_armature, PVRED_OT_extend_motion
 
 
 class PVREDSettings(bpy.types.PropertyGroup):
@@ -25,7 +25,7 @@ def _draw_panel(self, context):
     layout.prop(s, "start")
     layout.prop(s, "key_every")
     op = layout.operator(PVRED_OT_extend_motion.bl_idname, icon="ANIM")
-    for name in ("model", "model_path", "frames", "observed", "start", "key_every"):
+    for name in SETTINGS:
         setattr(op, name, getattr(s, name))
     op = layout.operator(PVRED_OT_create_armature.bl_idname, icon="ARMATURE_DATA")
     op.model, op.model_path = s.model, s.model_path

@@ -1,0 +1,427 @@
+"""Checks that run inside real Blender (3.4 executable, 4.5 and 5.0 bpy modules).
+
+Run by tests/test_blender.py:  blender -b --factory-startup --python suite.py -- OUT.json [names]
+or  python suite.py OUT.json [names]  with a bpy module. Each check_* starts from an empty
+scene; results go to OUT.json as {name: "ok" | "skip: why" | traceback}.
+Inputs (environment): PVRED_TEST_CMU_MODEL, PVRED_TEST_H36M_MODEL (small random-weight model
+files made by the test runner), PVRED_TEST_H36M_CLIP (a Human3.6M file, may be absent),
+PVRED_TEST_TMP (a scratch folder).
+"""
+import json
+import math
+import os
+import sys
+import traceback
+
+ROOT = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
+sys.path.insert(0, ROOT)
+
+import bpy  # noqa: E402
+import numpy as np  # noqa: E402
+
+import pvred_blender  # noqa: E402
+from pvred_blender import anim, api, compat  # noqa: E402
+from pvred_blender.core import bonespace, clips, rootmotion, rotations, skeletons  # noqa: E402
+from pvred_blender.core.engine import Engine  # noqa: E402
+from pvred_blender.core.errors import PVREDError  # noqa: E402
+
+CMU_MODEL = os.environ.get("PVRED_TEST_CMU_MODEL")
+H36M_MODEL = os.environ.get("PVRED_TEST_H36M_MODEL")
+H36M_CLIP = os.environ.get("PVRED_TEST_H36M_CLIP", "")
+TMP = os.environ.get("PVRED_TEST_TMP", "/tmp")
+SAMPLE = os.path.join(ROOT, "pvred_blender", "samples", "cmu_walking_5.txt.gz")
+
+
+class Skip(Exception):
+    pass
+
+
+def cmu_clip():
+    return clips.read_clip(SAMPLE, 117)[::2]
+
+
+def set_fps(fps):
+    bpy.context.scene.render.fps = fps
+    bpy.context.scene.render.fps_base = 1.0
+
+
+def cmu_rig(n=80, fps=25):
+    set_fps(fps)
+    obj = api.create_armature(CMU_MODEL)
+    bpy.context.view_layer.objects.active = obj
+    last = api.keyframe_clip(obj, cmu_clip()[:n], CMU_MODEL, start_frame=1)
+    return obj, last
+
+
+def all_curves():
+    out = {}
+    for ob in bpy.data.objects:
+        for k, v in anim.snapshot(ob).items():
+            out[(ob.name,) + k] = v
+    return out
+
+
+def same_curves(a, b):
+    assert a.keys() == b.keys(), set(a) ^ set(b)
+    for k in a:
+        assert a[k].shape == b[k].shape and np.array_equal(a[k], b[k], equal_nan=True), k
+
+
+def quat_close(q1, q2, tol):
+    d = np.minimum(np.abs(q1 - q2).max(-1), np.abs(q1 + q2).max(-1))
+    assert d.max() < tol, d.max()
+
+
+def world_heads(obj, bone_names):
+    return np.array([tuple(obj.matrix_world @ obj.pose.bones[n].head) for n in bone_names])
+
+
+# ---------------------------------------------------------------- skeleton helpers
+
+def _fk_check(model, clip, step=7):
+    mf = api.get_model(model)
+    skel = mf.skeleton
+    set_fps(25)  # one key per scene frame
+    obj = api.create_armature(model)
+    api.keyframe_clip(obj, clip, model, start_frame=1)
+    pos, G = rootmotion.absolute_root(clip[:, :6], skel)
+    e = clip[:, 3:].reshape(len(clip), -1, 3).copy()
+    e[:, 0] = rotations.rotmat_to_expmap(G)
+    fk = skeletons.forward_kinematics(skel, e, pos)
+    fk_m = bonespace.dataset_to_blender_vector(fk, skel.units_to_meters)
+    worst = 0.0
+    bpy.context.scene.frame_set(0)  # frame_set to the current frame would not re-evaluate
+    for k in range(0, len(clip), step):
+        bpy.context.scene.frame_set(1 + k)
+        heads = world_heads(obj, skel.joint_names)
+        worst = max(worst, np.abs(heads - fk_m[k]).max())
+    assert worst < 1e-4, worst
+    # zero-length joints exist in both skeletons and got a bone of non-zero length
+    assert min(b.length for b in obj.data.bones) > 0.0
+    return obj
+
+
+def check_fk_matches_bone_heads_cmu():
+    _fk_check(CMU_MODEL, cmu_clip()[:60])
+
+
+def check_fk_matches_bone_heads_h36m():
+    if not os.path.isfile(H36M_CLIP):
+        raise Skip("no Human3.6M data")
+    _fk_check(H36M_MODEL, clips.read_clip(H36M_CLIP, 99)[::2][100:160])
+
+
+def check_create_armature_rest_pose():
+    mf = api.get_model(CMU_MODEL)
+    obj = api.create_armature(CMU_MODEL, name="Dataset")
+    assert obj.name == "Dataset" and [b.name for b in obj.data.bones] == list(mf.skeleton.joint_names)
+    rest = bonespace.dataset_to_blender_vector(
+        skeletons.forward_kinematics(mf.skeleton, np.zeros((mf.skeleton.n_joints, 3))), mf.skeleton.units_to_meters)
+    got = np.array([tuple(b.head_local) for b in obj.data.bones])
+    assert np.abs(got - rest).max() < 1e-5
+    for j, b in enumerate(obj.data.bones):
+        p = mf.skeleton.parents[j]
+        assert (b.parent.name if b.parent else None) == (mf.skeleton.joint_names[p] if p >= 0 else None)
+
+
+def check_read_clip_after_keyframe_clip():
+    for fps in (25, 30):
+        bpy.ops.wm.read_factory_settings(use_empty=True)
+        set_fps(fps)
+        clip = cmu_clip()[10:70]
+        obj = api.create_armature(CMU_MODEL)
+        last = api.keyframe_clip(obj, clip, CMU_MODEL, start_frame=1)
+        back = api.read_clip(obj, CMU_MODEL, 1, last)
+        assert back.shape == clip.shape, back.shape
+        quat_close(rotations.expmap_to_quat(back[:, 3:].reshape(60, -1, 3)),
+                   rotations.expmap_to_quat(clip[:, 3:].reshape(60, -1, 3)), 1e-5)
+        assert np.abs(back[:, :3] - clip[:, :3]).max() < 1e-4
+    if os.path.isfile(H36M_CLIP):
+        bpy.ops.wm.read_factory_settings(use_empty=True)
+        h = clips.read_clip(H36M_CLIP, 99)[::2][200:250]
+        obj = api.create_armature(H36M_MODEL)
+        last = api.keyframe_clip(obj, h, H36M_MODEL, start_frame=1)
+        back = api.read_clip(obj, H36M_MODEL, 1, last)
+        quat_close(rotations.expmap_to_quat(back[:, 3:].reshape(50, -1, 3)),
+                   rotations.expmap_to_quat(h[:, 3:].reshape(50, -1, 3)), 1e-5)
+
+
+# ---------------------------------------------------------------- extend motion
+
+def check_extend_motion_keys_prediction():
+    obj, last = cmu_rig(80)
+    clip = cmu_clip()[:80]
+    s = api.extend_motion(obj, 25, CMU_MODEL)
+    assert s["report"].startswith("Extended 38 bones by 25 frames (1.0 s) with PVRED"), s["report"]
+    assert s["first_frame"] == math.floor(last) + 1 and s["keyed_frames"] == 25
+    # at 25 fps the new keys are the engine's prediction from the last 50 frames, exactly
+    pred = Engine(api.get_model(CMU_MODEL)).predict_clip(clip[-50:], 26)
+    got = api.read_clip(obj, CMU_MODEL, s["first_frame"], s["last_frame"])
+    quat_close(rotations.expmap_to_quat(got[:, 6:].reshape(len(got), -1, 3)),
+               rotations.expmap_to_quat(pred[:25, 6:].reshape(25, -1, 3)), 1e-4)
+    for pb in obj.pose.bones:
+        assert pb.rotation_mode == "QUATERNION"
+    fc = compat.find_fcurve(obj, obj.pose.bones["lfemur"].path_from_id("rotation_quaternion"), 0)
+    keys = [k.co[0] for k in fc.keyframe_points]
+    assert keys[-1] == s["last_frame"] and len(keys) == 80 + 25
+
+
+def check_frame_rates():
+    for fps in (24, 25, 30, 50, 60):
+        bpy.ops.wm.read_factory_settings(use_empty=True)
+        obj, last = cmu_rig(90, fps)
+        step = fps / 25.0
+        # the observed window is read at fractional frames: it equals the clip it was keyed from
+        clip = cmu_clip()[:90]
+        window = api.read_clip(obj, CMU_MODEL, 1 + step * 40, last)
+        quat_close(rotations.expmap_to_quat(window[:, 3:].reshape(len(window), -1, 3)),
+                   rotations.expmap_to_quat(clip[40:, 3:].reshape(50, -1, 3)), 1e-4)
+        n = int(round(fps))  # one second
+        s = api.extend_motion(obj, n, CMU_MODEL)
+        assert s["keyed_frames"] == n and abs(s["seconds"] - 1.0) < 1e-9, s
+        # the prediction, resampled back to scene frames
+        pred = Engine(api.get_model(CMU_MODEL)).predict_clip(clip[-50:], int(math.ceil(n / step)) + 1)
+        t_model = last + step * np.arange(len(pred) + 1)
+        q_model = rotations.expmap_to_quat(np.concatenate([clip[-1:], pred])[:, 6:].reshape(len(pred) + 1, -1, 3))
+        q_model = rotations.quat_continuity(q_model)
+        frames = np.arange(s["first_frame"], s["last_frame"] + 1)
+        expect = np.stack([np.interp(frames, t_model, q_model[:, j, c]) for j in range(q_model.shape[1]) for c in range(4)], -1)
+        expect = expect.reshape(len(frames), -1, 4)
+        expect /= np.linalg.norm(expect, axis=-1, keepdims=True)
+        got = np.stack([anim.sample_rotations(anim.ChannelReader(obj), obj.pose.bones[nm], frames)
+                        for nm in skeletons.CMU.joint_names[1:]], 1)
+        B = np.array([tuple(b.matrix_local.to_quaternion()) for b in obj.data.bones][1:])
+        got_e = bonespace.basis_to_dataset(got, np.concatenate([[[1, 0, 0, 0]], B]) [1:])
+        quat_close(rotations.expmap_to_quat(got_e), expect, 2e-3)
+
+
+def _walk_speed(obj, frames):
+    root = obj.pose.bones["root"]
+    pos = []
+    for f in frames:
+        bpy.context.scene.frame_set(int(f))
+        pos.append(tuple(obj.matrix_world @ root.head))
+    pos = np.array(pos)
+    return np.linalg.norm(pos[-1, :2] - pos[0, :2]) / (len(frames) - 1)
+
+
+def check_root_motion_continues_a_walk():
+    obj, last = cmu_rig(100)
+    before = _walk_speed(obj, np.arange(last - 25, last + 1))
+    s = api.extend_motion(obj, 25, CMU_MODEL)
+    after = _walk_speed(obj, np.arange(s["first_frame"] - 1, s["last_frame"] + 1))
+    assert before > 0.01, before  # the sample walks (metres per frame)
+    assert abs(after - before) <= 0.25 * before, (before, after)
+
+
+def _euler_and_axis_angle_rig():
+    obj, last = cmu_rig(70)
+    reader = anim.ChannelReader(obj)
+    frames = np.arange(1, math.floor(last) + 1, dtype=float)
+    for name, mode in (("lfemur", "XYZ"), ("rtibia", "ZXY"), ("lhumerus", "AXIS_ANGLE"), ("thorax", "YZX")):
+        pb = obj.pose.bones[name]
+        q = anim.sample_rotations(reader, pb, frames[::3])
+        anim.remove_channel(obj, pb, "rotation_quaternion", 4)
+        pb.rotation_mode = mode
+        import mathutils
+        if mode == "AXIS_ANGLE":
+            vals = []
+            for r in q:
+                axis, angle = mathutils.Quaternion(r).to_axis_angle()
+                vals.append((angle,) + tuple(axis))
+            anim.write_keys(obj, pb, "rotation_axis_angle", frames[::3], np.array(vals))
+        else:
+            vals = [tuple(mathutils.Quaternion(r).to_euler(mode)) for r in q]
+            anim.write_keys(obj, pb, "rotation_euler", frames[::3], np.array(vals))
+    return obj, last
+
+
+def check_euler_and_axis_angle_bones_keep_their_motion():
+    obj, last = _euler_and_axis_angle_rig()
+    frames = range(1, int(last) + 1)
+
+    def matrices():
+        out = []
+        for f in frames:
+            bpy.context.scene.frame_set(f)
+            out.append([np.array(obj.matrix_world @ pb.matrix) for pb in obj.pose.bones])
+        return np.array(out)
+    before = matrices()
+    s = api.extend_motion(obj, 10, CMU_MODEL)
+    assert set(s["converted_to_quaternion"]) == {"lfemur", "rtibia", "lhumerus", "thorax"}
+    after = matrices()
+    assert np.abs(after - before).max() < 1e-5, np.abs(after - before).max()
+    assert obj.pose.bones["rtibia"].rotation_mode == "QUATERNION"
+
+
+def check_start_at_current_frame_replaces_later_keys_only_on_mapped_bones():
+    obj, last = cmu_rig(90)
+    bpy.context.view_layer.objects.active = obj
+    bpy.ops.object.mode_set(mode="EDIT")
+    eb = obj.data.edit_bones.new("Prop")
+    eb.head, eb.tail = (0, 0, 0), (0, 0, 0.3)
+    bpy.ops.object.mode_set(mode="OBJECT")
+    prop = obj.pose.bones["Prop"]
+    anim.write_keys(obj, prop, "location", np.arange(1, 90.0), np.random.default_rng(0).normal(size=(89, 3)))
+    before = all_curves()
+    bpy.context.scene.frame_current = 60
+    s = api.extend_motion(obj, 10, CMU_MODEL, start="current")
+    assert s["first_frame"] == 61 and s["last_frame"] == 70
+    after = all_curves()
+    key = (obj.name, prop.path_from_id("location"), 0)
+    assert np.array_equal(before[key], after[key])  # the unmapped bone is untouched
+    fc = compat.find_fcurve(obj, obj.pose.bones["lfemur"].path_from_id("rotation_quaternion"), 1)
+    frames = [k.co[0] for k in fc.keyframe_points]
+    assert frames[-1] == 70 and max(f for f in frames if f <= 60) == 60 and len(frames) == 70
+
+
+def check_key_every_nth_frame():
+    obj, last = cmu_rig(80)
+    s = api.extend_motion(obj, 20, CMU_MODEL, key_every=4)
+    fc = compat.find_fcurve(obj, obj.pose.bones["lfemur"].path_from_id("rotation_quaternion"), 0)
+    new = [k.co[0] for k in fc.keyframe_points if k.co[0] > last]
+    assert np.allclose(np.diff(new), 4) and len(new) == 5 and s["keyed_frames"] == 5
+
+
+def check_h36m_model_on_h36m_armature():
+    if not os.path.isfile(H36M_CLIP):
+        raise Skip("no Human3.6M data")
+    h = clips.read_clip(H36M_CLIP, 99)[::2][100:170]
+    obj = api.create_armature(H36M_MODEL)
+    last = api.keyframe_clip(obj, h, H36M_MODEL)
+    s = api.extend_motion(obj, 30, H36M_MODEL)
+    assert s["bones"] == 32 and s["last_frame"] == math.floor(last) + 30
+    got = api.read_clip(obj, H36M_MODEL, s["first_frame"], s["last_frame"])
+    assert np.all(np.isfinite(got))
+
+
+# ---------------------------------------------------------------- operators and UI
+
+def check_operator_and_ui():
+    assert hasattr(bpy.types, "PVRED_OT_extend_motion") and hasattr(bpy.types, "PVRED_PT_dopesheet")
+    assert hasattr(bpy.types, "PVRED_PT_graph")
+    for menu in ("DOPESHEET_MT_key", "GRAPH_MT_key"):
+        funcs = getattr(bpy.types, menu)._dyn_ui_initialize()
+        assert any(getattr(f, "__name__", "") == "menu_entry" for f in funcs), menu
+    obj, last = cmu_rig(70)
+    bpy.context.view_layer.objects.active = obj
+    settings = bpy.context.scene.pvred
+    settings.model, settings.model_path, settings.frames = "FILE", CMU_MODEL, 12
+    r = bpy.ops.pvred.extend_motion()  # as the Key menus call it: settings from the sidebar
+    assert r == {"FINISHED"}, r
+    fc = compat.find_fcurve(obj, obj.pose.bones["root"].path_from_id("location"), 0)
+    assert fc.keyframe_points[-1].co[0] == math.floor(last) + 12
+    r = bpy.ops.pvred.create_armature(model="FILE", model_path=CMU_MODEL)
+    assert r == {"FINISHED"} and len(bpy.data.armatures) == 2
+
+
+def _bad(call, message):
+    before = all_curves()
+    try:
+        call()
+    except (PVREDError, RuntimeError) as err:
+        text = str(err)
+        assert message in text, (message, text)
+        assert "\n" not in text.strip(), text
+    else:
+        raise AssertionError(f"no error for {message!r}")
+    same_curves(before, all_curves())
+
+
+def check_bad_input_changes_nothing():
+    obj, last = cmu_rig(70)
+    op = lambda **kw: bpy.ops.pvred.extend_motion(model="FILE", model_path=CMU_MODEL, **kw)  # noqa: E731
+    # no active object
+    bpy.context.view_layer.objects.active = None
+    _bad(lambda: api.extend_motion(None, 10, CMU_MODEL), "no active object")
+    _bad(lambda: op(frames=10), "no active object")
+    # not an armature
+    mesh = bpy.data.objects.new("Thing", bpy.data.meshes.new("Thing"))
+    bpy.context.scene.collection.objects.link(mesh)
+    bpy.context.view_layer.objects.active = mesh
+    _bad(lambda: op(frames=10), "Thing is not an armature")
+    bpy.context.view_layer.objects.active = obj
+    # frames <= 0 (the operator's property has min=1, the API checks)
+    _bad(lambda: api.extend_motion(obj, 0, CMU_MODEL), "frames to predict must be at least 1")
+    # a model file that fails to load
+    broken = os.path.join(TMP, "broken.npz")
+    with open(CMU_MODEL, "rb") as f, open(broken, "wb") as g:
+        g.write(f.read()[:5000])
+    _bad(lambda: bpy.ops.pvred.extend_motion(model="FILE", model_path=broken, frames=10), "truncated")
+    # too few observed frames
+    short, _ = None, None
+    set_fps(25)
+    short = api.create_armature(CMU_MODEL, name="Short")
+    api.keyframe_clip(short, cmu_clip()[:30], CMU_MODEL)
+    bpy.context.view_layer.objects.active = short
+    _bad(lambda: op(frames=10), "needs 50 observed frames")
+    # no action
+    bare = api.create_armature(CMU_MODEL, name="Bare")
+    bpy.context.view_layer.objects.active = bare
+    _bad(lambda: op(frames=10), "Bare has no action")
+    # no bone matches
+    other = bpy.data.objects.new("Other", bpy.data.armatures.new("Other"))
+    bpy.context.scene.collection.objects.link(other)
+    bpy.context.view_layer.objects.active = other
+    bpy.ops.object.mode_set(mode="EDIT")
+    for n in ("Foo", "Bar"):
+        b = other.data.edit_bones.new(n)
+        b.tail = (0, 0, 1)
+    bpy.ops.object.mode_set(mode="OBJECT")
+    compat.ensure_action(other, "OtherAction")
+    anim.write_keys(other, other.pose.bones["Foo"], "location", np.arange(1, 100.0), np.zeros((99, 3)))
+    _bad(lambda: op(frames=10), "no bone of Other matches the cmu model's skeleton (missing bones: root, lhipjoint")
+    # NaN in the curves
+    bpy.context.view_layer.objects.active = obj
+    fc = compat.find_fcurve(obj, obj.pose.bones["ltibia"].path_from_id("rotation_quaternion"), 2)
+    fc.keyframe_points[-3].co[1] = float("nan")
+    fc.update()
+    _bad(lambda: op(frames=10), "bone ltibia")
+
+
+def check_linked_action_is_refused():
+    obj, last = cmu_rig(70)
+    lib_path = os.path.join(TMP, f"lib_{bpy.app.version[0]}{bpy.app.version[1]}.blend")
+    act = obj.animation_data.action
+    act.name = "LibAction"
+    act.use_fake_user = True
+    bpy.data.libraries.write(lib_path, {act}, fake_user=True)
+    bpy.ops.wm.read_factory_settings(use_empty=True)
+    obj, last = cmu_rig(70)
+    with bpy.data.libraries.load(lib_path, link=True) as (src, dst):
+        dst.actions = ["LibAction"]
+    linked = dst.actions[0]
+    assert linked.library is not None
+    obj.animation_data.action = linked
+    bpy.context.view_layer.objects.active = obj
+    _bad(lambda: bpy.ops.pvred.extend_motion(model="FILE", model_path=CMU_MODEL, frames=10), "is linked from")
+
+
+CHECKS = {name: fn for name, fn in list(globals().items()) if name.startswith("check_")}
+
+
+def main(argv):
+    out = argv[0]
+    names = argv[1:] or list(CHECKS)
+    pvred_blender.register()
+    results = {}
+    for name in names:
+        bpy.ops.wm.read_factory_settings(use_empty=True)
+        try:
+            CHECKS[name]()
+            results[name] = "ok"
+        except Skip as s:
+            results[name] = f"skip: {s}"
+        except Exception:
+            results[name] = traceback.format_exc()
+    with open(out + ".tmp", "w") as f:
+        json.dump({"version": bpy.app.version_string, "results": results}, f, indent=1)
+    os.replace(out + ".tmp", out)
+
+
+if __name__ == "__main__":
+    args = sys.argv[sys.argv.index("--") + 1:] if "--" in sys.argv else sys.argv[1:]
+    main(args)
+    sys.stdout.flush()
+    sys.stderr.flush()
+    os._exit(0)  # the bpy module can hang in its exit handlers
