@@ -1,55 +1,51 @@
-"""Main job (until the Blender layer lands): predict the shipped CMU clip's next second.
+"""Main job, picture and numbers: python -m model.demo OUT_DIR
 
-python -m model.demo [--out out/]  -> prints the error of each predictor against the real
-continuation (SRNN Euler, radians) and writes out/demo_errors.png and out/demo_filmstrip.png.
-Predictors: the baselines, and every bundled model (pvred_blender/models/*.npz) whose skeleton
-is the clip's (CMU).
+Reads OUT_DIR/sample_extended.npz written by scripts/sample_scene.py (run in Blender), prints the
+error of the keyed prediction against the real continuation of the clip (SRNN Euler, radians,
+beside the baselines), and writes OUT_DIR/sample_filmstrip.png: the real motion and the
+extended motion, a pose every 160 ms from 0.64 s before the prediction to its end.
 """
 import argparse
-import glob
 import os
 
 import numpy as np
 
-from pvred_blender.core import clips, skeletons
-from pvred_blender.core.engine import Engine
+from pvred_blender.core import skeletons
+from pvred_blender.core.errors import PVREDError
 
 from . import protocol
 from .plots import filmstrip
 
-HERE = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
-SAMPLE = os.path.join(HERE, "pvred_blender", "samples", "cmu_walking_5.txt.gz")
-
 
 def main(argv=None):
     p = argparse.ArgumentParser(prog="python -m model.demo")
-    p.add_argument("--out", default=os.path.join(HERE, "out"))
-    p.add_argument("--start", type=int, default=40, help="first observed frame (25 fps)")
+    p.add_argument("out")
     a = p.parse_args(argv)
-    os.makedirs(a.out, exist_ok=True)
-    clip = clips.read_clip(SAMPLE, skeletons.CMU.n_columns)[::2]
-    obs = clip[a.start:a.start + 50]
-    real = clip[a.start + 50:a.start + 75]
-    predictors = {b: protocol.baseline_predict(b, obs[None], 25)[0] for b in protocol.BASELINES}
-    for path in sorted(glob.glob(os.path.join(HERE, "pvred_blender", "models", "*.npz"))):
-        eng = Engine(path)
-        if eng.model.skeleton.name == "cmu":
-            predictors["PVRED " + os.path.basename(path)] = eng.predict_clip(obs, 25)
-    if len(predictors) == len(protocol.BASELINES):
-        print("(no bundled CMU model yet: baselines only)")
-    print(f"sample clip {os.path.basename(SAMPLE)}, frames {a.start}..{a.start + 49} observed at 25 fps; "
-          "error against the real next second (SRNN Euler, radians)")
-    print(f"{'predictor':<28}" + "".join(f"{ms:>7}" for ms in protocol.REPORT_MS))
-    for name, pred in predictors.items():
-        curve = protocol.euler_error(pred[None], real[None], "srnn")
-        print(f"{name:<28}" + "".join(f"{v:7.3f}" for v in protocol.at_report_frames(curve)))
-    best = list(predictors)[-1]
-    rows = [("real", np.concatenate([obs[-1:], real]), "black"), (best, np.concatenate([obs[-1:], predictors[best]]), "tab:red")]
-    strip = os.path.join(a.out, "demo_filmstrip.png")
-    filmstrip(strip, skeletons.CMU, rows, every=4, title=f"last observed frame, then the next second: real vs {best}")
-    print(f"wrote {strip}")
+    path = os.path.join(a.out, "sample_extended.npz")
+    if not os.path.isfile(path):
+        raise PVREDError(f"{path}: not found; run scripts/sample_scene.py in Blender first")
+    with np.load(path, allow_pickle=False) as z:
+        keyed, real, first, model, blender = z["keyed"], z["real"], int(z["first_predicted"]), str(z["model"]), str(z["blender"])
+    n = len(real) - first
+    pred, gt, obs = keyed[first:first + n], real[first:], real[:first]
+    print(f"Blender {blender}: sample clip extended by {n} frames ({n / 25:.1f} s) with PVRED {model}")
+    print("error against the real continuation (SRNN Euler, radians)")
+    print(f"{'':<22}" + "".join(f"{ms:>7}" for ms in protocol.REPORT_MS if ms <= 40 * n))
+    rows = {"PVRED " + model: pred}
+    for b in protocol.BASELINES:
+        rows[b] = protocol.baseline_predict(b, obs[None], n)[0]
+    for name, r in rows.items():
+        curve = protocol.euler_error(r[None], gt[None], "srnn")
+        print(f"{name:<22}" + "".join(f"{v:7.3f}" for v in protocol.at_report_frames(curve)))
+    lead = 16
+    png = os.path.join(a.out, "sample_filmstrip.png")
+    filmstrip(png, skeletons.CMU, [("real", real[first - lead:], "black"), ("extended (red: predicted)", keyed[first - lead:first + n], "tab:red")],
+              every=4, title=f"PVRED {model} in Blender {blender}: the last 0.6 s observed, then {n / 25:.1f} s predicted",
+              first_predicted=lead)
+    print(f"wrote {png}")
     return 0
 
 
 if __name__ == "__main__":
-    raise SystemExit(main())
+    from .cli import main_entry
+    main_entry(main)

@@ -1,4 +1,6 @@
 """PyTorch PVRED <-> model file (.npz). The writer itself is pvred_blender.core.modelfile.save_model."""
+import os
+
 import numpy as np
 import torch
 
@@ -58,3 +60,35 @@ def torch_predictor(net, columns, device="cpu"):
         out[:, :, columns] = pred
         return out
     return predict
+
+
+def main(argv=None):
+    """python -m model.export IN.npz OUT.npz --float16: re-save a model file in float16 and report
+    how far the numpy engine's output moves on real windows (the bundled files must stay < 1e-3)."""
+    import argparse
+
+    from pvred_blender.core import clips
+    from pvred_blender.core.engine import Engine
+    p = argparse.ArgumentParser(prog="python -m model.export")
+    p.add_argument("src")
+    p.add_argument("dst")
+    p.add_argument("--float16", action="store_true")
+    p.add_argument("--clip", help="a data file of the model's skeleton to measure on")
+    a = p.parse_args(argv)
+    mf = modelfile.load_model(a.src)
+    modelfile.save_model(a.dst, mf.weights, mf.meta, dtype="float16" if a.float16 else "float32")
+    skel = mf.skeleton
+    if a.clip:
+        frames = clips.read_clip(a.clip, skel.n_columns)[::2]
+        starts = np.linspace(0, len(frames) - 50, 8).astype(int)
+        obs = np.stack([frames[s:s + 50] for s in starts])
+        e32, e16 = Engine(mf), Engine(a.dst)
+        d = max(np.abs(e32.predict_clip(o, 25) - e16.predict_clip(o, 25)).max() for o in obs)
+        print(f"max |float16 - float32| of 25 predicted frames on 8 windows of {os.path.basename(a.clip)}: {d:.2e}")
+    print(f"wrote {a.dst} ({os.path.getsize(a.dst) / 1e6:.1f} MB)")
+    return 0
+
+
+if __name__ == "__main__":
+    from .cli import main_entry
+    main_entry(main)

@@ -25,8 +25,10 @@ def _root_x_axis(root_expmap):
     return np.array([1.0, 0.0, 0.0]) @ rotations.expmap_to_rotmat(root_expmap)
 
 
-def filmstrip(path, skel, rows, every=5, title=None):
-    """rows: [(label, clip (T, columns), colour)], drawn one row each, a pose every `every` frames."""
+def filmstrip(path, skel, rows, every=5, title=None, first_predicted=None):
+    """rows: [(label, clip (T, columns), colour)], drawn one row each, a pose every `every` frames.
+    With first_predicted, frames before it are drawn in grey in every row but the first and the
+    time labels count from it."""
     import matplotlib
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
@@ -50,11 +52,13 @@ def filmstrip(path, skel, rows, every=5, title=None):
             ax.set_xlim(-span, span)
             ax.set_ylim(y.min() - 0.05 * span, y.min() + 2 * span)
             if f < len(clip):
+                c = "0.55" if (first_predicted is not None and r > 0 and f < first_predicted) else colour
                 for j, p in enumerate(skel.parents):
                     if p >= 0:
-                        ax.plot([x[f, p], x[f, j]], [y[f, p], y[f, j]], color=colour, lw=1.5)
+                        ax.plot([x[f, p], x[f, j]], [y[f, p], y[f, j]], color=c, lw=1.5)
             if r == 0:
-                ax.set_title(f"+{f * 40} ms", fontsize=7)
+                ms = (f - first_predicted + 1) * 40 if first_predicted is not None else f * 40
+                ax.set_title(f"{ms:+d} ms", fontsize=7)
         axes[r][0].set_ylabel(label, fontsize=8)
     if title:
         fig.suptitle(title, fontsize=9)

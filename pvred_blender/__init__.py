@@ -21,7 +21,12 @@ def _modules():
 
 
 def register():
+    import sys
+
     import bpy
+    # Installed as an extension the package is bl_ext.<repo>.pvred_blender; the documented batch
+    # API is `import pvred_blender.api`, so make that name find this package.
+    sys.modules.setdefault("pvred_blender", sys.modules[__name__])
     for module in _modules():
         for cls in module.classes:
             bpy.utils.register_class(cls)

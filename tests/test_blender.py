@@ -68,3 +68,67 @@ def test_in_blender(build, check, blender_inputs, tmp_path_factory):
     if outcome.startswith("skip:"):
         pytest.skip(outcome)
     assert outcome == "ok", f"{build} ({res['version']}):\n{outcome}"
+
+
+INSTALL = os.path.join(ROOT, "tests", "blender", "install_check.py")
+
+
+@pytest.fixture(scope="session")
+def built_zip(tmp_path_factory):
+    import sys
+    sys.path.insert(0, os.path.join(ROOT, "scripts"))
+    import build_extension
+    return build_extension.build(str(tmp_path_factory.mktemp("dist")))
+
+
+def test_zip_passes_the_extension_validator(built_zip):
+    scripts = os.path.join(ROOT, ".venv-bpy50", "lib", "python3.11", "site-packages", "bpy", "5.0", "scripts")
+    r = subprocess.run([os.path.join(ROOT, ".venv-bpy50", "bin", "python"),
+                        os.path.join(scripts, "addons_core", "bl_pkg", "cli", "blender_ext.py"), "validate",
+                        "--valid-tags", os.path.join(scripts, "modules", "_bpy_internal", "extensions", "tags.py"), built_zip],
+                       capture_output=True, text=True, timeout=120)
+    assert r.returncode == 0 and "Success" in r.stdout, r.stdout + r.stderr
+    import zipfile
+    names = zipfile.ZipFile(built_zip).namelist()
+    assert "pvred_blender/__init__.py" in names and "pvred_blender/blender_manifest.toml" in names
+    assert all(n.startswith("pvred_blender/") for n in names) and not any("__pycache__" in n for n in names)
+
+
+@pytest.mark.parametrize("build", list(BUILDS))
+def test_install_zip_and_run(build, built_zip, blender_inputs, tmp_path):
+    cmd = [c if c != SUITE else INSTALL for c in BUILDS[build]]
+    out = tmp_path / "install.json"
+    r = subprocess.run(cmd + [built_zip, blender_inputs["PVRED_TEST_CMU_MODEL"], str(out)], env=blender_env(str(tmp_path)),
+                       capture_output=True, text=True, timeout=300, cwd=str(tmp_path))
+    assert out.is_file(), r.stdout[-2000:] + r.stderr[-2000:]
+    res = json.loads(out.read_text())
+    assert res["ok"], res.get("error")
+
+
+def _python_expr_cmd(build, blend, expr):
+    if build == "blender-3.4":
+        return ["blender", "-b", blend, "--python-expr", expr]
+    return [BUILDS[build][0], "-c", f"import bpy; bpy.ops.wm.open_mainfile(filepath={blend!r})\n{expr}"]
+
+
+@pytest.mark.parametrize("build", list(BUILDS))
+def test_main_job_scene_and_batch_mode(build, tmp_path):
+    """The sample scene (the README's first command runs it in 3.4), then the README's batch
+    one-liner on the saved .blend with the package on PYTHONPATH."""
+    if not os.path.isfile(os.path.join(ROOT, "pvred_blender", "models", "cmu.npz")):
+        pytest.fail("the bundled CMU model is missing")
+    env = blender_env(str(tmp_path)) | {"PYTHONPATH": ROOT}
+    cmd = [c if c != SUITE else os.path.join(ROOT, "scripts", "sample_scene.py") for c in BUILDS[build]]
+    r = subprocess.run(cmd + [str(tmp_path)], env=env, capture_output=True, text=True, timeout=300, cwd=str(tmp_path))
+    blend = tmp_path / "sample_extended.blend"
+    assert blend.is_file(), r.stdout[-2000:] + r.stderr[-2000:]
+    expr = ("import bpy, pvred_blender.api as p; s = p.extend_motion(bpy.data.objects['Armature'], 10, model='cmu'); "
+            "print('SUMMARY', s['report']); bpy.ops.wm.save_mainfile()")
+    r = subprocess.run(_python_expr_cmd(build, str(blend), expr), env=env, capture_output=True, text=True, timeout=300)
+    assert "SUMMARY Extended 38 bones by 10 frames (0.4 s) with PVRED cmu" in r.stdout, r.stdout[-2000:] + r.stderr[-2000:]
+    check = ("import bpy; ad = bpy.data.objects['Armature'].animation_data; import pvred_blender.compat as c; "
+             "fc = c.find_fcurve(bpy.data.objects['Armature'], 'pose.bones[\"root\"].location', 0); "
+             "print('LAST', fc.keyframe_points[-1].co[0])")
+    r = subprocess.run(_python_expr_cmd(build, str(blend), check), env=env, capture_output=True, text=True, timeout=300)
+    # 90 keyed frames, 25 from the sample scene, 10 from the batch call
+    assert "LAST 125.0" in r.stdout, r.stdout[-2000:] + r.stderr[-2000:]

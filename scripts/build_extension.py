@@ -1,0 +1,48 @@
+"""Build the installable zip: python scripts/build_extension.py [--out dist]
+
+The zip holds one top folder pvred_blender/ (__init__.py with bl_info, blender_manifest.toml,
+the numpy core, the bundled models and samples): Blender 4.2+ installs it as an extension,
+3.4+ as a legacy add-on (blender-api.md section 3). Written atomically.
+"""
+import argparse
+import os
+import re
+import zipfile
+
+ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+PACKAGE = os.path.join(ROOT, "pvred_blender")
+SKIP_DIRS = {"__pycache__"}
+SKIP_SUFFIXES = (".pyc", ".tmp", ".tmp.npz")
+
+
+def version():
+    text = open(os.path.join(ROOT, "blender_manifest.toml")).read()
+    return re.search(r'^version\s*=\s*"([^"]+)"', text, re.M).group(1)
+
+
+def build(out_dir):
+    os.makedirs(out_dir, exist_ok=True)
+    path = os.path.join(out_dir, f"pvred_blender-{version()}.zip")
+    tmp = path + ".tmp"
+    with zipfile.ZipFile(tmp, "w", zipfile.ZIP_DEFLATED) as z:
+        z.write(os.path.join(ROOT, "blender_manifest.toml"), "pvred_blender/blender_manifest.toml")
+        for folder, dirs, files in os.walk(PACKAGE):
+            dirs[:] = sorted(d for d in dirs if d not in SKIP_DIRS and not d.startswith("."))
+            for name in sorted(files):
+                if name.endswith(SKIP_SUFFIXES) or name.startswith("."):
+                    continue
+                full = os.path.join(folder, name)
+                z.write(full, os.path.join("pvred_blender", os.path.relpath(full, PACKAGE)))
+    os.replace(tmp, path)
+    return path
+
+
+def main(argv=None):
+    p = argparse.ArgumentParser(prog="python scripts/build_extension.py")
+    p.add_argument("--out", default=os.path.join(ROOT, "dist"))
+    a = p.parse_args(argv)
+    print(build(a.out))
+
+
+if __name__ == "__main__":
+    main()

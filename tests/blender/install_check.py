@@ -1,0 +1,49 @@
+"""Install the built zip the way a user does and run the operator from the installed copy.
+
+blender -b --factory-startup --python install_check.py -- ZIP MODEL OUT.json   (3.4: legacy add-on)
+python install_check.py ZIP MODEL OUT.json                                     (bpy 4.5 / 5.0: extension)
+"""
+import json
+import os
+import sys
+import traceback
+
+import bpy
+
+
+def main(zip_path, model, out):
+    result = {"version": bpy.app.version_string}
+    try:
+        if bpy.app.version >= (4, 2, 0):
+            r = bpy.ops.extensions.package_install_files(filepath=zip_path, repo="user_default", enable_on_install=True)
+            module = "bl_ext.user_default.pvred_blender"
+        else:
+            r = bpy.ops.preferences.addon_install(filepath=zip_path, overwrite=True)
+            bpy.ops.preferences.addon_enable(module="pvred_blender")
+            module = "pvred_blender"
+        assert r == {"FINISHED"}, r
+        assert module in bpy.context.preferences.addons, list(bpy.context.preferences.addons.keys())
+        installed = sys.modules[module]
+        assert os.path.isfile(os.path.join(os.path.dirname(installed.__file__), "samples", "cmu_walking_5.txt.gz"))
+        import pvred_blender.api as api  # the batch-mode import works for an installed extension
+        from pvred_blender.core import clips
+        bpy.context.scene.render.fps = 25
+        obj = api.create_armature(model)
+        bpy.context.view_layer.objects.active = obj
+        api.keyframe_clip(obj, clips.read_clip(os.path.join(os.path.dirname(installed.__file__), "samples", "cmu_walking_5.txt.gz"), 117)[::2][:60], model)
+        r = bpy.ops.pvred.extend_motion(model="FILE", model_path=model, frames=5)
+        assert r == {"FINISHED"}, r
+        result["module"] = module
+        result["ok"] = True
+    except Exception:
+        result["ok"] = False
+        result["error"] = traceback.format_exc()
+    with open(out, "w") as f:
+        json.dump(result, f)
+
+
+if __name__ == "__main__":
+    args = sys.argv[sys.argv.index("--") + 1:] if "--" in sys.argv else sys.argv[1:]
+    main(*args)
+    sys.stdout.flush()
+    os._exit(0)
