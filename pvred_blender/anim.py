@@ -75,17 +75,26 @@ def sample_location(reader, pose_bone, frames):
     return v
 
 
-def write_keys(obj, pose_bone, prop, frames, values, replace_after=None, replace_range=None):
+def curve_index(obj):
+    """{(data path, index): F-curve} of the object's action: one pass instead of a search per channel."""
+    return {(fc.data_path, fc.array_index): fc for fc in compat.action_fcurves(obj)}
+
+
+def write_keys(obj, pose_bone, prop, frames, values, replace_after=None, replace_range=None, curves=None):
     """Keys for each component of pose_bone.<prop>: values (F, size) at frames, in bulk.
 
     replace_after: remove this channel's keys after that frame first;
     replace_range: (lo, hi) remove keys inside it first.
+    curves: a curve_index() to look channels up in (kept up to date with created curves).
     """
     frames = np.asarray(frames, dtype=np.float64)
     values = np.asarray(values, dtype=np.float64)
     path = pose_bone.path_from_id(prop)
+    curves = curve_index(obj) if curves is None else curves
     for i in range(values.shape[1]):
-        fc = compat.find_fcurve(obj, path, i) or compat.new_fcurve(obj, path, i, pose_bone.name)
+        fc = curves.get((path, i))
+        if fc is None:
+            fc = curves[(path, i)] = compat.new_fcurve(obj, path, i, pose_bone.name)
         kp = fc.keyframe_points
         if replace_after is not None or replace_range is not None:
             lo, hi = (replace_after, math.inf) if replace_range is None else replace_range

@@ -8,6 +8,7 @@ Bad input raises PVREDError (a ValueError) with one line, before anything in the
 """
 import math
 import os
+import time
 
 import bpy
 import numpy as np
@@ -38,6 +39,15 @@ def get_model(model="h36m"):
     key = (path, os.path.getmtime(path) if os.path.isfile(path) else None)
     if key not in _cache:
         _cache[key] = load_model(path)
+    return _cache[key]
+
+
+def get_engine(model):
+    """The numpy engine of a model (built once per loaded model file)."""
+    mf = get_model(model)
+    key = ("engine", id(mf))
+    if key not in _cache:
+        _cache[key] = Engine(mf)
     return _cache[key]
 
 
@@ -85,10 +95,11 @@ def read_clip(obj, model, frame_start, frame_end):
     bmap = rig.bone_map(obj, mf.skeleton)
     step = timing.model_step(scene_fps(bpy.context.scene), mf.meta["fps"])
     times = frame_start + step * np.arange(int(math.floor((frame_end - frame_start) / step + 1e-9)) + 1)
-    return _clip_from_times(obj, bmap, times, step)
+    return _clip_from_times(obj, bmap, times, step)[0]
 
 
 def _clip_from_times(obj, bmap, times, step):
+    """(dataset clip, joint exp maps, root positions, root orientations) at scene-frame times."""
     skel = bmap.skeleton
     e, pos, G, reader = _read_window(obj, bmap, times)
     initial = None
@@ -100,7 +111,7 @@ def _clip_from_times(obj, bmap, times, step):
     clip = np.zeros((len(times), skel.n_columns))
     clip[:, 3:] = e.reshape(len(times), -1)
     clip[:, :6] = rootmotion.relative_root(pos, G, skel, initial)
-    return clip
+    return clip, e, pos, G
 
 
 def keyframe_clip(obj, clip, model, start_frame=1):
@@ -155,7 +166,7 @@ def extend_motion(obj, frames, model="h36m", observed=None, start="end", key_eve
     if start not in ("end", "current"):
         raise PVREDError(f"start must be 'end' or 'current', got {start!r}")
     mf = get_model(model)
-    engine = Engine(mf)
+    engine = get_engine(mf)
     skel = mf.skeleton
     bmap = rig.bone_map(obj, skel)
     scene = bpy.context.scene
@@ -172,13 +183,15 @@ def extend_motion(obj, frames, model="h36m", observed=None, start="end", key_eve
         raise PVREDError(f"{obj.name}: the model needs {n_obs} observed frames at {mf.meta['fps']} fps "
                          f"({needed + 1:.0f} scene frames up to frame {end:g}), the action starts at frame {first_key:g}")
     report(0.05)
+    t0 = time.perf_counter()
     times = timing.window_times(end, n_obs, step)
-    clip = _clip_from_times(obj, bmap, times, step)
-    obs_e, obs_pos, obs_G, _ = _read_window(obj, bmap, times)
+    clip, obs_e, obs_pos, obs_G = _clip_from_times(obj, bmap, times, step)
     report(0.2)
+    t1 = time.perf_counter()
     n_model = int(math.ceil(frames / step)) + 1
     pred = engine.predict_clip(clip, n_model)
     report(0.7)
+    t2 = time.perf_counter()
     if skel.root_rotation == "increment":
         _, pred_G = rootmotion.absolute_root(pred[:, :6], skel, (obs_pos[-1], obs_G[-1]))
     else:
@@ -210,12 +223,14 @@ def extend_motion(obj, frames, model="h36m", observed=None, start="end", key_eve
     q_keys = rotations.quat_continuity(np.concatenate([np.where(flip[..., None], -q_keys[:1], q_keys[:1]), q_keys[1:]]), axis=0)
     _write_quaternions(obj, bmap, dst_t, q_keys, pos_new, replace_after=end if start == "current" else None)
     report(1.0)
+    t3 = time.perf_counter()
     seconds = frames / fps
     n_bones = len(bmap.mapped)
     summary = {
         "bones": n_bones, "frames": frames, "seconds": seconds, "model": mf.name,
         "first_frame": float(dst_t[0]), "last_frame": float(dst_t[-1]), "keyed_frames": len(dst_t),
         "observed": n_obs, "unmapped_joints": bmap.missing, "converted_to_quaternion": converted,
+        "timings": {"read": t1 - t0, "infer": t2 - t1, "write": t3 - t2},
         "report": f"Extended {n_bones} bones by {frames} frames ({seconds:.1f} s) with PVRED {mf.name}",
     }
     if bmap.missing:
@@ -226,9 +241,10 @@ def extend_motion(obj, frames, model="h36m", observed=None, start="end", key_eve
 def _write_quaternions(obj, bmap, frames, q, pos, replace_after=None, replace_range=None):
     """Quaternion keys (frames, J, 4) on the mapped bones and location keys on the root."""
     skel = bmap.skeleton
+    curves = anim.curve_index(obj)
     for j in bmap.mapped:
         pb = obj.pose.bones[bmap.bone_names[j]]
-        anim.write_keys(obj, pb, "rotation_quaternion", frames, q[:, j], replace_after, replace_range)
+        anim.write_keys(obj, pb, "rotation_quaternion", frames, q[:, j], replace_after, replace_range, curves)
     root = obj.pose.bones[bmap.bone_names[0]]
     loc = bonespace.root_location_from_position(pos, bmap.rest_quats[0], bmap.root_rest_head, skel.units_to_meters)
-    anim.write_keys(obj, root, "location", frames, loc, replace_after, replace_range)
+    anim.write_keys(obj, root, "location", frames, loc, replace_after, replace_range, curves)

@@ -4,6 +4,7 @@ Used by the Blender extension; tested against the PyTorch model in eval mode to 
 """
 import numpy as np
 
+from . import blas
 from .errors import PVREDError
 from .modelfile import ModelFile, load_model
 
@@ -82,6 +83,13 @@ class Engine:
             raise PVREDError(f"frames to predict must be at least 1, got {n_future}")
         if not np.all(np.isfinite(observed)):
             raise PVREDError("observed poses contain NaN or infinite values")
+        if B <= 8:  # small products: BLAS threads cost more than they give (blas.py)
+            with blas.single_threaded():
+                return self._run(observed, n_future, single)
+        return self._run(observed, n_future, single)
+
+    def _run(self, observed, n_future, single):
+        B, n, D = observed.shape
         first = self.observed_length - n + 1
         pos = position_embedding(np.arange(first, first + n + n_future), D).astype(self.dtype)
         velocity = np.concatenate([np.zeros_like(observed[:, :1]), np.diff(observed, axis=1)], axis=1)

@@ -37,12 +37,12 @@ def relative_root(positions, orientations, skeleton, initial=None):
     orientations = np.asarray(orientations, dtype=np.float64)
     if skeleton.root_rotation == "absolute":
         return np.concatenate([positions, rotations.rotmat_to_expmap(orientations)], axis=1)
-    p_prev, G_prev = (np.zeros(3), np.eye(3)) if initial is None else (np.asarray(initial[0], float), np.asarray(initial[1], float))
+    p0, G0 = (np.zeros(3), np.eye(3)) if initial is None else (np.asarray(initial[0], float), np.asarray(initial[1], float))
+    p_prev = np.concatenate([p0[None], positions[:-1]])
+    G_prev = np.concatenate([G0[None], orientations[:-1]])
     out = np.empty((len(positions), 6))
-    for t in range(len(positions)):
-        out[t, :3] = G_prev @ (positions[t] - p_prev) / STEPS_PER_FRAME
-        out[t, 3:6] = rotations.rotmat_to_expmap(orientations[t] @ G_prev.T) / STEPS_PER_FRAME
-        p_prev, G_prev = positions[t], orientations[t]
+    out[:, :3] = np.einsum("tij,tj->ti", G_prev, positions - p_prev) / STEPS_PER_FRAME
+    out[:, 3:6] = rotations.rotmat_to_expmap(orientations @ np.swapaxes(G_prev, -1, -2)) / STEPS_PER_FRAME
     return out
 
 
