@@ -75,6 +75,7 @@ def main(argv=None):
     p.add_argument("--json", help="write the results as JSON")
     p.add_argument("--dump", help="write predictions and ground truth (npz: ACTION/pred, ACTION/gt)")
     p.add_argument("--plot", help="PNG of error against milliseconds, with the baselines")
+    p.add_argument("--filmstrip", help="PNG of predicted and real poses of the first window of a few actions")
     a = p.parse_args(argv)
 
     subject = parse_subject(a.subject) if a.subject else None
@@ -119,7 +120,24 @@ def main(argv=None):
         _atomic_write(a.dump, lambda f: np.savez(f, **arrays))
     if a.plot:
         plot(a, predictor, label, primary, wins, conventions[0], a.plot)
+    if a.filmstrip:
+        draw_filmstrip(a, label, wins, preds, a.filmstrip)
     return 0
+
+
+def draw_filmstrip(a, label, wins, preds, path):
+    """Real (black) and predicted (red) poses, the first window of up to three actions."""
+    from pvred_blender.core import skeletons
+    from .plots import filmstrip
+    skel = skeletons.SKELETONS[a.dataset]
+    rows = []
+    wanted = [x for x in ("walking", "sitting", "smoking", "basketball", "jumping") if x in wins] or list(wins)
+    for act in wanted[:3]:
+        last = wins[act].observed[0, -1:]
+        rows.append((f"{act} real", np.concatenate([last, wins[act].target[0]]), "black"))
+        rows.append((f"{act} {label}", np.concatenate([last, preds[act][0]]), "tab:red"))
+    every = max(1, a.predicted // 10)
+    filmstrip(path, skel, rows, every=every, title=f"{label}: {a.predicted * 40} ms predicted from 50 observed frames (first window)")
 
 
 def _atomic_write(path, write):

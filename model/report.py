@@ -1,0 +1,80 @@
+"""Markdown tables for BENCHMARKS.md: python -m model.report --dataset h36m --data-dir DIR MODEL.npz ...
+
+Evaluates each model file (numpy engine) and the two baselines on the validation data (S11, or
+the held-out CMU training files) and prints one table per predictor, plus a summary table of the
+averages and, with --curve, the training curve stored in each model's metadata.
+"""
+import argparse
+import os
+
+import numpy as np
+
+from pvred_blender.core.engine import Engine
+
+from . import protocol
+from .evaluate import PRIMARY_EULER, engine_predictor, run
+
+PAPER = {  # paper Tables I-IV and VI-VII, "Ours" rows, on S5 / CMU test (not the data below)
+    "h36m": {"walking": [0.20, 0.35, 0.54, 0.59, 0.65, 0.66], "eating": [0.18, 0.32, 0.54, 0.66, 0.76, 1.14],
+             "smoking": [0.22, 0.44, 0.81, 0.91, 0.97, 1.42], "discussion": [0.24, 0.60, 0.83, 0.93, 1.29, 1.77]},
+}
+
+
+def evaluate(dataset, data_dir, predictor, windows, n_predicted=protocol.PREDICTED):
+    split = "validation" if dataset == "cmu" else None
+    subject = 11 if dataset == "h36m" else None
+    _, results, _, skipped = run(dataset, data_dir, predictor, subject, split, windows, n_predicted, [PRIMARY_EULER[dataset]])
+    curves = results[PRIMARY_EULER[dataset]]
+    frames = [f for f in protocol.REPORT_FRAMES if f < n_predicted] + ([n_predicted - 1] if n_predicted > protocol.PREDICTED else [])
+    return {a: [float(c[f]) for f in frames] for a, c in curves.items()}
+
+
+def table(rows, ms):
+    head = "| action | " + " | ".join(f"{m}" for m in ms) + " |\n|---|" + "---|" * len(ms) + "\n"
+    body = "".join(f"| {a} | " + " | ".join(f"{v:.3f}" for v in r) + " |\n" for a, r in rows.items())
+    avg = np.mean(list(rows.values()), axis=0)
+    return head + body + "| **average** | " + " | ".join(f"**{v:.3f}**" for v in avg) + " |\n"
+
+
+def main(argv=None):
+    p = argparse.ArgumentParser(prog="python -m model.report")
+    p.add_argument("--dataset", choices=("h36m", "cmu"), required=True)
+    p.add_argument("--data-dir", required=True)
+    p.add_argument("--windows", type=int, default=None)
+    p.add_argument("--predicted", type=int, default=protocol.PREDICTED)
+    p.add_argument("--curve", action="store_true", help="also print each model's training curve")
+    p.add_argument("--no-baselines", action="store_true")
+    p.add_argument("models", nargs="*")
+    a = p.parse_args(argv)
+    ms = [m for m in protocol.REPORT_MS if m <= 40 * a.predicted] + ([40 * a.predicted] if a.predicted > protocol.PREDICTED else [])
+    predictors = {}
+    for path in a.models:
+        predictors[os.path.basename(path)] = engine_predictor(Engine(path))
+    if not a.no_baselines:
+        for b in protocol.BASELINES:
+            predictors[b] = (lambda name: lambda o, n: protocol.baseline_predict(name, o, n))(b)
+    where = "S11, 8 SRNN windows per action" if a.dataset == "h36m" else "CMU validation files, 80 windows per action"
+    if a.windows:
+        where = where.replace("8 SRNN" if a.dataset == "h36m" else "80", str(a.windows))
+    averages = {}
+    for name, pred in predictors.items():
+        rows = evaluate(a.dataset, a.data_dir, pred, a.windows, a.predicted)
+        averages[name] = np.mean(list(rows.values()), axis=0).tolist()
+        print(f"\n**{name}** ({where}, {PRIMARY_EULER[a.dataset]} Euler error, radians; columns: ms)\n")
+        print(table(rows, ms))
+    print(f"\n**Averages** ({where})\n")
+    print(table(averages, ms).replace("| action |", "| predictor |").rsplit("| **average**", 1)[0])
+    if a.curve:
+        from pvred_blender.core.modelfile import load_model
+        for path in a.models:
+            meta = load_model(path).meta
+            print(f"\n**Training curve of {os.path.basename(path)}** (validation average at each check)\n")
+            print("| iteration | minutes | " + " | ".join(str(m) for m in protocol.REPORT_MS) + " |\n|---|---|" + "---|" * 6)
+            for e in meta["training"].get("curve", []):
+                print(f"| {e['iteration']} | {e['seconds'] / 60:.1f} | " + " | ".join(f"{v:.3f}" for v in e["average"]) + " |")
+    return 0
+
+
+if __name__ == "__main__":
+    from .cli import main_entry
+    main_entry(main)
