@@ -100,7 +100,7 @@ def main(argv=None):
         print(table_text(f"{label} on {where}, {n_win} windows per action, {name} error (radians)", results[conv], ms))
         print()
     if skipped:
-        print("skipped (data missing): " + ", ".join(skipped))
+        print("skipped (data missing, or too short for the horizon): " + ", ".join(skipped))
     primary = results[conventions[0]]
     frames = [int(round(m / 40.0)) - 1 for m in ms]
     actions = {act: [float(c[f]) for f in frames] for act, c in primary.items()}

@@ -65,6 +65,8 @@ def cmu_windows(data_dir, split, action, n_windows=80, n_predicted=PREDICTED):
     seq = data.load_clip_cached(files[0], 117)[::2]
     total = OBSERVED + n_predicted
     if len(seq) < total:
+        if n_predicted > PREDICTED:
+            return None  # long horizons: an action whose file is too short is skipped
         raise PVREDError(f"{files[0]}: {len(seq)} frames at 25 fps, fewer than the {total} a window needs")
     rng = np.random.RandomState(SEED)
     obs, tgt, starts = [], [], []
