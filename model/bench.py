@@ -56,10 +56,18 @@ def bench_inference(hidden, repeats, tmp):
     return rows
 
 
-def bench_training(hidden, iterations):
+class IndexedEncoder(PVRED):
+    """The first version's encoder loop (projected[:, t]), for the before/after comparison."""
+
+    @staticmethod
+    def _encoder_steps(projected):
+        return [projected[:, t] for t in range(projected.shape[1])]
+
+
+def bench_training(hidden, iterations, cls=PVRED):
     torch.manual_seed(0)
     D = len(skeletons.H36M.pose_columns)
-    net = PVRED(D, hidden).train()
+    net = cls(D, hidden).train()
     opt = torch.optim.Adam(net.parameters(), lr=1e-4)
     batch = torch.randn(128, 75, D) * 0.3
 
@@ -79,6 +87,7 @@ def main(argv=None):
     p.add_argument("--repeats", type=int, default=20)
     p.add_argument("--train-iterations", type=int, default=5)
     p.add_argument("--threads", type=int, default=0, help="torch threads (0 = default)")
+    p.add_argument("--before", action="store_true", help="also time the first version's encoder loop")
     a = p.parse_args(argv)
     if a.threads:
         torch.set_num_threads(a.threads)
@@ -92,7 +101,11 @@ def main(argv=None):
     print(f"{'hidden':>6} {'it/s':>7} {'s/it':>7}")
     for h in a.hidden:
         ips, sec = bench_training(h, a.train_iterations)
-        print(f"{h:>6} {ips:7.2f} {sec:7.2f}")
+        line = f"{h:>6} {ips:7.2f} {sec:7.2f}"
+        if a.before:
+            ips0, sec0 = bench_training(h, a.train_iterations, IndexedEncoder)
+            line += f"   before (indexed encoder loop): {ips0:.2f} it/s, {sec0:.2f} s/it, speed-up {sec0 / sec:.2f}x"
+        print(line)
     return 0
 
 
