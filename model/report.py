@@ -44,6 +44,8 @@ def main(argv=None):
     p.add_argument("--predicted", type=int, default=protocol.PREDICTED)
     p.add_argument("--curve", action="store_true", help="also print each model's training curve")
     p.add_argument("--no-baselines", action="store_true")
+    p.add_argument("--curve-png", help="PNG of each model's validation average against training minutes")
+    p.add_argument("--only-curves", action="store_true", help="skip the evaluation, print/plot the stored curves")
     p.add_argument("models", nargs="*")
     a = p.parse_args(argv)
     ms = [m for m in protocol.REPORT_MS if m <= 40 * a.predicted] + ([40 * a.predicted] if a.predicted > protocol.PREDICTED else [])
@@ -57,13 +59,14 @@ def main(argv=None):
     if a.windows:
         where = where.replace("8 SRNN" if a.dataset == "h36m" else "80", str(a.windows))
     averages = {}
-    for name, pred in predictors.items():
+    for name, pred in ({} if a.only_curves else predictors).items():
         rows = evaluate(a.dataset, a.data_dir, pred, a.windows, a.predicted)
         averages[name] = np.mean(list(rows.values()), axis=0).tolist()
         print(f"\n**{name}** ({where}, {PRIMARY_EULER[a.dataset]} Euler error, radians; columns: ms)\n")
         print(table(rows, ms))
-    print(f"\n**Averages** ({where})\n")
-    print(table(averages, ms).replace("| action |", "| predictor |").rsplit("| **average**", 1)[0])
+    if averages:
+        print(f"\n**Averages** ({where})\n")
+        print(table(averages, ms).replace("| action |", "| predictor |").rsplit("| **average**", 1)[0])
     if a.curve:
         from pvred_blender.core.modelfile import load_model
         for path in a.models:
@@ -72,7 +75,34 @@ def main(argv=None):
             print("| iteration | minutes | " + " | ".join(str(m) for m in protocol.REPORT_MS) + " |\n|---|---|" + "---|" * 6)
             for e in meta["training"].get("curve", []):
                 print(f"| {e['iteration']} | {e['seconds'] / 60:.1f} | " + " | ".join(f"{v:.3f}" for v in e["average"]) + " |")
+    if a.curve_png:
+        curve_png(a.models, a.curve_png)
     return 0
+
+
+def curve_png(paths, out):
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    from pvred_blender.core.modelfile import load_model
+    fig, axes = plt.subplots(1, 2, figsize=(10, 4))
+    for path in paths:
+        curve = load_model(path).meta["training"].get("curve", [])
+        if not curve:
+            continue
+        minutes = [e["seconds"] / 60 for e in curve]
+        for ax, k, ms in ((axes[0], 0, 80), (axes[1], 5, 1000)):
+            ax.plot(minutes, [e["average"][k] for e in curve], marker="o", ms=3, label=os.path.basename(path))
+            ax.set_title(f"validation average at {ms} ms")
+            ax.set_xlabel("training wall-clock (minutes, 2 CPU cores shared)")
+            ax.set_ylabel("Euler error (radians)")
+            ax.grid(alpha=0.3)
+    axes[0].legend(fontsize=7)
+    fig.tight_layout()
+    tmp = out + ".tmp.png"
+    fig.savefig(tmp, dpi=100)
+    plt.close(fig)
+    os.replace(tmp, out)
 
 
 if __name__ == "__main__":
