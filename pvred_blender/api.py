@@ -74,7 +74,8 @@ def _check_object(obj, need_action=True):
 
 
 def _read_window(obj, bmap, times):
-    """Dataset-layout frames (T, columns) and the root's absolute state at scene-frame times."""
+    """At scene-frame times: joint exp maps (T, J, 3) with joint 0 the absolute orientation, the
+    bones' own quaternions (T, J, 4), root positions and orientations, and the channel reader."""
     skel = bmap.skeleton
     reader = anim.ChannelReader(obj)
     q = np.tile([1.0, 0.0, 0.0, 0.0], (len(times), skel.n_joints, 1))
@@ -85,7 +86,7 @@ def _read_window(obj, bmap, times):
     loc = anim.sample_location(reader, root_pb, times)
     pos = bonespace.root_position_from_location(loc, bmap.rest_quats[0], bmap.root_rest_head, skel.units_to_meters)
     G = rotations.expmap_to_rotmat(e[:, 0])
-    return e, pos, G, reader
+    return e, q, pos, G, reader
 
 
 def read_clip(obj, model, frame_start, frame_end):
@@ -99,19 +100,19 @@ def read_clip(obj, model, frame_start, frame_end):
 
 
 def _clip_from_times(obj, bmap, times, step):
-    """(dataset clip, joint exp maps, root positions, root orientations) at scene-frame times."""
+    """_read_window's arrays with the dataset clip (T, columns) in front."""
     skel = bmap.skeleton
-    e, pos, G, reader = _read_window(obj, bmap, times)
+    e, q, pos, G, reader = _read_window(obj, bmap, times)
     initial = None
     if skel.root_rotation == "increment":
         first = reader.keyed_range(obj.pose.bones[bmap.bone_names[0]], [("location", 3), anim.rotation_property(obj.pose.bones[bmap.bone_names[0]])])
         if first is not None and times[0] - step >= first[0] - 1e-6:
-            _, p0, G0, _ = _read_window(obj, bmap, np.array([times[0] - step]))
+            _, _, p0, G0, _ = _read_window(obj, bmap, np.array([times[0] - step]))
             initial = (p0[0], G0[0])
     clip = np.zeros((len(times), skel.n_columns))
     clip[:, 3:] = e.reshape(len(times), -1)
     clip[:, :6] = rootmotion.relative_root(pos, G, skel, initial)
-    return clip, e, pos, G
+    return clip, e, q, pos, G
 
 
 def keyframe_clip(obj, clip, model, start_frame=1):
@@ -185,7 +186,7 @@ def extend_motion(obj, frames, model="h36m", observed=None, start="end", key_eve
     report(0.05)
     t0 = time.perf_counter()
     times = timing.window_times(end, n_obs, step)
-    clip, obs_e, obs_pos, obs_G = _clip_from_times(obj, bmap, times, step)
+    clip, obs_e, obs_q, obs_pos, obs_G = _clip_from_times(obj, bmap, times, step)
     report(0.2)
     t1 = time.perf_counter()
     n_model = int(math.ceil(frames / step)) + 1
@@ -208,7 +209,6 @@ def extend_motion(obj, frames, model="h36m", observed=None, start="end", key_eve
     dst_t = np.arange(first_new, first_new + frames, int(key_every), dtype=np.float64)
     q_new = timing.resample_quaternions(src_t, all_q, dst_t)
     pos_new = timing.resample_linear(src_t, all_pos, dst_t)
-    e_new = bonespace.basis_to_dataset(q_new, bmap.rest_quats)
     # everything is computed: now change the file
     reader = anim.ChannelReader(obj)
     converted = []
@@ -216,11 +216,9 @@ def extend_motion(obj, frames, model="h36m", observed=None, start="end", key_eve
         pb = obj.pose.bones[bmap.bone_names[j]]
         if anim.convert_to_quaternion(obj, reader, pb):
             converted.append(pb.name)
-    # keep the new keys in the hemisphere of the last existing key of each bone
-    last_q = bonespace.dataset_to_basis(obs_e[-1:], bmap.rest_quats)[0]
-    q_keys = bonespace.dataset_to_basis(e_new, bmap.rest_quats)
-    flip = np.sum(q_keys[:1] * last_q[None], axis=-1) < 0
-    q_keys = rotations.quat_continuity(np.concatenate([np.where(flip[..., None], -q_keys[:1], q_keys[:1]), q_keys[1:]]), axis=0)
+    # the new keys continue in the hemisphere of each bone's own last observed quaternion
+    flip = np.sum(q_new[0] * obs_q[-1], axis=-1) < 0
+    q_keys = np.where(flip[None, :, None], -q_new, q_new)
     _write_quaternions(obj, bmap, dst_t, q_keys, pos_new, replace_after=end if start == "current" else None)
     report(1.0)
     t3 = time.perf_counter()
