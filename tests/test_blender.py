@@ -132,3 +132,14 @@ def test_main_job_scene_and_batch_mode(build, tmp_path):
     r = subprocess.run(_python_expr_cmd(build, str(blend), check), env=env, capture_output=True, text=True, timeout=300)
     # 90 keyed frames, 25 from the sample scene, 10 from the batch call
     assert "LAST 125.0" in r.stdout, r.stdout[-2000:] + r.stderr[-2000:]
+
+
+def test_undo_restores_the_scene_in_one_step(blender_inputs, tmp_path):
+    """Blender 3.4 with a window (Xvfb): the only build here that has an undo stack."""
+    out = tmp_path / "undo.json"
+    cmd = ["xvfb-run", "-a", "blender", "--factory-startup", "--python",
+           os.path.join(ROOT, "tests", "blender", "undo_check.py"), "--", blender_inputs["PVRED_TEST_CMU_MODEL"], str(out)]
+    r = subprocess.run(cmd, env=blender_env(str(tmp_path)), capture_output=True, text=True, timeout=300, cwd=str(tmp_path))
+    assert out.is_file(), r.stdout[-2000:] + r.stderr[-2000:]
+    res = json.loads(out.read_text())
+    assert res == {"finished": True, "changed": True, "restored": True}, res

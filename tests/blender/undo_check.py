@@ -1,0 +1,55 @@
+"""Undo in a real Blender window (3.4 under Xvfb): one Extend Motion is one undo step.
+
+xvfb-run -a blender --factory-startup --python undo_check.py -- MODEL OUT.json
+Background Blender has no undo stack, so this runs with a window; the work is done from a timer
+once the window exists. The operator is called with undo=True, as a click in the UI does.
+"""
+import json
+import os
+import sys
+import traceback
+
+ROOT = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
+sys.path.insert(0, ROOT)
+
+import bpy  # noqa: E402
+
+ARGS = sys.argv[sys.argv.index("--") + 1:]
+
+
+def run():
+    model, out = ARGS
+    result = {}
+    try:
+        import numpy as np
+
+        import pvred_blender
+        from pvred_blender import anim, api
+        from pvred_blender.core import clips
+        pvred_blender.register()
+        bpy.context.scene.render.fps = 25
+        obj = api.create_armature(model, name="Rig")
+        sample = os.path.join(ROOT, "pvred_blender", "samples", "cmu_walking_5.txt.gz")
+        api.keyframe_clip(obj, clips.read_clip(sample, 117)[::2][:60], model)
+        bpy.context.view_layer.objects.active = obj
+        bpy.ops.ed.undo_push(message="keyed")
+        before = anim.snapshot(obj)
+        win = bpy.context.window_manager.windows[0]
+        with bpy.context.temp_override(window=win):
+            r = bpy.ops.pvred.extend_motion("EXEC_DEFAULT", True, model="FILE", model_path=model, frames=10)
+        after = anim.snapshot(bpy.data.objects["Rig"])
+        result["finished"] = r == {"FINISHED"}
+        result["changed"] = any(len(after[k]) != len(before[k]) for k in before)
+        with bpy.context.temp_override(window=win):
+            bpy.ops.ed.undo()
+        undone = anim.snapshot(bpy.data.objects["Rig"])
+        result["restored"] = undone.keys() == before.keys() and all(np.array_equal(undone[k], before[k]) for k in before)
+    except Exception:
+        result["error"] = traceback.format_exc()
+    with open(out, "w") as f:
+        json.dump(result, f)
+    sys.stdout.flush()
+    os._exit(0)
+
+
+bpy.app.timers.register(run, first_interval=0.5)
