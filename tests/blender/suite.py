@@ -151,7 +151,9 @@ def check_read_clip_after_keyframe_clip():
 def check_extend_motion_keys_prediction():
     obj, last = cmu_rig(80)
     clip = cmu_clip()[:80]
-    s = api.extend_motion(obj, 25, CMU_MODEL)
+    seen = []
+    s = api.extend_motion(obj, 25, CMU_MODEL, progress=seen.append)
+    assert seen == sorted(seen) and seen[0] > 0 and seen[-1] == 1.0 and len(seen) >= 4, seen
     assert s["report"].startswith("Extended 38 bones by 25 frames (1.0 s) with PVRED"), s["report"]
     assert s["first_frame"] == math.floor(last) + 1 and s["keyed_frames"] == 25
     # at 25 fps the new keys are the engine's prediction from the last 50 frames, exactly
