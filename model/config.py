@@ -16,6 +16,7 @@ class TrainConfig:
     observed: int = 50
     predicted: int = 25
     dropout: float = 0.2
+    clip_grad: float = None          # clip the global gradient norm (after backward, unlike the official code)
     velocity: bool = True            # VEL
     position: bool = True            # POS
     qt: bool = True                  # QT: loss in quaternion space (Eq. 13)

@@ -161,6 +161,8 @@ def main(argv=None):
         loss = loss_fn(pred, batch[:, cfg.observed:])
         optimizer.zero_grad(set_to_none=True)
         loss.backward()
+        if cfg.clip_grad:
+            torch.nn.utils.clip_grad_norm_(net.parameters(), cfg.clip_grad)
         optimizer.step()
         lv = loss.item()
         loss_avg = lv if loss_avg is None else 0.98 * loss_avg + 0.02 * lv

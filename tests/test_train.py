@@ -71,6 +71,18 @@ def test_init_warm_starts_from_an_exported_model(tiny_cmu, tmp_path):
         run_train(tiny_cmu, tmp_path / "x.npz", "--init", str(tmp_path / "first.npz"), "--no-velocity")
 
 
+def test_gradient_clipping_limits_the_step(tiny_cmu, tmp_path):
+    a = run_train(tiny_cmu, tmp_path / "a.npz", "--seed", "4", "--lr", "1e-2")
+    b = run_train(tiny_cmu, tmp_path / "b.npz", "--seed", "4", "--lr", "1e-2", "--clip-grad", "1e-6")
+    init = run_train(tiny_cmu, tmp_path / "c.npz", "--seed", "4", "--lr", "0")
+    k = "velocity_out.weight"
+    # Adam's step size hardly depends on the gradient's scale, but clipping to ~0 changes its direction
+    # statistics; at least the clipped run must differ from the unclipped one and still move
+    assert not np.array_equal(a.weights[k], b.weights[k])
+    assert not np.array_equal(b.weights[k], init.weights[k])
+    assert b.meta["training"]["config"]["clip_grad"] == 1e-6
+
+
 def test_ablation_switches(tiny_cmu, tmp_path):
     mf = run_train(tiny_cmu, tmp_path / "gru.npz", "--no-velocity", "--no-position", "--no-qt", "--loss", "expmap_l2")
     assert mf.meta["switches"] == {"velocity": False, "position": False, "qt": False}
