@@ -15,6 +15,8 @@ class TrainConfig:
     iterations: int = 100000
     observed: int = 50
     predicted: int = 25
+    predicted_long: int = None       # if set: every `long_every`-th batch predicts this many frames
+    long_every: int = 2              # (mixed horizons keep 1 s accuracy while 4 s rollouts stay stable)
     dropout: float = 0.2
     clip_grad: float = None          # clip the global gradient norm (after backward, unlike the official code)
     velocity: bool = True            # VEL

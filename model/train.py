@@ -83,7 +83,8 @@ def main(argv=None):
     sequences, skel = load_training_data(cfg)
     cols = skel.pose_columns
     mask = data.active_columns(sequences, cols)
-    sampler = data.WindowSampler(sequences, cfg.observed + cfg.predicted, cols, rng)
+    longest = max(cfg.predicted, cfg.predicted_long or 0)
+    sampler = data.WindowSampler(sequences, cfg.observed + longest, cols, rng)
     net = PVRED(len(cols), cfg.hidden_size, cfg.velocity, cfg.position, cfg.dropout, cfg.observed, mask)
     init_info = None
     if cfg.init:
@@ -156,9 +157,10 @@ def main(argv=None):
     for it in bar:
         for g in optimizer.param_groups:
             g["lr"] = learning_rate(cfg, it)
+        n_pred = cfg.predicted_long if cfg.predicted_long and it % cfg.long_every == cfg.long_every - 1 else cfg.predicted
         batch = torch.from_numpy(sampler.sample(cfg.batch_size)).to(device)
-        pred = model(batch[:, :cfg.observed], cfg.predicted)
-        loss = loss_fn(pred, batch[:, cfg.observed:])
+        pred = model(batch[:, :cfg.observed], n_pred)
+        loss = loss_fn(pred, batch[:, cfg.observed:cfg.observed + n_pred])
         optimizer.zero_grad(set_to_none=True)
         loss.backward()
         if cfg.clip_grad:

@@ -106,3 +106,9 @@ def test_train_bad_input(tmp_path):
     from pvred_blender.core.errors import PVREDError
     with pytest.raises(PVREDError, match="no CMU data folder"):
         train.main(["--dataset", "cmu", "--data-dir", str(tmp_path), "--out", str(tmp_path / "m.npz")])
+
+
+def test_mixed_horizons(tiny_cmu, tmp_path):
+    mf = run_train(tiny_cmu, tmp_path / "mix.npz", "--predicted-long", "40", "--long-every", "2", "--clip-grad", "1.0")
+    assert mf.meta["training"]["config"]["predicted_long"] == 40
+    assert mf.meta["predicted_length"] == 25  # validation and the recorded training length stay 25
