@@ -87,10 +87,12 @@ def curve_png(paths, out):
     from pvred_blender.core.modelfile import load_model
     fig, axes = plt.subplots(1, 2, figsize=(10, 4))
     for path in paths:
-        curve = load_model(path).meta["training"].get("curve", [])
+        training = load_model(path).meta["training"]
+        curve = training.get("curve", [])
         if not curve:
             continue
-        minutes = [e["seconds"] / 60 for e in curve]
+        start = (training.get("init") or {}).get("seconds", 0.0)  # a warm start continues the clock
+        minutes = [(start + e["seconds"]) / 60 for e in curve]
         for ax, k, ms in ((axes[0], 0, 80), (axes[1], 5, 1000)):
             ax.plot(minutes, [e["average"][k] for e in curve], marker="o", ms=3, label=os.path.basename(path))
             ax.set_title(f"validation average at {ms} ms")

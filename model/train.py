@@ -181,6 +181,7 @@ def main(argv=None):
             break
     bar.close()
     if world > 1:
+        torch.distributed.barrier()  # rank 0 may still be validating; tearing down early aborts gloo
         torch.distributed.destroy_process_group()
     return 0
 
