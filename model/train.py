@@ -172,6 +172,10 @@ def main(argv=None):
         done = it + 1
         seconds = time.time() - t0
         out_of_time = cfg.max_minutes is not None and seconds - elapsed_before >= 60 * cfg.max_minutes
+        if world > 1 and cfg.max_minutes is not None:  # every rank must stop at the same iteration
+            flag = torch.tensor([float(out_of_time)], device=device)
+            torch.distributed.all_reduce(flag, op=torch.distributed.ReduceOp.MAX)
+            out_of_time = bool(flag.item())
         if rank == 0 and (done % cfg.val_every == 0 or done == cfg.iterations or out_of_time):
             validate_and_export(done, seconds, loss_avg)
         if done % cfg.checkpoint_every == 0 or done == cfg.iterations or out_of_time:
