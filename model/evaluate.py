@@ -9,7 +9,6 @@ extension's numpy engine, exactly as shipped.
 import argparse
 import json
 import os
-import sys
 
 import numpy as np
 
@@ -165,10 +164,8 @@ def plot(a, predictor, label, curves, wins, convention, path):
     ax.grid(alpha=0.3)
     ax.legend()
     fig.tight_layout()
-    tmp = path + ".tmp.png"
-    fig.savefig(tmp, dpi=110)
-    plt.close(fig)
-    os.replace(tmp, path)
+    from .plots import save_png
+    save_png(fig, path, dpi=110)
 
 
 if __name__ == "__main__":

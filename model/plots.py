@@ -25,6 +25,15 @@ def _root_x_axis(root_expmap):
     return np.array([1.0, 0.0, 0.0]) @ rotations.expmap_to_rotmat(root_expmap)
 
 
+def save_png(fig, path, dpi=100):
+    """Write a matplotlib figure atomically (no partial file if anything fails) and close it."""
+    import matplotlib.pyplot as plt
+    tmp = path + ".tmp.png"
+    fig.savefig(tmp, dpi=dpi)
+    plt.close(fig)
+    os.replace(tmp, path)
+
+
 def filmstrip(path, skel, rows, every=5, title=None, first_predicted=None):
     """rows: [(label, clip (T, columns), colour)], drawn one row each, a pose every `every` frames.
     With first_predicted, frames before it are drawn in grey in every row but the first and the
@@ -63,7 +72,4 @@ def filmstrip(path, skel, rows, every=5, title=None, first_predicted=None):
     if title:
         fig.suptitle(title, fontsize=9)
     fig.tight_layout()
-    tmp = path + ".tmp.png"
-    fig.savefig(tmp, dpi=90)
-    plt.close(fig)
-    os.replace(tmp, path)
+    save_png(fig, path, dpi=90)

@@ -101,10 +101,8 @@ def curve_png(paths, out):
             ax.grid(alpha=0.3)
     axes[0].legend(fontsize=7)
     fig.tight_layout()
-    tmp = out + ".tmp.png"
-    fig.savefig(tmp, dpi=100)
-    plt.close(fig)
-    os.replace(tmp, out)
+    from .plots import save_png
+    save_png(fig, out)
 
 
 if __name__ == "__main__":

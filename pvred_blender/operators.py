@@ -19,6 +19,18 @@ START_ITEMS = (
 SETTINGS = ("model", "model_path", "frames", "observed", "start", "key_every")
 
 
+def settings_properties():
+    """The Extend Motion settings, shared by the operator and the sidebar's property group."""
+    return {
+        "model": EnumProperty(name="Model", items=MODEL_ITEMS, default="h36m"),
+        "model_path": StringProperty(name="Model File", subtype="FILE_PATH"),
+        "frames": IntProperty(name="Frames", description="Scene frames to predict", default=25, min=1, soft_max=500),
+        "observed": IntProperty(name="Observed", description="Model frames (25 fps) of context", default=50, min=2, soft_max=200),
+        "start": EnumProperty(name="Start", items=START_ITEMS, default="end"),
+        "key_every": IntProperty(name="Key Every", description="Key every Nth frame", default=1, min=1, soft_max=10),
+    }
+
+
 def _model_arg(model, path):
     return path if model == "FILE" else model
 
@@ -28,13 +40,7 @@ class PVRED_OT_extend_motion(bpy.types.Operator):
     bl_idname = "pvred.extend_motion"
     bl_label = "Extend Motion"
     bl_options = {"REGISTER", "UNDO"}
-
-    model: EnumProperty(name="Model", items=MODEL_ITEMS, default="h36m")
-    model_path: StringProperty(name="Model File", subtype="FILE_PATH")
-    frames: IntProperty(name="Frames", description="Scene frames to predict", default=25, min=1, soft_max=500)
-    observed: IntProperty(name="Observed", description="Model frames (25 fps) of context", default=50, min=2, soft_max=200)
-    start: EnumProperty(name="Start", items=START_ITEMS, default="end")
-    key_every: IntProperty(name="Key Every", description="Key every Nth frame", default=1, min=1, soft_max=10)
+    __annotations__ = settings_properties()
 
     # no poll: execute checks the context itself, so a wrong selection gets a clear message
 

@@ -1,17 +1,12 @@
 """Sidebar panel (Dope Sheet and Graph Editor > Sidebar > PVRED), settings and menu entries."""
 import bpy
-from bpy.props import EnumProperty, IntProperty, PointerProperty, StringProperty
+from bpy.props import PointerProperty
 
-from .operators import MODEL_ITEMS, SETTINGS, START_ITEMS, PVRED_OT_create_armature, PVRED_OT_extend_motion
+from .operators import SETTINGS, PVRED_OT_create_armature, PVRED_OT_extend_motion, settings_properties
 
 
 class PVREDSettings(bpy.types.PropertyGroup):
-    model: EnumProperty(name="Model", items=MODEL_ITEMS, default="h36m")
-    model_path: StringProperty(name="Model File", subtype="FILE_PATH")
-    frames: IntProperty(name="Frames", description="Scene frames to predict", default=25, min=1, soft_max=500)
-    observed: IntProperty(name="Observed", description="Model frames (25 fps) of context", default=50, min=2, soft_max=200)
-    start: EnumProperty(name="Start", items=START_ITEMS, default="end")
-    key_every: IntProperty(name="Key Every", description="Key every Nth frame", default=1, min=1, soft_max=10)
+    __annotations__ = settings_properties()
 
 
 def _draw_panel(self, context):
