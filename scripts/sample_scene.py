@@ -31,6 +31,7 @@ def main(argv):
     p.add_argument("--model", default="cmu")
     p.add_argument("--frames", type=int, default=25)
     a = p.parse_args(argv)
+    a.out = os.path.abspath(a.out)  # Blender's save operator wants an absolute path
     os.makedirs(a.out, exist_ok=True)
     pvred_blender.register()
     bpy.ops.wm.read_factory_settings(use_empty=True)

@@ -119,8 +119,8 @@ def test_main_job_scene_and_batch_mode(build, tmp_path):
         pytest.fail("the bundled CMU model is missing")
     env = blender_env(str(tmp_path)) | {"PYTHONPATH": ROOT}
     cmd = [c if c != SUITE else os.path.join(ROOT, "scripts", "sample_scene.py") for c in BUILDS[build]]
-    r = subprocess.run(cmd + [str(tmp_path)], env=env, capture_output=True, text=True, timeout=300, cwd=str(tmp_path))
-    blend = tmp_path / "sample_extended.blend"
+    r = subprocess.run(cmd + ["out"], env=env, capture_output=True, text=True, timeout=300, cwd=str(tmp_path))
+    blend = tmp_path / "out" / "sample_extended.blend"  # a relative folder, as scripts/demo.sh passes
     assert blend.is_file(), r.stdout[-2000:] + r.stderr[-2000:]
     expr = ("import bpy, pvred_blender.api as p; s = p.extend_motion(bpy.data.objects['Armature'], 10, model='cmu'); "
             "print('SUMMARY', s['report']); bpy.ops.wm.save_mainfile()")
