@@ -20,16 +20,6 @@ from . import protocol
 PRIMARY_EULER = {"h36m": "srnn", "cmu": "zyx"}
 
 
-def engine_predictor(engine):
-    cols = engine.input_columns
-
-    def predict(observed, n_future):
-        out = np.repeat(observed[:, -1:], n_future, axis=1).astype(np.float64)
-        out[:, :, engine.output_columns] = engine.predict(observed[:, :, cols], n_future)
-        return out
-    return predict
-
-
 def parse_subject(text):
     t = str(text).upper().lstrip("S")
     if not t.isdigit():
@@ -84,7 +74,7 @@ def main(argv=None):
         engine = Engine(a.model)
         if engine.model.skeleton.name != a.dataset:
             raise PVREDError(f"{a.model}: a model of the {engine.model.skeleton.name} skeleton cannot be evaluated on {a.dataset}")
-        predictor, label = engine_predictor(engine), os.path.basename(a.model)
+        predictor, label = engine.predict_clip, os.path.basename(a.model)
     else:
         predictor, label = (lambda o, n: protocol.baseline_predict(a.baseline, o, n)), a.baseline
     conventions = ["zyx", "srnn"] if a.dataset == "cmu" else ["srnn"]

@@ -10,7 +10,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from pvred_blender.core import rotations
+from pvred_blender.core import rotations, skeletons
 from pvred_blender.core.errors import PVREDError
 
 from . import data
@@ -38,7 +38,7 @@ def h36m_windows(data_dir, subject, action, n_windows=8, n_predicted=PREDICTED):
         path = data.h36m_file(data_dir, subject, action, subact)
         if path is None:
             return None
-        raw = data.load_clip_cached(path, 99)
+        raw = data.load_clip_cached(path, skeletons.H36M.n_columns)
         seqs[subact] = raw[::2]
     rng = np.random.RandomState(SEED)
     obs, tgt, starts = [], [], []
@@ -62,7 +62,7 @@ def cmu_windows(data_dir, split, action, n_windows=80, n_predicted=PREDICTED):
     files = data.cmu_split_files(data_dir, split, action)
     if not files:
         return None
-    seq = data.load_clip_cached(files[0], 117)[::2]
+    seq = data.load_clip_cached(files[0], skeletons.CMU.n_columns)[::2]
     total = OBSERVED + n_predicted
     if len(seq) < total:
         if n_predicted > PREDICTED:
@@ -133,18 +133,22 @@ BASELINES = ("zero_velocity", "moving_average_2")
 
 def collect_windows(dataset, data_dir, subject=None, split=None, n_windows=None, n_predicted=PREDICTED, actions=None):
     """{action: ActionWindows} and the list of skipped actions for one evaluation set."""
-    out, skipped = {}, []
     if dataset == "h36m":
         subject = data.H36M_TEST_SUBJECT if subject is None else subject
-        for action in actions or data.H36M_ACTIONS:
-            w = h36m_windows(data_dir, subject, action, n_windows or 8, n_predicted)
-            (skipped.append(action) if w is None else out.__setitem__(action, w))
+        make = lambda action: h36m_windows(data_dir, subject, action, n_windows or 8, n_predicted)  # noqa: E731
+        actions = actions or data.H36M_ACTIONS
     elif dataset == "cmu":
-        for action in actions or data.CMU_ACTIONS:
-            w = cmu_windows(data_dir, split or "test", action, n_windows or 80, n_predicted)
-            (skipped.append(action) if w is None else out.__setitem__(action, w))
+        make = lambda action: cmu_windows(data_dir, split or "test", action, n_windows or 80, n_predicted)  # noqa: E731
+        actions = actions or data.CMU_ACTIONS
     else:
         raise PVREDError(f"unknown dataset {dataset!r} ({', '.join(data.DATASETS)})")
+    out, skipped = {}, []
+    for action in actions:
+        w = make(action)
+        if w is None:
+            skipped.append(action)
+        else:
+            out[action] = w
     return out, skipped
 
 

@@ -12,7 +12,7 @@ import numpy as np
 from pvred_blender.core.engine import Engine
 
 from . import protocol
-from .evaluate import PRIMARY_EULER, engine_predictor, run
+from .evaluate import PRIMARY_EULER, run
 
 PAPER = {  # paper Tables I-IV and VI-VII, "Ours" rows, on S5 / CMU test (not the data below)
     "h36m": {"walking": [0.20, 0.35, 0.54, 0.59, 0.65, 0.66], "eating": [0.18, 0.32, 0.54, 0.66, 0.76, 1.14],
@@ -51,7 +51,7 @@ def main(argv=None):
     ms = [m for m in protocol.REPORT_MS if m <= 40 * a.predicted] + ([40 * a.predicted] if a.predicted > protocol.PREDICTED else [])
     predictors = {}
     for path in a.models:
-        predictors[os.path.basename(path)] = engine_predictor(Engine(path))
+        predictors[os.path.basename(path)] = Engine(path).predict_clip
     if not a.no_baselines:
         for b in protocol.BASELINES:
             predictors[b] = (lambda name: lambda o, n: protocol.baseline_predict(name, o, n))(b)

@@ -96,11 +96,14 @@ def write_keys(obj, pose_bone, prop, frames, values, replace_after=None, replace
         if fc is None:
             fc = curves[(path, i)] = compat.new_fcurve(obj, path, i, pose_bone.name)
         kp = fc.keyframe_points
-        if replace_after is not None or replace_range is not None:
-            lo, hi = (replace_after, math.inf) if replace_range is None else replace_range
-            doomed = [k for k in range(len(kp)) if (kp[k].co[0] > lo + 1e-6 if replace_range is None else lo - 1e-6 <= kp[k].co[0] <= hi + 1e-6)]
-            for k in reversed(doomed):
-                kp.remove(kp[k], fast=True)
+        if (replace_after is not None or replace_range is not None) and len(kp):
+            old = np.empty(2 * len(kp), dtype=np.float32)
+            kp.foreach_get("co", old)
+            t = old[0::2]
+            doomed = t > replace_after + 1e-6 if replace_range is None else \
+                (t >= replace_range[0] - 1e-6) & (t <= replace_range[1] + 1e-6)
+            for k in np.flatnonzero(doomed)[::-1]:  # the API removes one key at a time
+                kp.remove(kp[int(k)], fast=True)
         n_old = len(kp)
         kp.add(len(frames))
         co = np.empty(2 * (n_old + len(frames)), dtype=np.float32)

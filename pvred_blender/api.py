@@ -13,7 +13,7 @@ import time
 import bpy
 import numpy as np
 
-from . import anim, rig
+from . import anim, compat, rig
 from .core import bonespace, rootmotion, rotations, timing
 from .core.engine import Engine
 from .core.errors import PVREDError
@@ -69,8 +69,9 @@ def _check_object(obj, need_action=True):
         ad = obj.animation_data
         if ad is None or ad.action is None:
             raise PVREDError(f"{obj.name} has no action to extend")
-        if ad.action.library is not None:
-            raise PVREDError(f"action {ad.action.name} is linked from {ad.action.library.filepath}: make it local first")
+        if not compat.is_editable(ad.action):
+            where = ad.action.library.filepath if ad.action.library is not None else "a missing library"
+            raise PVREDError(f"action {ad.action.name} is linked from {where}: make it local first")
 
 
 def _read_window(obj, bmap, times):
@@ -138,7 +139,6 @@ def keyframe_clip(obj, clip, model, start_frame=1):
 
 
 def _write_pose(obj, bmap, frames, e, pos, replace_after=None, replace_range=None):
-    from . import compat
     compat.ensure_action(obj, f"{obj.name}Action")
     q = rotations.quat_continuity(bonespace.dataset_to_basis(e, bmap.rest_quats), axis=0)
     for j in bmap.mapped:

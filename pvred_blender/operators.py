@@ -16,9 +16,6 @@ START_ITEMS = (
 )
 
 
-SETTINGS = ("model", "model_path", "frames", "observed", "start", "key_every")
-
-
 def settings_properties():
     """The Extend Motion settings, shared by the operator and the sidebar's property group."""
     return {
@@ -29,6 +26,9 @@ def settings_properties():
         "start": EnumProperty(name="Start", items=START_ITEMS, default="end"),
         "key_every": IntProperty(name="Key Every", description="Key every Nth frame", default=1, min=1, soft_max=10),
     }
+
+
+SETTINGS = tuple(settings_properties())
 
 
 def _model_arg(model, path):

@@ -26,20 +26,15 @@ def _draw_panel(self, context):
     op.model, op.model_path = s.model, s.model_path
 
 
-class PVRED_PT_dopesheet(bpy.types.Panel):
-    bl_label = "PVRED"
-    bl_space_type = "DOPESHEET_EDITOR"
-    bl_region_type = "UI"
-    bl_category = "PVRED"
-    draw = _draw_panel
+def _panel(space, class_name):
+    """The same PVRED sidebar panel for one editor type."""
+    return type(class_name, (bpy.types.Panel,), {
+        "bl_label": "PVRED", "bl_space_type": space, "bl_region_type": "UI", "bl_category": "PVRED",
+        "draw": _draw_panel})
 
 
-class PVRED_PT_graph(bpy.types.Panel):
-    bl_label = "PVRED"
-    bl_space_type = "GRAPH_EDITOR"
-    bl_region_type = "UI"
-    bl_category = "PVRED"
-    draw = _draw_panel
+PVRED_PT_dopesheet = _panel("DOPESHEET_EDITOR", "PVRED_PT_dopesheet")
+PVRED_PT_graph = _panel("GRAPH_EDITOR", "PVRED_PT_graph")
 
 
 def menu_entry(self, context):

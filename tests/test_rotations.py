@@ -91,7 +91,7 @@ def test_zyx_euler_recovers_composed_angles(rng):
     np.testing.assert_allclose(R.quat_to_euler_zyx(q), ang, atol=1e-9)
 
 
-def test_quat_continuity_and_expmap_continuity(rng):
+def test_quat_continuity(rng):
     e = random_expmaps(rng, 1)[0]
     # a smooth rotation through angle pi about one axis: the principal exp map flips there
     axis = e / np.linalg.norm(e)
@@ -101,9 +101,7 @@ def test_quat_continuity_and_expmap_continuity(rng):
     assert np.max(np.linalg.norm(np.diff(principal, axis=0), axis=1)) > 5.0  # the flip
     qc = R.quat_continuity(R.expmap_to_quat(principal))
     assert np.all(np.sum(qc[1:] * qc[:-1], axis=1) > 0)
-    ec = R.expmap_continuity(principal)
-    assert np.max(np.linalg.norm(np.diff(ec, axis=0), axis=1)) < 0.1
-    np.testing.assert_allclose(R.expmap_to_rotmat(ec), R.expmap_to_rotmat(principal), atol=1e-9)
+    np.testing.assert_allclose(R.quat_to_rotmat(qc), R.expmap_to_rotmat(principal), atol=1e-9)
 
 
 def test_torch_qt_matches_numpy(rng):

@@ -107,15 +107,14 @@ class Engine:
         return out[0] if single else out
 
     def predict_clip(self, frames, n_future):
-        """Dataset-layout frames (M, columns) -> the next n_future frames in the same layout.
-
-        Columns the model does not produce (the root position) repeat the last observed frame.
-        """
+        """Dataset-layout frames (M, columns) or (B, M, columns) -> the next n_future frames in
+        the same layout. Columns the model does not produce (the root position) repeat the last
+        observed frame."""
         frames = np.asarray(frames, dtype=np.float64)
         n_cols = self.model.skeleton.n_columns
-        if frames.ndim != 2 or frames.shape[1] != n_cols:
+        if frames.ndim not in (2, 3) or frames.shape[-1] != n_cols:
             raise PVREDError(f"clip has shape {frames.shape}, expected (frames, {n_cols}) for skeleton {self.model.skeleton.name}")
-        pred = self.predict(frames[:, self.input_columns], n_future)
-        out = np.repeat(frames[-1:], n_future, axis=0)
-        out[:, self.output_columns] = pred
+        pred = self.predict(frames[..., self.input_columns], n_future)
+        out = np.repeat(frames[..., -1:, :], n_future, axis=-2)
+        out[..., self.output_columns] = pred
         return out

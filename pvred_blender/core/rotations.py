@@ -14,7 +14,7 @@ import numpy as np
 __all__ = [
     "expmap_to_quat", "quat_to_expmap", "quat_to_rotmat", "rotmat_to_quat",
     "expmap_to_rotmat", "rotmat_to_expmap", "quat_multiply", "quat_conjugate",
-    "quat_continuity", "expmap_continuity", "rotmat_to_euler_srnn", "quat_to_euler_zyx",
+    "quat_continuity", "rotmat_to_euler_srnn", "quat_to_euler_zyx",
     "expmap_to_euler_srnn", "expmap_to_euler_zyx",
 ]
 
@@ -121,21 +121,6 @@ def quat_continuity(q, axis=0):
         signs = np.concatenate([np.ones((1,) + dots.shape[1:]), 1.0 - 2.0 * flips], axis=0)
         q = q * signs[..., None]
     return np.moveaxis(q, 0, axis)
-
-
-def expmap_continuity(e, axis=0):
-    """Remove the e -> ~-e jumps of exponential maps near |e| = pi along a sequence.
-
-    Same rotation each frame, but the representative is chosen continuous: each frame's exp map
-    is the quaternion log of the hemisphere-continuous quaternion, so |e| may exceed pi.
-    """
-    q = quat_continuity(expmap_to_quat(e), axis=axis)
-    w, v = q[..., :1], q[..., 1:]
-    s = np.linalg.norm(v, axis=-1, keepdims=True)
-    angle = 2.0 * np.arctan2(s, w)  # in [0, 2 pi): w < 0 gives angles beyond pi
-    small = s < 1e-8
-    scale = np.where(small, 2.0 / np.where(np.abs(w) < 1e-12, 1.0, w), angle / np.where(small, 1.0, s))
-    return scale * v
 
 
 def rotmat_to_euler_srnn(R):
