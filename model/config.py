@@ -5,8 +5,10 @@ from dataclasses import asdict, dataclass, fields
 
 @dataclass
 class TrainConfig:
-    dataset: str = "h36m"
+    dataset: str = "h36m"            # h36m | cmu | bvh (set by --bvh-dir)
     data_dir: str = "../shared/data"
+    bvh_dir: str = None              # train on your own BVH files (one skeleton); the last file validates
+    bvh_units: float = None          # metres per BVH unit (default: guessed from the skeleton's height)
     out: str = "pvred.npz"
     hidden_size: int = 1024          # paper: 1024 for Human3.6M, 512 for CMU
     batch_size: int = 128
@@ -56,7 +58,10 @@ def parser():
 
 
 def from_args(argv=None):
-    return TrainConfig(**vars(parser().parse_args(argv)))
+    cfg = TrainConfig(**vars(parser().parse_args(argv)))
+    if cfg.bvh_dir:
+        cfg.dataset = "bvh"
+    return cfg
 
 
 def to_dict(cfg):

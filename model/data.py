@@ -22,7 +22,7 @@ H36M_VALIDATION_SUBJECT = 11
 H36M_TEST_SUBJECT = 5
 CMU_ACTIONS = ("basketball", "basketball_signal", "directing_traffic", "jumping", "running",
                "soccer", "walking", "washwindow")
-DATASETS = ("h36m", "cmu")
+DATASETS = ("h36m", "cmu", "bvh")
 
 
 @dataclass
@@ -152,6 +152,34 @@ def load_cmu(data_dir, split, actions=CMU_ACTIONS, phases=(0,)):
     if not out:
         raise PVREDError(f"{data_dir}: no CMU files in split {split!r}")
     return out
+
+
+def bvh_step(fps, target_fps=25.0):
+    """Frames to skip so that a BVH file's rate comes near the models' 25 fps."""
+    return max(1, int(round(fps / target_fps)))
+
+
+def load_bvh(folder, units_to_meters=None):
+    """Your own data: (skeleton, training sequences, validation sequences, fps) from a folder of
+    BVH files sharing one skeleton. The last file (by name) is held out for validation when there
+    are two or more; every phase of the frame-rate reduction is a sequence."""
+    from . import bvh
+    skel, files = bvh.load_bvh_dir(folder, units_to_meters)
+    rates = {round(fps, 3) for _, _, fps in files}
+    if len(rates) != 1:
+        raise PVREDError(f"{folder}: the BVH files have different frame rates ({', '.join(map(str, sorted(rates)))} fps)")
+    fps = files[0][2]
+    step = bvh_step(fps)
+
+    def sequences(chosen):
+        return [Sequence(f"{name}/{phase}", os.path.splitext(name)[0], clips.downsample(clip, step, phase))
+                for name, clip, _ in chosen for phase in range(step)]
+
+    held_out = files[-1:] if len(files) > 1 else []
+    if not held_out:
+        warnings.warn(f"{folder}: one BVH file only, so it is also the validation file", stacklevel=2)
+    train = files[:-1] if held_out else files
+    return skel, sequences(train), sequences(held_out or files)[:1], fps / step
 
 
 class WindowSampler:

@@ -10,7 +10,7 @@ from pvred_blender.core.errors import PVREDError
 from .network import PVRED
 
 
-def export(module, path, skeleton, qt, observed, predicted, training, validation, float16=False, name=None):
+def export(module, path, skeleton, qt, observed, predicted, training, validation, float16=False, name=None, fps=25):
     module = getattr(module, "module", module)  # unwrap DistributedDataParallel
     weights = {k: v.detach().cpu().numpy() for k, v in module.state_dict().items()}
     cols = skeleton.pose_columns.tolist()
@@ -23,7 +23,7 @@ def export(module, path, skeleton, qt, observed, predicted, training, validation
         "dropout": module.dropout.p,
         "input_columns": cols,
         "output_columns": cols,
-        "fps": 25,
+        "fps": float(fps),
         "observed_length": observed,
         "predicted_length": predicted,
         "skeleton": skeleton.to_dict(),

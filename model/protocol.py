@@ -63,11 +63,16 @@ def cmu_windows(data_dir, split, action, n_windows=80, n_predicted=PREDICTED):
     if not files:
         return None
     seq = data.load_clip_cached(files[0], skeletons.CMU.n_columns)[::2]
+    return sequence_windows(action, seq, files[0], n_windows, n_predicted)
+
+
+def sequence_windows(action, seq, label, n_windows=80, n_predicted=PREDICTED):
+    """The PVRED CMU rule on one 25 fps sequence: a fresh RandomState(SEED), idx = randint(0, T - 75)."""
     total = OBSERVED + n_predicted
     if len(seq) < total:
         if n_predicted > PREDICTED:
             return None  # long horizons: an action whose file is too short is skipped
-        raise PVREDError(f"{files[0]}: {len(seq)} frames at 25 fps, fewer than the {total} a window needs")
+        raise PVREDError(f"{label}: {len(seq)} frames at 25 fps, fewer than the {total} a window needs")
     rng = np.random.RandomState(SEED)
     obs, tgt, starts = [], [], []
     for _ in range(n_windows):

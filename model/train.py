@@ -32,18 +32,26 @@ def learning_rate(cfg, iteration):
 
 
 def load_training_data(cfg):
+    """(training sequences, skeleton, fps, held-out sequences of a BVH folder or None)."""
     phases = (0, 1) if cfg.odd_frames else (0,)
+    if cfg.dataset == "bvh":
+        skel, train, held_out, fps = data.load_bvh(cfg.bvh_dir, cfg.bvh_units)
+        return train, skel, fps, held_out
     if cfg.dataset == "h36m":
         subjects = [int(s) for s in str(cfg.train_subjects).split(",") if s.strip()]
         if cfg.val_subject in subjects:
             print(f"warning: validation subject S{cfg.val_subject} is also a training subject", file=sys.stderr)
-        return data.load_h36m(cfg.data_dir, subjects, phases=phases), skeletons.H36M
+        return data.load_h36m(cfg.data_dir, subjects, phases=phases), skeletons.H36M, 25.0, None
     if cfg.dataset == "cmu":
-        return data.load_cmu(cfg.data_dir, "train", phases=phases), skeletons.CMU
+        return data.load_cmu(cfg.data_dir, "train", phases=phases), skeletons.CMU, 25.0, None
     raise PVREDError(f"unknown dataset {cfg.dataset!r} ({', '.join(data.DATASETS)})")
 
 
-def validation_windows(cfg):
+def validation_windows(cfg, held_out=None):
+    if cfg.dataset == "bvh":
+        seq = held_out[0]
+        w = protocol.sequence_windows(seq.action, seq.frames, seq.name, n_windows=cfg.val_windows)
+        return {seq.action: w}, "zyx"
     if cfg.dataset == "h36m":
         return protocol.collect_windows("h36m", cfg.data_dir, subject=cfg.val_subject, n_windows=cfg.val_windows)[0], "srnn"
     return protocol.collect_windows("cmu", cfg.data_dir, split="validation", n_windows=80)[0], "zyx"
@@ -80,7 +88,7 @@ def main(argv=None):
     torch.manual_seed(cfg.seed + rank)
     rng = np.random.default_rng(cfg.seed + rank)
 
-    sequences, skel = load_training_data(cfg)
+    sequences, skel, fps, held_out = load_training_data(cfg)
     cols = skel.pose_columns
     mask = data.active_columns(sequences, cols)
     longest = max(cfg.predicted, cfg.predicted_long or 0)
@@ -117,7 +125,7 @@ def main(argv=None):
     prior_iters = init_info["iterations"] if init_info else 0
     prior_secs = init_info["seconds"] if init_info else 0.0
 
-    val_windows, convention = validation_windows(cfg) if rank == 0 else (None, None)
+    val_windows, convention = validation_windows(cfg, held_out) if rank == 0 else (None, None)
     command = "python -m model.train " + " ".join(sys.argv[1:] if argv is None else argv)
 
     def save_checkpoint(iteration, seconds):
@@ -134,7 +142,7 @@ def main(argv=None):
         entry = {"iteration": iteration, "seconds": round(seconds, 1), "loss": loss_value, "validation": table}
         history.append(entry)
         print(f"\niteration {iteration}, {seconds / 60:.1f} min, loss {loss_value:.4f}, validation"
-              f" ({'S%d' % cfg.val_subject if cfg.dataset == 'h36m' else 'CMU validation files'}, {convention} Euler):\n"
+              f" ({validation_set(cfg, held_out)}, {convention} Euler):\n"
               + format_table(table), file=sys.stderr, flush=True)
         if cfg.log:
             with open(cfg.log, "a") as f:
@@ -144,10 +152,10 @@ def main(argv=None):
                     "iterations_total": prior_iters + iteration, "seconds_total": round(prior_secs + seconds, 1),
                     "init": init_info, "data": describe_data(cfg, sequences),
                     "curve": [{k: e[k] for k in ("iteration", "seconds")} | {"average": e["validation"]["average"]} for e in history]}
-        validation = {"set": f"S{cfg.val_subject}" if cfg.dataset == "h36m" else "CMU validation files (highest-numbered training file per action)",
-                      "euler": convention, "ms": list(protocol.REPORT_MS), "windows": cfg.val_windows if cfg.dataset == "h36m" else 80,
-                      "errors": table}
-        export(net, cfg.out, skel, cfg.qt, cfg.observed, cfg.predicted, training, validation, cfg.float16, name=cfg.dataset)
+        validation = {"set": validation_set(cfg, held_out), "euler": convention, "ms": list(protocol.REPORT_MS),
+                      "windows": 80 if cfg.dataset == "cmu" else cfg.val_windows, "errors": table}
+        export(net, cfg.out, skel, cfg.qt, cfg.observed, cfg.predicted, training, validation, cfg.float16,
+               name=skel.name if cfg.dataset == "bvh" else cfg.dataset, fps=fps)
 
     from tqdm import tqdm
     t0 = time.time() - elapsed_before
@@ -190,7 +198,18 @@ def main(argv=None):
     return 0
 
 
+def validation_set(cfg, held_out=None):
+    if cfg.dataset == "h36m":
+        return f"S{cfg.val_subject}"
+    if cfg.dataset == "bvh":
+        return f"BVH file {held_out[0].name.split('/')[0]}"
+    return "CMU validation files (highest-numbered training file per action)"
+
+
 def describe_data(cfg, sequences):
+    if cfg.dataset == "bvh":
+        return {"description": f"BVH files of {os.path.abspath(cfg.bvh_dir)} except the validation file",
+                "sequences": len(sequences), "frames": int(sum(len(s.frames) for s in sequences))}
     if cfg.dataset == "h36m":
         desc = f"Human3.6M subjects {cfg.train_subjects}"
     else:

@@ -14,7 +14,8 @@ import bpy
 import numpy as np
 
 from . import anim, compat, rig
-from .core import bonespace, rootmotion, rotations, timing
+from .core import fallback, rootmotion, rotations, timing
+from .core import mapping as mapping_core
 from .core.engine import Engine
 from .core.errors import PVREDError
 from .core.modelfile import ModelFile, load_model
@@ -60,6 +61,22 @@ def create_armature(model="h36m", name=None):
     return rig.create_armature(get_model(model), name)
 
 
+def detect_mapping(obj, model="h36m", preset=None):
+    """Store a model joint -> bone list on the armature (the sidebar's list; Extend Motion uses it).
+    preset: None (the best match by bone names) or a preset name. Checked before it is stored."""
+    _check_object(obj, need_action=False)
+    skel = get_model(model).skeleton
+    if preset is None:
+        preset, found = mapping_core.detect(skel, [b.name for b in obj.data.bones])
+    else:
+        found = mapping_core.preset_mapping(skel, preset, [b.name for b in obj.data.bones])
+    target = mapping_core.build(skel, rig.rig_rest(obj), found)
+    rig.store_mapping(obj, skel, found, preset)
+    n = len(target.bone_joint)
+    return {"preset": preset, "mapping": found,
+            "report": f"{obj.name}: preset {preset} maps {n} of the {skel.name} model's {skel.n_joints} joints"}
+
+
 def _check_object(obj, need_action=True):
     if obj is None:
         raise PVREDError("no active object: select an armature")
@@ -74,41 +91,53 @@ def _check_object(obj, need_action=True):
             raise PVREDError(f"action {ad.action.name} is linked from {where}: make it local first")
 
 
-def _read_window(obj, bmap, times):
+def _read_window(obj, target, times):
     """At scene-frame times: joint exp maps (T, J, 3) with joint 0 the absolute orientation, the
-    bones' own quaternions (T, J, 4), root positions and orientations, and the channel reader."""
-    skel = bmap.skeleton
+    chain bones' own quaternions (T, N, 4), root positions and orientations, and the channel reader."""
+    rig_rest = target.rig
     reader = anim.ChannelReader(obj)
-    q = np.tile([1.0, 0.0, 0.0, 0.0], (len(times), skel.n_joints, 1))
-    for j in bmap.mapped:
-        q[:, j] = anim.sample_rotations(reader, obj.pose.bones[bmap.bone_names[j]], times)
-    e = bonespace.basis_to_dataset(q, bmap.rest_quats)  # (T, J, 3); joint 0 = absolute orientation
-    root_pb = obj.pose.bones[bmap.bone_names[0]]
-    loc = anim.sample_location(reader, root_pb, times)
-    pos = bonespace.root_position_from_location(loc, bmap.rest_quats[0], bmap.root_rest_head, skel.units_to_meters)
+    q = np.tile([1.0, 0.0, 0.0, 0.0], (len(times), len(rig_rest.names), 1))
+    for b in target.chain:
+        q[:, b] = anim.sample_rotations(reader, obj.pose.bones[rig_rest.names[b]], times)
+    e = target.to_model(q)
+    loc = anim.sample_location(reader, _root_bone(obj, target), times)
+    pos = target.root_position(loc)
     G = rotations.expmap_to_rotmat(e[:, 0])
     return e, q, pos, G, reader
 
 
-def read_clip(obj, model, frame_start, frame_end):
+def _root_bone(obj, target):
+    return obj.pose.bones[target.rig.names[target.root_bone]]
+
+
+def _sample_bones(reader, obj, target, bones, times):
+    """Pose quaternions (T, N, 4) of the given rig bones from their curves (identity elsewhere)."""
+    q = np.tile([1.0, 0.0, 0.0, 0.0], (len(times), len(target.rig.names), 1))
+    for b in bones:
+        q[:, b] = anim.sample_rotations(reader, obj.pose.bones[target.rig.names[b]], times)
+    return q
+
+
+def read_clip(obj, model, frame_start, frame_end, mapping=None):
     """The action between two scene frames as a dataset clip at the model's fps (frames, columns)."""
     mf = get_model(model)
     _check_object(obj)
-    bmap = rig.bone_map(obj, mf.skeleton)
+    target = rig.retarget_for(obj, mf.skeleton, mapping)
     step = timing.model_step(scene_fps(bpy.context.scene), mf.meta["fps"])
     times = frame_start + step * np.arange(int(math.floor((frame_end - frame_start) / step + 1e-9)) + 1)
-    return _clip_from_times(obj, bmap, times, step)[0]
+    return _clip_from_times(obj, target, times, step)[0]
 
 
-def _clip_from_times(obj, bmap, times, step):
+def _clip_from_times(obj, target, times, step):
     """_read_window's arrays with the dataset clip (T, columns) in front."""
-    skel = bmap.skeleton
-    e, q, pos, G, reader = _read_window(obj, bmap, times)
+    skel = target.skeleton
+    e, q, pos, G, reader = _read_window(obj, target, times)
     initial = None
     if skel.root_rotation == "increment":
-        first = reader.keyed_range(obj.pose.bones[bmap.bone_names[0]], [("location", 3), anim.rotation_property(obj.pose.bones[bmap.bone_names[0]])])
+        root = _root_bone(obj, target)
+        first = reader.keyed_range(root, [("location", 3), anim.rotation_property(root)])
         if first is not None and times[0] - step >= first[0] - 1e-6:
-            _, _, p0, G0, _ = _read_window(obj, bmap, np.array([times[0] - step]))
+            _, _, p0, G0, _ = _read_window(obj, target, np.array([times[0] - step]))
             initial = (p0[0], G0[0])
     clip = np.zeros((len(times), skel.n_columns))
     clip[:, 3:] = e.reshape(len(times), -1)
@@ -116,10 +145,10 @@ def _clip_from_times(obj, bmap, times, step):
     return clip, e, q, pos, G
 
 
-def keyframe_clip(obj, clip, model, start_frame=1):
-    """Key a dataset clip (frames x the dataset's columns, at the model's fps) onto an armature
-    made by create_armature (or one with the same bone names): quaternion keys on every joint's
-    bone, location keys on the root. Returns the last keyed scene frame."""
+def keyframe_clip(obj, clip, model, start_frame=1, mapping=None):
+    """Key a dataset clip (frames x the dataset's columns, at the model's fps) onto an armature:
+    quaternion keys on every mapped bone, location keys on the root's bone. mapping as in
+    extend_motion. Returns the last keyed scene frame."""
     mf = get_model(model)
     _check_object(obj, need_action=False)
     skel = mf.skeleton
@@ -128,30 +157,34 @@ def keyframe_clip(obj, clip, model, start_frame=1):
         raise PVREDError(f"clip has shape {clip.shape}, expected (frames, {skel.n_columns}) for the {skel.name} skeleton")
     if not np.all(np.isfinite(clip)):
         raise PVREDError("clip contains NaN or infinite values")
-    bmap = rig.bone_map(obj, skel)
+    target = rig.retarget_for(obj, skel, mapping)
     step = timing.model_step(scene_fps(bpy.context.scene), mf.meta["fps"])
     frames = start_frame + step * np.arange(len(clip))
     pos, G = rootmotion.absolute_root(clip[:, :6], skel)
     e = clip[:, 3:].reshape(len(clip), skel.n_joints, 3).copy()
     e[:, 0] = rotations.rotmat_to_expmap(G)
-    _write_pose(obj, bmap, frames, e, pos, replace_range=(frames[0], frames[-1]))
+    between = [b for b in target.chain if b not in target.bone_joint]
+    q = target.from_model(e, _sample_bones(anim.ChannelReader(obj), obj, target, between, frames))
+    compat.ensure_action(obj, f"{obj.name}Action")
+    mapped = sorted(target.bone_joint)
+    for b in mapped:
+        obj.pose.bones[target.rig.names[b]].rotation_mode = "QUATERNION"
+    q = rotations.quat_continuity(q[:, mapped], axis=0)
+    _write_quaternions(obj, target, frames, q, target.root_location(pos), replace_range=(frames[0], frames[-1]))
     return float(frames[-1])
 
 
-def _write_pose(obj, bmap, frames, e, pos, replace_after=None, replace_range=None):
-    compat.ensure_action(obj, f"{obj.name}Action")
-    q = rotations.quat_continuity(bonespace.dataset_to_basis(e, bmap.rest_quats), axis=0)
-    for j in bmap.mapped:
-        obj.pose.bones[bmap.bone_names[j]].rotation_mode = "QUATERNION"
-    _write_quaternions(obj, bmap, frames, q, pos, replace_after, replace_range)
-
-
-def extend_motion(obj, frames, model="h36m", observed=None, start="end", key_every=1, progress=None):
+def extend_motion(obj, frames, model="h36m", observed=None, start="end", key_every=1, progress=None,
+                  mapping=None, unmapped="keep"):
     """Predict `frames` scene frames after the action's last key (start="end") or after the current
-    frame (start="current", replacing later keys of the mapped bones) and key them as quaternions.
+    frame (start="current", replacing later keys of the bones it keys) and key them as quaternions.
 
     observed: model frames of context (default: the model's training length, 50 = 2 s).
     key_every: key every Nth scene frame. progress: optional callable(fraction).
+    mapping: which bone follows which model joint: None (the armature's stored bone list, else the
+    preset that matches its bone names), a preset name ("dataset", "cmu_bvh", "mixamo") or a
+    {joint: bone} dict. unmapped: what animated bones outside the mapping do: "keep" (left alone),
+    "hold" (keyed at their last value) or "damped" (damped constant velocity).
     Returns a summary dict; summary["report"] is the line the operator shows.
     """
     report = progress or (lambda f: None)
@@ -166,10 +199,12 @@ def extend_motion(obj, frames, model="h36m", observed=None, start="end", key_eve
         raise PVREDError(f"key every must be at least 1, got {key_every}")
     if start not in ("end", "current"):
         raise PVREDError(f"start must be 'end' or 'current', got {start!r}")
+    if unmapped not in fallback.MODES:
+        raise PVREDError(f"unmapped bones must be one of {', '.join(fallback.MODES)}, got {unmapped!r}")
     mf = get_model(model)
     engine = get_engine(mf)
     skel = mf.skeleton
-    bmap = rig.bone_map(obj, skel)
+    target = rig.retarget_for(obj, skel, mapping)
     scene = bpy.context.scene
     fps = scene_fps(scene)
     step = timing.model_step(fps, mf.meta["fps"])
@@ -186,7 +221,8 @@ def extend_motion(obj, frames, model="h36m", observed=None, start="end", key_eve
     report(0.05)
     t0 = time.perf_counter()
     times = timing.window_times(end, n_obs, step)
-    clip, obs_e, obs_q, obs_pos, obs_G = _clip_from_times(obj, bmap, times, step)
+    clip, obs_e, obs_q, obs_pos, obs_G = _clip_from_times(obj, target, times, step)
+    reader = anim.ChannelReader(obj)
     report(0.2)
     t1 = time.perf_counter()
     n_model = int(math.ceil(frames / step)) + 1
@@ -200,49 +236,84 @@ def extend_motion(obj, frames, model="h36m", observed=None, start="end", key_eve
     pred_pos = rootmotion.continue_root(obs_pos, obs_G, pred_G, window=int(mf.meta["fps"]))
     pred_e = pred[:, 3:].reshape(n_model, skel.n_joints, 3).copy()
     pred_e[:, 0] = rotations.rotmat_to_expmap(pred_G)
-    # unmapped joints stay out; the model's time grid starts at the last observed frame
+    # the model's time grid starts at the last observed frame
     src_t = end + step * np.arange(n_model + 1)
     all_e = np.concatenate([obs_e[-1:], pred_e])
-    all_q = bonespace.dataset_to_basis(all_e, bmap.rest_quats)
+    # bones between mapped ones move as they will be keyed: their own curves, or their fallback
+    between = [b for b in target.chain if b not in target.bone_joint]
+    if unmapped == "keep":
+        other = _sample_bones(reader, obj, target, between, src_t)
+    else:
+        other = np.tile([1.0, 0.0, 0.0, 0.0], (len(src_t), len(target.rig.names), 1))
+        for b in between:
+            other[:, b] = fallback.extrapolate(times / fps, obs_q[:, b], src_t / fps, unmapped, unit_quaternion=True)
+    mapped = sorted(target.bone_joint)
+    all_q = target.from_model(all_e, other)[:, mapped]
     all_pos = np.concatenate([obs_pos[-1:], pred_pos])
     first_new = math.floor(end) + 1
     dst_t = np.arange(first_new, first_new + frames, int(key_every), dtype=np.float64)
     q_new = timing.resample_quaternions(src_t, all_q, dst_t)
     pos_new = timing.resample_linear(src_t, all_pos, dst_t)
+    # the new keys continue in the hemisphere of each bone's own last observed quaternion
+    flip = np.sum(q_new[0] * obs_q[-1, mapped], axis=-1) < 0
+    q_keys = np.where(flip[None, :, None], -q_new, q_new)
+    names = target.rig.names
+    free = [pb for pb in obj.pose.bones if names.index(pb.name) not in target.bone_joint]
+    animated_free = [pb for pb in free if any(reader.is_animated(pb, prop, size) for prop, size in _channels(pb))]
+    fallback_keys = []
+    if unmapped != "keep":
+        for pb in animated_free:
+            for prop, size in _channels(pb):
+                if reader.is_animated(pb, prop, size):
+                    tail = times[-2:]
+                    values = np.stack([reader.channel(pb, prop, i, tail) for i in range(size)], -1)
+                    if not np.all(np.isfinite(values)):
+                        raise PVREDError(f"bone {pb.name}: its {prop} curves give NaN or infinite values")
+                    fallback_keys.append((pb, prop, fallback.extrapolate(
+                        tail / fps, values, dst_t / fps, unmapped, unit_quaternion=prop == "rotation_quaternion")))
     # everything is computed: now change the file
-    reader = anim.ChannelReader(obj)
     converted = []
-    for j in bmap.mapped:
-        pb = obj.pose.bones[bmap.bone_names[j]]
+    for b in mapped:
+        pb = obj.pose.bones[names[b]]
         if anim.convert_to_quaternion(obj, reader, pb):
             converted.append(pb.name)
-    # the new keys continue in the hemisphere of each bone's own last observed quaternion
-    flip = np.sum(q_new[0] * obs_q[-1], axis=-1) < 0
-    q_keys = np.where(flip[None, :, None], -q_new, q_new)
-    _write_quaternions(obj, bmap, dst_t, q_keys, pos_new, replace_after=end if start == "current" else None)
+    replace_after = end if start == "current" else None
+    _write_quaternions(obj, target, dst_t, q_keys, target.root_location(pos_new), replace_after=replace_after)
+    curves = anim.curve_index(obj)
+    for pb, prop, values in fallback_keys:
+        anim.write_keys(obj, pb, prop, dst_t, values, replace_after, None, curves)
     report(1.0)
     t3 = time.perf_counter()
     seconds = frames / fps
-    n_bones = len(bmap.mapped)
+    n_bones = len(mapped)
+    missing = [skel.joint_names[j] for j, b in enumerate(target.joint_bones) if b is None]
     summary = {
         "bones": n_bones, "frames": frames, "seconds": seconds, "model": mf.name,
         "first_frame": float(dst_t[0]), "last_frame": float(dst_t[-1]), "keyed_frames": len(dst_t),
-        "observed": n_obs, "unmapped_joints": bmap.missing, "converted_to_quaternion": converted,
-        "timings": {"read": t1 - t0, "infer": t2 - t1, "write": t3 - t2},
-        "report": f"Extended {n_bones} bones by {frames} frames ({seconds:.1f} s) with PVRED {mf.name}",
+        "observed": n_obs, "unmapped_joints": missing, "converted_to_quaternion": converted,
+        "mapping": {skel.joint_names[j]: names[b] for j, b in enumerate(target.joint_bones) if b is not None},
+        "mapping_source": target.source, "unmapped_bones": [pb.name for pb in animated_free],
+        "unmapped_mode": unmapped, "timings": {"read": t1 - t0, "infer": t2 - t1, "write": t3 - t2},
+        "report": f"Extended {n_bones} bones by {frames} frames ({seconds:.1f} s) with PVRED {mf.name} ({target.source})",
     }
-    if bmap.missing:
-        summary["report"] += f"; {len(bmap.missing)} model joints have no bone"
+    if missing:
+        summary["report"] += f"; {len(missing)} model joints have no bone"
+    if animated_free:
+        what = {"keep": "left alone", "hold": "held", "damped": "continued (damped)"}[unmapped]
+        shown = ", ".join(pb.name for pb in animated_free[:4]) + (", ..." if len(animated_free) > 4 else "")
+        summary["report"] += f"; {len(animated_free)} animated bones outside the mapping {what}: {shown}"
     return summary
 
 
-def _write_quaternions(obj, bmap, frames, q, pos, replace_after=None, replace_range=None):
-    """Quaternion keys (frames, J, 4) on the mapped bones and location keys on the root."""
-    skel = bmap.skeleton
+def _channels(pose_bone):
+    """The animatable transform channels of a pose bone: its rotation (own mode), location, scale."""
+    return (anim.rotation_property(pose_bone), ("location", 3), ("scale", 3))
+
+
+def _write_quaternions(obj, target, frames, q, root_location, replace_after=None, replace_range=None):
+    """Quaternion keys (frames, mapped bones in index order, 4) and location keys on the root's bone."""
     curves = anim.curve_index(obj)
-    for j in bmap.mapped:
-        pb = obj.pose.bones[bmap.bone_names[j]]
-        anim.write_keys(obj, pb, "rotation_quaternion", frames, q[:, j], replace_after, replace_range, curves)
-    root = obj.pose.bones[bmap.bone_names[0]]
-    loc = bonespace.root_location_from_position(pos, bmap.rest_quats[0], bmap.root_rest_head, skel.units_to_meters)
-    anim.write_keys(obj, root, "location", frames, loc, replace_after, replace_range, curves)
+    for i, b in enumerate(sorted(target.bone_joint)):
+        pb = obj.pose.bones[target.rig.names[b]]
+        anim.write_keys(obj, pb, "rotation_quaternion", frames, q[:, i], replace_after, replace_range, curves)
+    anim.write_keys(obj, _root_bone(obj, target), "location", frames, root_location, replace_after, replace_range, curves)

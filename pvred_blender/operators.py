@@ -10,6 +10,17 @@ MODEL_ITEMS = (
     ("cmu", "CMU (bundled)", "PVRED trained on CMU mocap, 38-joint skeleton"),
     ("FILE", "Model file", "A .npz model file made by the project's trainer"),
 )
+UNMAPPED_ITEMS = (
+    ("keep", "Leave Alone", "Animated bones outside the mapping keep their curves"),
+    ("hold", "Hold", "Key bones outside the mapping at their last value"),
+    ("damped", "Damped Velocity", "Continue bones outside the mapping with their last velocity, slowing to a stop"),
+)
+PRESET_ITEMS = (
+    ("AUTO", "Detect", "The preset that matches most bone names"),
+    ("dataset", "Model Joint Names", "Bones named like the model's joints (armatures made here, or the model's BVH files)"),
+    ("cmu_bvh", "CMU BVH", "The CMU database's BVH conversions (Hips, LHipJoint, LeftUpLeg, ...)"),
+    ("mixamo", "Mixamo", "Mixamo rigs (mixamorig:Hips, ...)"),
+)
 START_ITEMS = (
     ("end", "After last key", "Predict after the action's last key"),
     ("current", "At current frame", "Predict after the current frame, replacing later keys of the mapped bones"),
@@ -25,10 +36,21 @@ def settings_properties():
         "observed": IntProperty(name="Observed", description="Model frames (25 fps) of context", default=50, min=2, soft_max=200),
         "start": EnumProperty(name="Start", items=START_ITEMS, default="end"),
         "key_every": IntProperty(name="Key Every", description="Key every Nth frame", default=1, min=1, soft_max=10),
+        "unmapped": EnumProperty(name="Other Bones", items=UNMAPPED_ITEMS, default="keep",
+                                 description="What animated bones outside the bone mapping do"),
     }
 
 
 SETTINGS = tuple(settings_properties())
+
+
+def _settings_from_sidebar(op, context, names):
+    """Settings the caller did not give come from the sidebar's (menus pass none)."""
+    settings = getattr(context.scene, "pvred", None)
+    if settings is not None:
+        for name in names:
+            if not op.properties.is_property_set(name):
+                setattr(op, name, getattr(settings, name))
 
 
 def _model_arg(model, path):
@@ -45,17 +67,13 @@ class PVRED_OT_extend_motion(bpy.types.Operator):
     # no poll: execute checks the context itself, so a wrong selection gets a clear message
 
     def execute(self, context):
-        # settings the caller did not give come from the sidebar's (menus pass none)
-        settings = getattr(context.scene, "pvred", None)
-        if settings is not None:
-            for name in SETTINGS:
-                if not self.properties.is_property_set(name):
-                    setattr(self, name, getattr(settings, name))
+        _settings_from_sidebar(self, context, SETTINGS)
         wm = context.window_manager
         wm.progress_begin(0, 100)
         try:
             summary = api.extend_motion(context.active_object, self.frames, _model_arg(self.model, self.model_path),
                                         observed=self.observed, start=self.start, key_every=self.key_every,
+                                        unmapped=self.unmapped,
                                         progress=lambda f: wm.progress_update(int(100 * f)))
         except PVREDError as err:
             self.report({"ERROR"}, str(err))
@@ -85,4 +103,42 @@ class PVRED_OT_create_armature(bpy.types.Operator):
         return {"FINISHED"}
 
 
-classes = (PVRED_OT_extend_motion, PVRED_OT_create_armature)
+class PVRED_OT_detect_mapping(bpy.types.Operator):
+    """Fill the active armature's bone list (model joint -> bone) from a naming preset"""
+    bl_idname = "pvred.detect_mapping"
+    bl_label = "Detect Bone Mapping"
+    bl_options = {"REGISTER", "UNDO"}
+
+    preset: EnumProperty(name="Preset", items=PRESET_ITEMS, default="AUTO")
+    model: EnumProperty(name="Model", items=MODEL_ITEMS, default="h36m")
+    model_path: StringProperty(name="Model File", subtype="FILE_PATH")
+
+    def execute(self, context):
+        _settings_from_sidebar(self, context, ("model", "model_path"))
+        try:
+            summary = api.detect_mapping(context.active_object, _model_arg(self.model, self.model_path),
+                                         None if self.preset == "AUTO" else self.preset)
+        except PVREDError as err:
+            self.report({"ERROR"}, str(err))
+            return {"CANCELLED"}
+        self.report({"INFO"}, summary["report"])
+        return {"FINISHED"}
+
+
+class PVRED_OT_clear_mapping(bpy.types.Operator):
+    """Forget the active armature's bone list (Extend Motion then detects a preset each time)"""
+    bl_idname = "pvred.clear_mapping"
+    bl_label = "Clear Bone Mapping"
+    bl_options = {"REGISTER", "UNDO"}
+
+    def execute(self, context):
+        obj = context.active_object
+        if obj is None or obj.type != "ARMATURE":
+            self.report({"ERROR"}, "select an armature")
+            return {"CANCELLED"}
+        obj.pvred_mapping.pairs.clear()
+        obj.pvred_mapping.skeleton = ""
+        return {"FINISHED"}
+
+
+classes = (PVRED_OT_extend_motion, PVRED_OT_create_armature, PVRED_OT_detect_mapping, PVRED_OT_clear_mapping)

@@ -1,20 +1,12 @@
 """Armatures for model skeletons, and the joint <-> bone correspondence the extension drives."""
-from dataclasses import dataclass
-
 import bpy
 import numpy as np
 
-from .core import bonespace, skeletons
+from .core import retarget
+from .core import mapping as mapping_core
 from .core.errors import PVREDError
 
 MIN_BONE_LENGTH = 0.02  # metres; Blender deletes zero-length bones
-
-
-def rest_positions(skeleton):
-    """Rest-pose joint positions in Blender axes and metres (all rotations zero)."""
-    zero = np.zeros((skeleton.n_joints, 3))
-    pos = skeletons.forward_kinematics(skeleton, zero)
-    return bonespace.dataset_to_blender_vector(pos, skeleton.units_to_meters)
 
 
 def _tail(skeleton, heads, j):
@@ -43,7 +35,7 @@ def create_armature(model_file, name=None, context=None):
     arm = bpy.data.armatures.new(name)
     obj = bpy.data.objects.new(name, arm)
     context.scene.collection.objects.link(obj)
-    heads = rest_positions(skel)
+    heads = retarget.model_rest_positions(skel)
     view_layer = context.view_layer
     previous = view_layer.objects.active
     prev_mode = previous.mode if previous is not None else "OBJECT"
@@ -72,34 +64,57 @@ def create_armature(model_file, name=None, context=None):
     return obj
 
 
-@dataclass
-class BoneMap:
-    """Which pose bone drives each model joint (None: not on this armature)."""
-    skeleton: skeletons.Skeleton
-    bone_names: list          # per joint: a bone name or None
-    rest_quats: np.ndarray    # (J, 4) bone.matrix_local rotation (identity for unmapped joints)
-    root_rest_head: np.ndarray
-
-    @property
-    def mapped(self):
-        return [j for j, b in enumerate(self.bone_names) if b is not None]
-
-    @property
-    def missing(self):
-        return [self.skeleton.joint_names[j] for j, b in enumerate(self.bone_names) if b is None]
+def rig_rest(obj):
+    """The armature's bones at rest (armature space), parents before children."""
+    bones = list(obj.data.bones)
+    depth = {b.name: len(b.parent_recursive) for b in bones}
+    bones.sort(key=lambda b: depth[b.name])  # stable: keeps Blender's order within a depth
+    names = tuple(b.name for b in bones)
+    where = {n: i for i, n in enumerate(names)}
+    parents = tuple(where[b.parent.name] if b.parent is not None else -1 for b in bones)
+    rest = np.array([tuple(b.matrix_local.to_quaternion()) for b in bones], dtype=np.float64).reshape(-1, 4)
+    heads = np.array([tuple(b.head_local) for b in bones], dtype=np.float64).reshape(-1, 3)
+    return retarget.RigRest(names, parents, rest, heads)
 
 
-def bone_map(obj, skeleton):
-    """Match the model's joints to the armature's bones by name."""
-    names = [n if n in obj.data.bones else None for n in skeleton.joint_names]
-    if all(n is None for n in names):
-        shown = ", ".join(skeleton.joint_names[:6]) + (", ..." if skeleton.n_joints > 6 else "")
-        raise PVREDError(f"no bone of {obj.name} matches the {skeleton.name} model's skeleton (missing bones: {shown})")
-    if names[0] is None:
-        raise PVREDError(f"{obj.name} has no bone {skeleton.joint_names[0]!r}, the {skeleton.name} model's root")
-    rest = np.tile([1.0, 0.0, 0.0, 0.0], (skeleton.n_joints, 1))
-    for j, n in enumerate(names):
-        if n is not None:
-            rest[j] = tuple(obj.data.bones[n].matrix_local.to_quaternion())
-    root_head = np.array(obj.data.bones[names[0]].head_local)
-    return BoneMap(skeleton, names, rest, root_head)
+def stored_mapping(obj, skeleton):
+    """{joint: bone} kept on the armature object for this skeleton (sidebar list), or None."""
+    m = getattr(obj, "pvred_mapping", None)
+    if m is None or m.skeleton != skeleton.name or not len(m.pairs):
+        return None
+    return {p.joint: p.bone for p in m.pairs}
+
+
+def store_mapping(obj, skeleton, mapping, preset=""):
+    """Write a full {joint: bone} list (every model joint, "" where unmapped) onto the object."""
+    m = obj.pvred_mapping
+    m.pairs.clear()
+    for joint in skeleton.joint_names:
+        p = m.pairs.add()
+        p.joint, p.bone = joint, mapping.get(joint, "") or ""
+    m.skeleton, m.preset = skeleton.name, preset
+
+
+def resolve_mapping(obj, skeleton, mapping=None):
+    """({joint: bone}, where it came from). mapping: None (the object's stored list, else the
+    best preset by bone names), a preset name, or a {joint: bone} dict."""
+    names = [b.name for b in obj.data.bones]
+    if mapping is None:
+        stored = stored_mapping(obj, skeleton)
+        if stored is not None:
+            return stored, "the armature's bone list"
+        preset, found = mapping_core.detect(skeleton, names)
+        return found, f"preset {preset}"
+    if isinstance(mapping, str):
+        return mapping_core.preset_mapping(skeleton, mapping, names), f"preset {mapping}"
+    if not isinstance(mapping, dict):
+        raise PVREDError(f"mapping must be None, a preset name or a {{joint: bone}} dict, got {type(mapping).__name__}")
+    return dict(mapping), "the given mapping"
+
+
+def retarget_for(obj, skeleton, mapping=None):
+    """The Retarget driving obj's bones from the model's joints (checked: PVREDError if bad)."""
+    joint_to_bone, source = resolve_mapping(obj, skeleton, mapping)
+    target = mapping_core.build(skeleton, rig_rest(obj), joint_to_bone)
+    target.source = source
+    return target

@@ -1,12 +1,40 @@
 """Sidebar panel (Dope Sheet and Graph Editor > Sidebar > PVRED), settings and menu entries."""
 import bpy
-from bpy.props import PointerProperty
+from bpy.props import CollectionProperty, IntProperty, PointerProperty, StringProperty
 
-from .operators import SETTINGS, PVRED_OT_create_armature, PVRED_OT_extend_motion, settings_properties
+from .operators import (SETTINGS, PVRED_OT_clear_mapping, PVRED_OT_create_armature, PVRED_OT_detect_mapping,
+                        PVRED_OT_extend_motion, settings_properties)
 
 
 class PVREDSettings(bpy.types.PropertyGroup):
     __annotations__ = settings_properties()
+
+
+class PVREDJointBone(bpy.types.PropertyGroup):
+    """One row of an armature's bone list: a model joint and the bone that follows it ("" = none)."""
+    joint: StringProperty(name="Joint")
+    bone: StringProperty(name="Bone", description="The bone that follows this model joint (empty: none)")
+
+
+class PVREDMapping(bpy.types.PropertyGroup):
+    """An armature's bone list for one model skeleton (Object.pvred_mapping)."""
+    skeleton: StringProperty(name="Skeleton", description="The model skeleton the list is for")
+    preset: StringProperty(name="Preset", description="The preset the list was filled from")
+    pairs: CollectionProperty(type=PVREDJointBone)
+    active: IntProperty(name="Active Row")
+
+
+class PVRED_UL_mapping(bpy.types.UIList):
+    """Model joint -> bone rows; the bone is picked from the armature's bones."""
+
+    def draw_item(self, context, layout, data, item, icon, active_data, active_propname, index):
+        row = layout.row(align=True)
+        row.label(text=item.joint)
+        obj = context.active_object
+        if obj is not None and obj.type == "ARMATURE":
+            row.prop_search(item, "bone", obj.data, "bones", text="")
+        else:
+            row.prop(item, "bone", text="")
 
 
 def _draw_panel(self, context):
@@ -19,11 +47,24 @@ def _draw_panel(self, context):
     layout.prop(s, "observed")
     layout.prop(s, "start")
     layout.prop(s, "key_every")
+    layout.prop(s, "unmapped")
     op = layout.operator(PVRED_OT_extend_motion.bl_idname, icon="ANIM")
     for name in SETTINGS:
         setattr(op, name, getattr(s, name))
     op = layout.operator(PVRED_OT_create_armature.bl_idname, icon="ARMATURE_DATA")
     op.model, op.model_path = s.model, s.model_path
+    obj = context.active_object
+    if obj is None or obj.type != "ARMATURE":
+        return
+    box = layout.box()
+    m = obj.pvred_mapping
+    box.label(text=f"Bone Mapping ({m.preset or 'custom'}, {m.skeleton})" if len(m.pairs) else
+              "Bone Mapping: detected at each Extend Motion", icon="BONE_DATA")
+    row = box.row(align=True)
+    row.operator_menu_enum(PVRED_OT_detect_mapping.bl_idname, "preset", text="Fill From Preset")
+    row.operator(PVRED_OT_clear_mapping.bl_idname, text="", icon="X")
+    if len(m.pairs):
+        box.template_list("PVRED_UL_mapping", "", m, "pairs", m, "active", rows=6)
 
 
 def _panel(space, class_name):
@@ -43,11 +84,12 @@ def menu_entry(self, context):
 
 
 MENUS = ("DOPESHEET_MT_key", "GRAPH_MT_key")
-classes = (PVREDSettings, PVRED_PT_dopesheet, PVRED_PT_graph)
+classes = (PVREDSettings, PVREDJointBone, PVREDMapping, PVRED_UL_mapping, PVRED_PT_dopesheet, PVRED_PT_graph)
 
 
 def register_extras():
     bpy.types.Scene.pvred = PointerProperty(type=PVREDSettings)
+    bpy.types.Object.pvred_mapping = PointerProperty(type=PVREDMapping)
     for m in MENUS:
         getattr(bpy.types, m).append(menu_entry)
 
@@ -55,4 +97,5 @@ def register_extras():
 def unregister_extras():
     for m in MENUS:
         getattr(bpy.types, m).remove(menu_entry)
+    del bpy.types.Object.pvred_mapping
     del bpy.types.Scene.pvred

@@ -6,17 +6,14 @@ from pvred_blender.core import bonespace, rootmotion, rotations, skeletons, timi
 
 
 
-def test_bonespace_round_trip_and_rest_frames(rng):
+def test_bonespace_round_trip_and_axes(rng):
     e = rng.normal(size=(6, 5, 3)) * 0.9
-    rest = rotations.expmap_to_quat(rng.normal(size=(5, 3)))
-    q = bonespace.dataset_to_basis(e, rest)
-    back = bonespace.basis_to_dataset(q, rest)
+    q = bonespace.dataset_to_armature_local(e)
+    back = bonespace.armature_local_to_dataset(q)
     np.testing.assert_allclose(rotations.expmap_to_rotmat(back), rotations.expmap_to_rotmat(e), atol=1e-12)
-    # with identity rest frames the bone rotation is the dataset's local rotation Rodrigues(-e) in Blender axes
-    ident = np.tile([1.0, 0, 0, 0], (5, 1))
-    M = rotations.quat_to_rotmat(bonespace.dataset_to_basis(e, ident))
+    # the dataset's local rotation Rodrigues(-e), about Blender's axes
     C = skeletons.DATASET_TO_BLENDER
-    np.testing.assert_allclose(M, C @ rotations.expmap_to_rotmat(-e) @ C.T, atol=1e-12)
+    np.testing.assert_allclose(rotations.quat_to_rotmat(q), C @ rotations.expmap_to_rotmat(-e) @ C.T, atol=1e-12)
     v = rng.normal(size=(4, 3))
     np.testing.assert_allclose(bonespace.blender_to_dataset_vector(bonespace.dataset_to_blender_vector(v, 0.001), 0.001), v)
 

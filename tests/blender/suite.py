@@ -193,7 +193,8 @@ def check_frame_rates():
         got = np.stack([anim.sample_rotations(anim.ChannelReader(obj), obj.pose.bones[nm], frames)
                         for nm in skeletons.CMU.joint_names[1:]], 1)
         B = np.array([tuple(b.matrix_local.to_quaternion()) for b in obj.data.bones][1:])
-        got_e = bonespace.basis_to_dataset(got, np.concatenate([[[1, 0, 0, 0]], B]) [1:])
+        got_e = bonespace.armature_local_to_dataset(
+            rotations.quat_multiply(B, rotations.quat_multiply(got, rotations.quat_conjugate(B))))
         quat_close(rotations.expmap_to_quat(got_e), expect, 2e-3)
 
 
@@ -372,7 +373,7 @@ def check_bad_input_changes_nothing():
     bpy.ops.object.mode_set(mode="OBJECT")
     compat.ensure_action(other, "OtherAction")
     anim.write_keys(other, other.pose.bones["Foo"], "location", np.arange(1, 100.0), np.zeros((99, 3)))
-    _bad(lambda: op(frames=10), "no bone of Other matches the cmu model's skeleton (missing bones: root, lhipjoint")
+    _bad(lambda: op(frames=10), "finds the root 'root' of the cmu model among the bones")
     # NaN in the curves
     bpy.context.view_layer.objects.active = obj
     fc = compat.find_fcurve(obj, obj.pose.bones["ltibia"].path_from_id("rotation_quaternion"), 2)
