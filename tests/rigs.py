@@ -7,22 +7,19 @@ and rolls, and two bones no model covers (a finger and a prop).
 """
 import numpy as np
 
-from pvred_blender.core import bonespace, rotations, skeletons
+from pvred_blender.core import bonespace, mapping, rotations, skeletons
 from pvred_blender.core.retarget import model_rest_positions
 
 PREFIX = "mixamorig:"
-# Human3.6M joint -> Mixamo bone (the mixamo preset's table, spelled out to test it)
-H36M_TO_MIXAMO = {"Hips": "Hips", "Spine": "Spine", "Spine1": "Spine2", "Neck": "Neck", "Head": "Head",
-                  **{s + p: s + p for s in ("Left", "Right")
-                     for p in ("UpLeg", "Leg", "Foot", "ToeBase", "Shoulder", "Arm", "ForeArm", "Hand")}}
-# rest-pose changes, as local rotations about armature axes (axis-angle vectors, radians)
+# rest-pose changes by Mixamo bone name, as local rotations about armature axes (axis-angle, radians)
 REST_CHANGES = {"LeftArm": (0.0, 1.1, 0.4), "RightArm": (0.2, -1.2, 0.0), "LeftForeArm": (0.0, 0.0, 0.5),
-                "RightLeg": (0.3, 0.0, 0.0), "Spine1": (0.15, 0.0, 0.0)}
+                "RightLeg": (0.3, 0.0, 0.0), "Spine2": (0.15, 0.0, 0.0)}
 TURN = (0.0, 0.0, np.pi / 2)  # the whole rig faces another way at rest
 
 
-def rest_pose_heads(skeleton=skeletons.H36M, changes=REST_CHANGES, turn=TURN):
-    """Joint positions (armature space, metres) of the model skeleton posed by `changes` and turned."""
+def rest_pose_heads(skeleton, changes, turn=TURN):
+    """Joint positions (armature space, metres) of the model skeleton posed by `changes`
+    ({joint: axis-angle}) and turned as a whole."""
     P0 = model_rest_positions(skeleton)
     P = np.empty_like(P0)
     G = [None] * skeleton.n_joints
@@ -37,38 +34,43 @@ def rest_pose_heads(skeleton=skeletons.H36M, changes=REST_CHANGES, turn=TURN):
     return P @ T.T
 
 
-def mixamo_like_rig(seed=3):
-    """[(name, parent name or None, head, tail, roll)] in parent-first order, and the mapping."""
+def mixamo_like_rig(skeleton=skeletons.H36M, seed=3):
+    """[(name, parent name or None, head, tail, roll)] parents first, and the expected mapping.
+
+    Bones for the joints of the mixamo preset table (spelled out here through the table's names),
+    an unmapped SpineTwist between the Spine bone and the next mapped bone above it, a finger and
+    a prop; every bone with a random direction and roll."""
     rng = np.random.default_rng(seed)
-    skel = skeletons.H36M
-    heads = rest_pose_heads()
-    j = {n: i for i, n in enumerate(skel.joint_names)}
+    table = {j: b for j, b in mapping.PRESETS[skeleton.name]["mixamo"].items()}
+    bone_joint = {b: j for j, b in table.items()}
+    heads = rest_pose_heads(skeleton, {bone_joint[b]: v for b, v in REST_CHANGES.items()})
+    index = {n: i for i, n in enumerate(skeleton.joint_names)}
+    parent_bone = {}
+    for joint, bone in table.items():
+        p = skeleton.parents[index[joint]]
+        while p >= 0 and skeleton.joint_names[p] not in table:
+            p = skeleton.parents[p]
+        parent_bone[bone] = table[skeleton.joint_names[p]] if p >= 0 else None
+    spine_kids = [b for b, p in parent_bone.items() if p == "Spine"]
+    twist_head = 0.5 * (heads[index[bone_joint["Spine"]]] + heads[index[bone_joint[spine_kids[0]]]])
+    for b in spine_kids:
+        parent_bone[b] = "SpineTwist"
+    order = [b for j, b in sorted((index[j], b) for j, b in table.items())]
+    order.insert(order.index("Spine") + 1, "SpineTwist")
     spec = []
 
     def add(name, parent, head):
         direction = rng.normal(size=3)
         tail = head + 0.08 * direction / np.linalg.norm(direction)
-        spec.append((PREFIX + name, None if parent is None else PREFIX + parent, head, tail, float(rng.uniform(-np.pi, np.pi))))
+        spec.append((PREFIX + name, None if parent is None else PREFIX + parent, np.asarray(head, float), tail,
+                     float(rng.uniform(-np.pi, np.pi))))
 
-    add("Hips", None, heads[j["Hips"]])
-    add("Spine", "Hips", heads[j["Spine"]])
-    add("Spine1", "Spine", 0.5 * (heads[j["Spine"]] + heads[j["Spine1"]]))  # no model joint
-    add("Spine2", "Spine1", heads[j["Spine1"]])
-    add("Neck", "Spine2", heads[j["Neck"]])
-    add("Head", "Neck", heads[j["Head"]])
-    for side in ("Left", "Right"):
-        add(side + "UpLeg", "Hips", heads[j[side + "UpLeg"]])
-        add(side + "Leg", side + "UpLeg", heads[j[side + "Leg"]])
-        add(side + "Foot", side + "Leg", heads[j[side + "Foot"]])
-        add(side + "ToeBase", side + "Foot", heads[j[side + "ToeBase"]])
-        add(side + "Shoulder", "Spine2", heads[j[side + "Shoulder"]])
-        add(side + "Arm", side + "Shoulder", heads[j[side + "Arm"]])
-        add(side + "ForeArm", side + "Arm", heads[j[side + "ForeArm"]])
-        add(side + "Hand", side + "ForeArm", heads[j[side + "Hand"]])
-    add("LeftHandIndex1", "LeftHand", heads[j["LeftHand"]] + [0.0, 0.03, -0.05])  # a finger
-    add("Prop", "Hips", heads[j["Hips"]] + [0.2, 0.0, 0.0])                       # a prop
-    mapping = {k: PREFIX + v for k, v in H36M_TO_MIXAMO.items()}
-    return spec, mapping
+    for b in order:
+        add(b, parent_bone.get(b, "Spine"), twist_head if b == "SpineTwist" else heads[index[bone_joint[b]]])
+    hand = heads[index[bone_joint["LeftHand"]]]
+    add("LeftHandIndex1", "LeftHand", hand + [0.0, 0.03, -0.05])  # a finger
+    add("Prop", "Hips", heads[index[bone_joint["Hips"]]] + [0.2, 0.0, 0.0])  # a prop
+    return spec, {j: PREFIX + b for j, b in table.items()}
 
 
 def segment_directions(skeleton, retarget, model_positions, rig_heads):

@@ -32,8 +32,8 @@ def _posed_heads(rig, basis):
     return H
 
 
-def _h36m_motion(rng, T=20):
-    e = rng.normal(size=(T, skeletons.H36M.n_joints, 3)) * 0.4
+def _motion(rng, skel=skeletons.H36M, T=20):
+    e = rng.normal(size=(T, skel.n_joints, 3)) * 0.4
     e[:, 0] = rng.normal(size=(T, 3)) * 1.0
     return e
 
@@ -56,25 +56,33 @@ def test_model_rest_rig_is_the_plain_bone_space_conversion(rng):
     np.testing.assert_allclose(rotations.expmap_to_rotmat(back), rotations.expmap_to_rotmat(e), atol=1e-9)
 
 
-def test_other_rest_pose_gives_the_same_world_bone_directions(rng):
-    spec, m = rigs.mixamo_like_rig()
+@pytest.mark.parametrize("skel", [skeletons.H36M, skeletons.CMU], ids=lambda s: s.name)
+def test_other_rest_pose_gives_the_same_world_bone_directions(rng, skel):
+    spec, m = rigs.mixamo_like_rig(skel)
     rig = _rig_rest(spec, rng)
-    t = mapping.build(skeletons.H36M, rig, m)
-    e = _h36m_motion(rng)
+    t = mapping.build(skel, rig, m)
+    e = _motion(rng, skel)
+    # model joints without a bone: rotation-free (as in the data: CMU's hip joints are always zero),
+    # except one between mapped joints (CMU's upper neck), whose rotation the bone above takes
+    between = {"upperneck"}
+    for j, b in enumerate(t.joint_bones):
+        if b is None and skel.joint_names[j] not in between:
+            e[:, j] = 0.0
     q = t.from_model(e, np.tile([1.0, 0, 0, 0], (len(e), len(rig.names), 1)))
-    model_dirs, rig_dirs = rigs.segment_directions(skeletons.H36M, t, rigs.model_positions_blender(skeletons.H36M, e), _posed_heads(rig, q))
+    model_dirs, rig_dirs = rigs.segment_directions(skel, t, rigs.model_positions_blender(skel, e), _posed_heads(rig, q))
     assert model_dirs.shape[1] >= 14
     assert rigs.angles_deg(model_dirs, rig_dirs).max() < 1e-4
     # and back: the rig's pose read as the model's rotations gives the same directions
     e_back = t.to_model(q)
-    d_back, _ = rigs.segment_directions(skeletons.H36M, t, rigs.model_positions_blender(skeletons.H36M, e_back), _posed_heads(rig, q))
+    d_back, _ = rigs.segment_directions(skel, t, rigs.model_positions_blender(skel, e_back), _posed_heads(rig, q))
     assert rigs.angles_deg(d_back, model_dirs).max() < 1e-4
-    # the naive conversion (ignoring the rest pose) does not: the test can fail
+    # the plain conversion (ignoring the rest pose) does not: the test can fail
     naive = retarget.Retarget.__new__(retarget.Retarget)
     naive.__dict__.update(t.__dict__)
-    naive.alignment = np.tile([1.0, 0, 0, 0], (skeletons.H36M.n_joints, 1))
+    naive.alignment = np.tile([1.0, 0, 0, 0], (skel.n_joints, 1))
+    naive._segment_joints = [[] for _ in range(skel.n_joints)]
     q_naive = naive.from_model(e, np.tile([1.0, 0, 0, 0], (len(e), len(rig.names), 1)))
-    _, wrong = rigs.segment_directions(skeletons.H36M, t, rigs.model_positions_blender(skeletons.H36M, e), _posed_heads(rig, q_naive))
+    _, wrong = rigs.segment_directions(skel, t, rigs.model_positions_blender(skel, e), _posed_heads(rig, q_naive))
     assert rigs.angles_deg(model_dirs, wrong).max() > 20
 
 
@@ -82,14 +90,14 @@ def test_unmapped_bone_between_keeps_its_rotation_and_children_follow(rng):
     spec, m = rigs.mixamo_like_rig()
     rig = _rig_rest(spec, rng)
     t = mapping.build(skeletons.H36M, rig, m)
-    e = _h36m_motion(rng, 5)
+    e = _motion(rng, T=5)
     other = np.tile([1.0, 0, 0, 0], (5, len(rig.names), 1))
-    spine1 = rig.index("mixamorig:Spine1")
+    spine1 = rig.index("mixamorig:SpineTwist")
     other[:, spine1] = rotations.expmap_to_quat(rng.normal(size=(5, 3)) * 0.3)
     q = t.from_model(e, other)
     np.testing.assert_allclose(q[:, spine1], other[:, spine1])
     d_model, d_rig = rigs.segment_directions(skeletons.H36M, t, rigs.model_positions_blender(skeletons.H36M, e), _posed_heads(rig, q))
-    # segments not crossing the bent Spine1 still agree; the one across it (Spine -> Spine2) may not
+    # segments not crossing the bent SpineTwist still agree; the one across it (Spine -> Spine2) may not
     assert np.median(rigs.angles_deg(d_model, d_rig)) < 1e-4
 
 

@@ -10,8 +10,11 @@ A rig whose rest pose differs (A-pose, other rolls, other axes) is driven throug
 alignment A_j per mapped joint, chosen so that A_j turns the rig's rest segments around joint j
 (towards the next mapped joints below it) onto the model's:
     D_rig(b(j)) = D_model(j) A_j,
-so every mapped segment points the same way in both, frame by frame. Bones between mapped ones
-keep their own rotation; model joints without a bone get no rotation of their own.
+so every mapped segment points the same way in both, frame by frame. Where model joints without
+a bone lie on a segment (CMU's upper neck on a one-neck rig), their rotation is given to the bone
+above: its delta is turned, by the smallest rotation, so its segments follow the model's posed
+ones. Bones between mapped ones keep their own rotation; reading a rig, model joints without a
+bone get no rotation of their own.
 """
 from dataclasses import dataclass
 
@@ -62,33 +65,42 @@ def _qinv(q):
     return rotations.quat_conjugate(q)
 
 
-def rotation_between(v, u):
-    """The smallest rotation (quaternion) turning direction v onto direction u."""
-    v = v / np.linalg.norm(v)
-    u = u / np.linalg.norm(u)
-    c = float(np.dot(v, u))
-    if c < -1.0 + 1e-12:  # opposite: half a turn about any axis perpendicular to v
-        axis = np.cross(v, [1.0, 0.0, 0.0])
-        if np.linalg.norm(axis) < 1e-6:
-            axis = np.cross(v, [0.0, 1.0, 0.0])
-        axis /= np.linalg.norm(axis)
-        return np.concatenate([[0.0], axis])
-    q = np.concatenate([[1.0 + c], np.cross(v, u)])
-    return q / np.linalg.norm(q)
+def rotations_between(v, u):
+    """The smallest rotations (quaternions (..., 4)) turning directions v (..., 3) onto u."""
+    v = v / np.linalg.norm(v, axis=-1, keepdims=True)
+    u = u / np.linalg.norm(u, axis=-1, keepdims=True)
+    c = np.sum(v * u, axis=-1)
+    q = np.concatenate([(1.0 + c)[..., None], np.cross(v, u)], axis=-1)
+    opposite = c < -1.0 + 1e-12
+    if np.any(opposite):  # half a turn about any axis perpendicular to v
+        axis = np.cross(v[opposite], [1.0, 0.0, 0.0])
+        weak = np.linalg.norm(axis, axis=-1) < 1e-6
+        axis[weak] = np.cross(v[opposite][weak], [0.0, 1.0, 0.0])
+        q[opposite] = np.concatenate([np.zeros(axis.shape[:-1] + (1,)), axis], axis=-1)
+    return q / np.linalg.norm(q, axis=-1, keepdims=True)
 
 
-def best_rotation(vs, us):
-    """The rotation turning directions vs (n, 3) onto us as well as possible (Kabsch on unit
-    vectors); the smallest rotation when the directions are (nearly) one."""
-    vs = vs / np.linalg.norm(vs, axis=1, keepdims=True)
-    us = us / np.linalg.norm(us, axis=1, keepdims=True)
-    spread = max(np.arccos(np.clip(np.dot(vs[0], v), -1, 1)) for v in vs)
-    if len(vs) == 1 or spread < PARALLEL:
-        return rotation_between(vs.mean(axis=0), us.mean(axis=0))
-    U, _, Vt = np.linalg.svd(vs.T @ us)
-    d = np.sign(np.linalg.det(Vt.T @ U.T))
-    R = Vt.T @ np.diag([1.0, 1.0, d]) @ U.T
-    return rotations.rotmat_to_quat(R)
+def best_rotations(vs, us):
+    """Rotations (T, 4) turning directions vs (T, n, 3) onto us as well as possible (Kabsch on unit
+    vectors); the smallest rotation where a set's directions lie (nearly) on one line."""
+    vs = vs / np.linalg.norm(vs, axis=-1, keepdims=True)
+    us = us / np.linalg.norm(us, axis=-1, keepdims=True)
+    if vs.shape[1] == 1:
+        return rotations_between(vs[:, 0], us[:, 0])
+    # one line (parallel or opposite directions, e.g. two hips) fixes no turn about it: the smallest rotation
+    spread = np.linalg.norm(np.cross(vs[:, :1], vs), axis=-1).max(axis=1)
+    wide = spread >= PARALLEL
+    out = np.empty(vs.shape[:1] + (4,))
+    if np.any(~wide):
+        out[~wide] = rotations_between(vs[~wide, 0], us[~wide, 0])
+    if np.any(wide):
+        U, _, Vt = np.linalg.svd(np.einsum("tni,tnj->tij", vs[wide], us[wide]))
+        V = np.swapaxes(Vt, -1, -2)
+        d = np.sign(np.linalg.det(V @ np.swapaxes(U, -1, -2)))
+        fix = np.tile(np.eye(3), (len(d), 1, 1))
+        fix[:, 2, 2] = d
+        out[wide] = rotations.rotmat_to_quat(V @ fix @ np.swapaxes(U, -1, -2))
+    return out
 
 
 class Retarget:
@@ -106,6 +118,8 @@ class Retarget:
         self.bone_joint = {b: j for j, b in enumerate(self.joint_bones) if b is not None}
         self.model_rest = model_rest_positions(skeleton)
         self.alignment = self._alignments()
+        self._segment_joints = [[(c, v) for c, _, v, direct in self._segments_to(j) if direct]
+                                if self.joint_bones[j] is not None else [] for j in range(skeleton.n_joints)]
         # bones whose rotation reaches a mapped bone: the mapped ones and their ancestors, in order
         needed = set(self.bone_joint)
         for b in list(needed):
@@ -148,18 +162,25 @@ class Retarget:
     # -- rest alignment -----------------------------------------------------------------------
     def _segments(self, j):
         """Rest vectors (model, rig) from joint j to the nearest mapped joints of each branch below."""
+        return [(u, v) for _, u, v, _ in self._segments_to(j)]
+
+    def _segments_to(self, j):
+        """(mapped joint c, model rest vector j -> c, rig rest vector, direct) for each branch below
+        j; a branch passes zero-length joints, and is `direct` when none of those has a bone (then
+        only j's rotation, and those of joints without bones, turn it)."""
         out = []
-        stack = list(self.skeleton.children(j))
+        stack = [(c, True) for c in self.skeleton.children(j)]
         P, H, b = self.model_rest, self.rig.heads, self.joint_bones[j]
         while stack:
-            c = stack.pop()
+            c, direct = stack.pop()
             u = P[c] - P[j]
-            if self.joint_bones[c] is not None and np.linalg.norm(u) > MIN_SEGMENT:
+            mapped = self.joint_bones[c] is not None
+            if mapped and np.linalg.norm(u) > MIN_SEGMENT:
                 v = H[self.joint_bones[c]] - H[b]
                 if np.linalg.norm(v) > 1e-9:
-                    out.append((u, v))
+                    out.append((c, u, v, direct))
                     continue
-            stack.extend(self.skeleton.children(c))
+            stack.extend((k, direct and not mapped) for k in self.skeleton.children(c))
         return out
 
     def _alignments(self):
@@ -169,7 +190,7 @@ class Retarget:
                 continue
             seg = self._segments(j)
             if seg:
-                A[j] = best_rotation(np.array([v for _, v in seg]), np.array([u for u, _ in seg]))
+                A[j] = best_rotations(np.array([[v for _, v in seg]]), np.array([[u for u, _ in seg]]))[0]
             else:  # a leaf: keep its parent's alignment
                 p = self._nearest_mapped_ancestor(j)
                 A[j] = A[p] if p >= 0 else IDENTITY
@@ -224,6 +245,7 @@ class Retarget:
         Dm = np.empty_like(local)
         for j, p in enumerate(skel.parents):
             Dm[:, j] = local[:, j] if p < 0 else _qmul(Dm[:, p], local[:, j])
+        P = self._posed_model_joints(Dm)
         B = self.rig.rest_quats
         D = np.tile(IDENTITY, out.shape[:-1] + (1,))
         for b in self.chain:
@@ -233,9 +255,28 @@ class Retarget:
             if j is None:
                 D[:, b] = _qmul(parent, _qmul(B[b], _qmul(out[:, b], _qinv(B[b]))))
             else:
-                D[:, b] = _qmul(Dm[:, j], self.alignment[j])
+                D[:, b] = self._follow_segments(j, _qmul(Dm[:, j], self.alignment[j]), P)
                 out[:, b] = _qmul(_qinv(B[b]), _qmul(_qinv(parent), _qmul(D[:, b], B[b])))
         return out
+
+    def _posed_model_joints(self, Dm):
+        """The model's joint positions (T, J, 3) in armature axes from its joint deltas."""
+        P0 = self.model_rest
+        P = np.empty(Dm.shape[:-1] + (3,))
+        for j, p in enumerate(self.skeleton.parents):
+            P[:, j] = P0[j] if p < 0 else P[:, p] + np.einsum("tij,j->ti", rotations.quat_to_rotmat(Dm[:, p]), P0[j] - P0[p])
+        return P
+
+    def _follow_segments(self, j, W, P):
+        """Turn the bone's delta W (T, 4) so that its rig segments point along the model's posed
+        segments. A no-op unless model joints without bones lie on them (e.g. CMU's upper neck
+        on a one-neck rig): their rotation then goes to the mapped bone above them."""
+        seg = self._segment_joints[j]
+        if not seg:
+            return W
+        rig_dirs = np.einsum("tij,nj->tni", rotations.quat_to_rotmat(W), np.array([v for _, v in seg]))
+        model_dirs = np.stack([P[:, c] - P[:, j] for c, _ in seg], axis=1)
+        return _qmul(best_rotations(rig_dirs, model_dirs), W)
 
     # -- root position ------------------------------------------------------------------------
     @property
