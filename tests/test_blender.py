@@ -8,7 +8,7 @@ import subprocess
 
 import pytest
 
-from pvred_blender.core import skeletons
+from pvred_blender.core import clips, skeletons
 
 from conftest import ROOT, SHARED_DATA
 from helpers import random_model_file
@@ -32,11 +32,36 @@ def blender_env(tmp):
 @pytest.fixture(scope="session")
 def blender_inputs(tmp_path_factory):
     d = tmp_path_factory.mktemp("blender_inputs")
-    random_model_file(d / "cmu.npz", skeletons.CMU, hidden=64, out_scale=0.1, seed=1)
+    # like a trained model, the CMU one keeps always-zero joints (hip joints, clavicles, ends) at zero
+    sample = clips.read_clip(os.path.join(ROOT, "pvred_blender", "samples", "cmu_walking_5.txt.gz"), skeletons.CMU.n_columns)
+    random_model_file(d / "cmu.npz", skeletons.CMU, hidden=64, out_scale=0.1, seed=1, mask=sample[:, 3:].std(0) >= 1e-4)
     random_model_file(d / "h36m.npz", skeletons.H36M, hidden=64, out_scale=0.1, seed=2)
     clip = os.path.join(SHARED_DATA, "h3.6m", "dataset", "S11", "walking_1.txt.gz")
     return {"PVRED_TEST_CMU_MODEL": str(d / "cmu.npz"), "PVRED_TEST_H36M_MODEL": str(d / "h36m.npz"),
-            "PVRED_TEST_H36M_CLIP": clip if os.path.isfile(clip) else ""}
+            "PVRED_TEST_H36M_CLIP": clip if os.path.isfile(clip) else ""} | bvh_trained_model(d)
+
+
+def bvh_trained_model(d):
+    """A folder of two BVH files of one made-up skeleton (own names, XZY channels, 50 fps) and a
+    small model trained on it with `python -m model.train --bvh-dir` (about 10 s)."""
+    from model import bvh, data
+    folder = d / "my_bvh"
+    folder.mkdir()
+    S = skeletons.CMU
+    clip = clips.read_clip(os.path.join(ROOT, "pvred_blender", "samples", "cmu_walking_5.txt.gz"), S.n_columns)
+    names = {j: "my_" + j for k, j in enumerate(S.joint_names) if S.children(k) or k == 0}
+    bvh.write_bvh(folder / "take_0.bvh", S, clip[:220], 50, names, "XZY")
+    bvh.write_bvh(folder / "take_1.bvh", S, clip[110:], 50, names, "XZY")
+    out = d / "my_bvh.npz"
+    r = subprocess.run([os.path.join(ROOT, ".venv", "bin", "python"), "-m", "model.train", "--bvh-dir", str(folder),
+                        "--out", str(out), "--hidden-size", "32", "--iterations", "30", "--batch-size", "16",
+                        "--val-every", "30", "--val-windows", "4", "--threads", "1"],
+                       cwd=ROOT, capture_output=True, text=True, timeout=300)
+    assert r.returncode == 0, r.stderr[-2000:]
+    _, last, fps = bvh.read_bvh(folder / "take_1.bvh")
+    clips.write_clip(d / "take_1_expected.txt", last[::data.bvh_step(fps)])
+    return {"PVRED_TEST_BVH_DIR": str(folder), "PVRED_TEST_BVH_MODEL": str(out),
+            "PVRED_TEST_BVH_CLIP": str(d / "take_1_expected.txt")}
 
 
 _results = {}

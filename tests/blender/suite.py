@@ -20,16 +20,21 @@ import bpy  # noqa: E402
 import numpy as np  # noqa: E402
 
 import pvred_blender  # noqa: E402
-from pvred_blender import anim, api, compat  # noqa: E402
-from pvred_blender.core import bonespace, clips, rootmotion, rotations, skeletons  # noqa: E402
+from pvred_blender import anim, api, compat, rig  # noqa: E402
+from pvred_blender.core import bonespace, clips, fallback, rootmotion, rotations, skeletons  # noqa: E402
 from pvred_blender.core.engine import Engine  # noqa: E402
 from pvred_blender.core.errors import PVREDError  # noqa: E402
+from tests import rigs  # noqa: E402
 
 CMU_MODEL = os.environ.get("PVRED_TEST_CMU_MODEL")
 H36M_MODEL = os.environ.get("PVRED_TEST_H36M_MODEL")
 H36M_CLIP = os.environ.get("PVRED_TEST_H36M_CLIP", "")
 TMP = os.environ.get("PVRED_TEST_TMP", "/tmp")
 SAMPLE = os.path.join(ROOT, "pvred_blender", "samples", "cmu_walking_5.txt.gz")
+SAMPLE_BVH = os.path.join(ROOT, "pvred_blender", "samples", "cmu_walking_5.bvh")
+BVH_DIR = os.environ.get("PVRED_TEST_BVH_DIR", "")      # BVH files a small model was trained on
+BVH_MODEL = os.environ.get("PVRED_TEST_BVH_MODEL", "")  # that model
+BVH_CLIP = os.environ.get("PVRED_TEST_BVH_CLIP", "")    # the last file's clip as pybvh reads it (dataset layout)
 
 
 class Skip(Exception):
@@ -302,7 +307,8 @@ def check_h36m_model_on_h36m_armature():
 
 def check_operator_and_ui():
     assert hasattr(bpy.types, "PVRED_OT_extend_motion") and hasattr(bpy.types, "PVRED_PT_dopesheet")
-    assert hasattr(bpy.types, "PVRED_PT_graph")
+    assert hasattr(bpy.types, "PVRED_PT_graph") and hasattr(bpy.types, "PVRED_UL_mapping")
+    assert hasattr(bpy.types, "PVRED_OT_detect_mapping") and hasattr(bpy.types, "PVRED_OT_clear_mapping")
     for menu in ("DOPESHEET_MT_key", "GRAPH_MT_key"):
         funcs = getattr(bpy.types, menu)._dyn_ui_initialize()
         assert any(getattr(f, "__name__", "") == "menu_entry" for f in funcs), menu
@@ -398,6 +404,197 @@ def check_linked_action_is_refused():
     obj.animation_data.action = linked
     bpy.context.view_layer.objects.active = obj
     _bad(lambda: bpy.ops.pvred.extend_motion(model="FILE", model_path=CMU_MODEL, frames=10), "is linked from")
+
+
+# ---------------------------------------------------------------- other rigs (issue: any character)
+
+def import_bvh(path):
+    try:
+        r = bpy.ops.import_anim.bvh(filepath=path, update_scene_fps=True, update_scene_duration=True)
+    except RuntimeError as err:
+        if "'rU'" in str(err) and bpy.app.version < (4, 0, 0):  # a known, documented limitation
+            raise Skip("Debian's Blender 3.4 BVH importer fails on Python 3.11 (open(..., 'rU')); "
+                       "the bpy 4.5 and 5.0 builds run this") from None
+        raise
+    assert r == {"FINISHED"}, r
+    return bpy.context.active_object
+
+
+def build_rig(spec, name="Rig"):
+    """An armature from a rigs.py spec [(name, parent, head, tail, roll)]."""
+    arm = bpy.data.armatures.new(name)
+    obj = bpy.data.objects.new(name, arm)
+    bpy.context.scene.collection.objects.link(obj)
+    bpy.context.view_layer.objects.active = obj
+    bpy.ops.object.mode_set(mode="EDIT")
+    for bone, parent, head, tail, roll in spec:
+        eb = arm.edit_bones.new(bone)
+        eb.head, eb.tail, eb.roll = head.tolist(), tail.tolist(), roll
+        if parent is not None:
+            eb.parent = arm.edit_bones[parent]
+    bpy.ops.object.mode_set(mode="OBJECT")
+    return obj
+
+
+def direction_errors(ref, obj, skel, frames, mapping=None):
+    """Degrees between the world directions of every mapped segment on the dataset armature `ref`
+    and on `obj`, frame by frame (frames x segments)."""
+    t = rig.retarget_for(obj, skel, mapping)
+    P, H = [], []
+    bpy.context.scene.frame_set(int(frames[0]) - 1)
+    for f in frames:
+        bpy.context.scene.frame_set(int(f))
+        P.append(world_heads(ref, skel.joint_names))
+        H.append(world_heads(obj, t.rig.names))
+    md, rd = rigs.segment_directions(skel, t, np.array(P), np.array(H))
+    assert md.shape[1] >= 12, md.shape
+    return rigs.angles_deg(md, rd)
+
+
+def _key_free_bones(obj, names, frames):
+    for n in names:
+        pb = obj.pose.bones[n]
+        pb.rotation_mode = "XYZ"
+        for k, f in enumerate(frames):
+            pb.rotation_euler = (0.02 * k, 0.0, 0.01 * k)
+            pb.location = (0.0, 0.001 * k, 0.0)
+            pb.keyframe_insert("rotation_euler", frame=f)
+            pb.keyframe_insert("location", frame=f)
+        for prop in ("rotation_euler", "location"):
+            for i in range(3):
+                for kp in compat.find_fcurve(obj, pb.path_from_id(prop), i).keyframe_points:
+                    kp.interpolation = "LINEAR"  # a steady motion up to the last key
+
+
+def check_retargeted_rig_follows_the_dataset_armature():
+    """Another rest pose (A-pose arms, bent knee and spine, turned 90 degrees), random bone rolls,
+    Mixamo names, an unmapped bone between mapped ones: per-frame world directions of the mapped
+    segments agree with the dataset armature within 2 degrees, when keyed and when extended."""
+    set_fps(25)
+    clip = cmu_clip()[:80]
+    ref = api.create_armature(CMU_MODEL)
+    api.keyframe_clip(ref, clip, CMU_MODEL)
+    spec, expected = rigs.mixamo_like_rig(skeletons.CMU)
+    obj = build_rig(spec)
+    assert rig.resolve_mapping(obj, skeletons.CMU)[0] == expected
+    api.keyframe_clip(obj, clip, CMU_MODEL)
+    err = direction_errors(ref, obj, skeletons.CMU, np.arange(1, 81, 3))
+    assert err.max() < 2.0, err.max()
+    _key_free_bones(obj, ["mixamorig:Prop", "mixamorig:LeftHandIndex1"], [60, 70, 80])
+    # extending: the rig has no bones for some model joints (hands, upper neck), so the model sees
+    # those at rest; a dataset armature keyed with what the model reads from the rig sees the same
+    ref = api.create_armature(CMU_MODEL, "Reference")
+    api.keyframe_clip(ref, api.read_clip(obj, CMU_MODEL, 1, 80), CMU_MODEL)
+    bpy.context.view_layer.objects.active = obj
+    s_rig = api.extend_motion(obj, 25, CMU_MODEL, unmapped="hold")
+    api.extend_motion(ref, 25, CMU_MODEL)
+    assert s_rig["mapping_source"] == "preset mixamo", s_rig["mapping_source"]
+    assert set(s_rig["unmapped_bones"]) == {"mixamorig:Prop", "mixamorig:LeftHandIndex1"}, s_rig["unmapped_bones"]
+    assert "mixamorig:Prop" in s_rig["report"] and "held" in s_rig["report"], s_rig["report"]
+    err = direction_errors(ref, obj, skeletons.CMU, np.arange(81, 106, 2))
+    assert err.max() < 2.0, err.max()
+    # held: the prop's new keys repeat its last value
+    reader = anim.ChannelReader(obj)
+    prop = obj.pose.bones["mixamorig:Prop"]
+    vals = np.array([reader.channel(prop, "rotation_euler", 0, [f])[0] for f in (80, 90, 105)])
+    np.testing.assert_allclose(vals, vals[0], atol=1e-6)
+    fc = compat.find_fcurve(obj, prop.path_from_id("rotation_euler"), 0)
+    assert fc.keyframe_points[-1].co[0] == 105
+
+
+def check_unmapped_bones_damped_or_left_alone():
+    set_fps(25)
+    spec, _ = rigs.mixamo_like_rig(skeletons.CMU)
+    obj = build_rig(spec)
+    api.keyframe_clip(obj, cmu_clip()[:80], CMU_MODEL)
+    _key_free_bones(obj, ["mixamorig:Prop"], [60, 70, 80])
+    prop = obj.pose.bones["mixamorig:Prop"]
+    path = prop.path_from_id("rotation_euler")
+    before = {k: v for k, v in anim.snapshot(obj).items() if k[0] == path}
+    s = api.extend_motion(obj, 25, CMU_MODEL, unmapped="keep")
+    assert {k: v.tolist() for k, v in anim.snapshot(obj).items() if k[0] == path} == {k: v.tolist() for k, v in before.items()}
+    assert "left alone" in s["report"], s["report"]
+    obj2 = build_rig(spec, "Rig2")
+    api.keyframe_clip(obj2, cmu_clip()[:80], CMU_MODEL)
+    _key_free_bones(obj2, ["mixamorig:Prop"], [60, 70, 80])
+    api.extend_motion(obj2, 50, CMU_MODEL, unmapped="damped")
+    reader = anim.ChannelReader(obj2)
+    x = reader.channel(obj2.pose.bones["mixamorig:Prop"], "rotation_euler", 0, [80.0, 81.0, 90.0, 130.0])
+    speed = 0.02 / 10 * 25  # radians per second, from its last keys
+    assert x[1] - x[0] > 0.8 * speed / 25, x    # keeps moving at first
+    assert x[3] - x[2] < 0.5 * (x[2] - x[0]), x  # and slows down
+    assert x[3] - x[0] < 1.01 * speed * fallback.HALF_LIFE / math.log(2.0), x  # to a stop
+
+
+def check_bad_mappings_change_nothing():
+    set_fps(25)
+    spec, good = rigs.mixamo_like_rig(skeletons.CMU)
+    obj = build_rig(spec)
+    api.keyframe_clip(obj, cmu_clip()[:80], CMU_MODEL)
+    bpy.context.view_layer.objects.active = obj
+    dup = dict(good, lradius=good["lhumerus"])
+    _bad(lambda: api.extend_motion(obj, 10, CMU_MODEL, mapping=dup), "is mapped from two joints")
+    _bad(lambda: api.extend_motion(obj, 10, CMU_MODEL, mapping=dict(good, lradius="mixamorig:Nope")), "does not have")
+    cyc = dict(good, lhumerus=good["lwrist"], lwrist=good["lhumerus"])
+    _bad(lambda: api.extend_motion(obj, 10, CMU_MODEL, mapping=cyc), "a cycle")
+    # the sidebar's stored list: filled by the operator, then edited into a duplicate
+    r = bpy.ops.pvred.detect_mapping(preset="mixamo", model="FILE", model_path=CMU_MODEL)
+    assert r == {"FINISHED"}, r
+    stored = {p.joint: p.bone for p in obj.pvred_mapping.pairs}
+    assert {k: v for k, v in stored.items() if v} == good and len(stored) == skeletons.CMU.n_joints
+    row = next(p for p in obj.pvred_mapping.pairs if p.joint == "lradius")
+    row.bone = good["lhumerus"]
+    _bad(lambda: bpy.ops.pvred.extend_motion(model="FILE", model_path=CMU_MODEL, frames=10), "is mapped from two joints")
+    row.bone = ""  # no bone: the joint is left out, the list is used as it is
+    s = api.extend_motion(obj, 10, CMU_MODEL)
+    assert s["mapping_source"] == "the armature's bone list" and "lradius" in s["unmapped_joints"], s
+
+
+def check_bvh_import_is_extended_with_the_bundled_cmu_model():
+    obj = import_bvh(SAMPLE_BVH)
+    assert bpy.context.scene.render.fps == 25
+    assert {pb.rotation_mode for pb in obj.pose.bones} == {"ZYX"}  # Euler bones as the importer makes them
+    clip = cmu_clip()
+    ref = api.create_armature("cmu")
+    api.keyframe_clip(ref, clip, "cmu")
+    last = len(clip)
+    err = direction_errors(ref, obj, skeletons.CMU, np.arange(1, last + 1, 8))
+    assert err.max() < 2.0, err.max()
+    bpy.context.view_layer.objects.active = obj
+    s = api.extend_motion(obj, 25, "cmu")
+    api.extend_motion(ref, 25, "cmu")
+    assert s["mapping_source"] == "preset cmu_bvh" and s["bones"] == 31, (s["mapping_source"], s["bones"])
+    assert s["first_frame"] == last + 1 and s["last_frame"] == last + 25
+    err = direction_errors(ref, obj, skeletons.CMU, np.arange(last + 1, last + 26, 3))
+    assert err.max() < 2.0, err.max()
+    # plausible: the walk goes on (the legs keep swinging), nothing explodes
+    t = rig.retarget_for(obj, skeletons.CMU)
+    e = np.array([t.to_model(np.stack([anim.sample_rotations(anim.ChannelReader(obj), obj.pose.bones[n], [f])[0]
+                                       for n in t.rig.names])[None])[0] for f in range(last, last + 26)])
+    knee = skeletons.CMU.joint_names.index("ltibia")
+    swing = np.degrees(np.ptp(np.linalg.norm(e[:, knee], axis=-1)))
+    assert 5.0 < swing < 150.0, swing
+
+
+def check_model_trained_on_bvh_files_drives_their_armature():
+    if not BVH_MODEL:
+        raise Skip("no BVH-trained model given")
+    obj = import_bvh(os.path.join(BVH_DIR, "take_1.bvh"))
+    bpy.context.view_layer.objects.active = obj
+    mf = api.get_model(BVH_MODEL)
+    # no mapping needed: the bones are the model's joints
+    t = rig.retarget_for(obj, mf.skeleton)
+    assert t.source == "preset dataset" and None not in t.joint_bones, t.source
+    # the armature, read at the model's rate, is the clip the trainer read from the file
+    expect = clips.read_clip(BVH_CLIP)
+    fps = bpy.context.scene.render.fps
+    step = fps / mf.meta["fps"]
+    got = api.read_clip(obj, BVH_MODEL, 1, 1 + step * (len(expect) - 1))
+    assert got.shape == expect.shape, (got.shape, expect.shape)
+    quat_close(rotations.expmap_to_quat(got[:, 3:].reshape(len(got), -1, 3)),
+               rotations.expmap_to_quat(expect[:, 3:].reshape(len(got), -1, 3)), 1e-4)
+    s = api.extend_motion(obj, 20, BVH_MODEL)
+    assert s["bones"] == mf.skeleton.n_joints and not s["unmapped_joints"] and s["keyed_frames"] == 20, s
 
 
 CHECKS = {name: fn for name, fn in list(globals().items()) if name.startswith("check_")}
