@@ -260,17 +260,7 @@ def extend_motion(obj, frames, model="h36m", observed=None, start="end", key_eve
     names = target.rig.names
     free = [pb for pb in obj.pose.bones if names.index(pb.name) not in target.bone_joint]
     animated_free = [pb for pb in free if any(reader.is_animated(pb, prop, size) for prop, size in _channels(pb))]
-    fallback_keys = []
-    if unmapped != "keep":
-        for pb in animated_free:
-            for prop, size in _channels(pb):
-                if reader.is_animated(pb, prop, size):
-                    tail = times[-2:]
-                    values = np.stack([reader.channel(pb, prop, i, tail) for i in range(size)], -1)
-                    if not np.all(np.isfinite(values)):
-                        raise PVREDError(f"bone {pb.name}: its {prop} curves give NaN or infinite values")
-                    fallback_keys.append((pb, prop, fallback.extrapolate(
-                        tail / fps, values, dst_t / fps, unmapped, unit_quaternion=prop == "rotation_quaternion")))
+    fallback_keys = _fallback_keys(reader, animated_free, times[-2:], dst_t, fps, unmapped) if unmapped != "keep" else []
     # everything is computed: now change the file
     converted = []
     for b in mapped:
@@ -303,6 +293,21 @@ def extend_motion(obj, frames, model="h36m", observed=None, start="end", key_eve
         shown = ", ".join(pb.name for pb in animated_free[:4]) + (", ..." if len(animated_free) > 4 else "")
         summary["report"] += f"; {len(animated_free)} animated bones outside the mapping {what}: {shown}"
     return summary
+
+
+def _fallback_keys(reader, pose_bones, observed_times, new_times, fps, mode):
+    """[(pose bone, property, values at new_times)] continuing each animated channel of the bones."""
+    out = []
+    for pb in pose_bones:
+        for prop, size in _channels(pb):
+            if not reader.is_animated(pb, prop, size):
+                continue
+            values = np.stack([reader.channel(pb, prop, i, observed_times) for i in range(size)], -1)
+            if not np.all(np.isfinite(values)):
+                raise PVREDError(f"bone {pb.name}: its {prop} curves give NaN or infinite values")
+            out.append((pb, prop, fallback.extrapolate(observed_times / fps, values, new_times / fps, mode,
+                                                       unit_quaternion=prop == "rotation_quaternion")))
+    return out
 
 
 def _channels(pose_bone):
