@@ -146,3 +146,18 @@ def test_fallback_hold_and_damped_velocity():
     np.testing.assert_allclose(d[:, 1], 1.0)
     q = fallback.extrapolate(t, np.array([[1.0, 0, 0, 0], [0.99, 0.1, 0, 0]]), future, "damped", unit_quaternion=True)
     np.testing.assert_allclose(np.linalg.norm(q, axis=-1), 1.0)
+
+
+def test_real_human36m_clip_on_the_mixamo_like_rig(rng, shared_data):
+    """A real S11 walk (rotations as stored; unmapped joints are always zero in Human3.6M but the
+    thumbs and hand ends, which lie below the mapped hands) keeps every mapped segment's direction."""
+    import os
+    skel = skeletons.H36M
+    clip = clips.read_clip(os.path.join(shared_data, "h3.6m", "dataset", "S11", "walking_1.txt.gz"), skel.n_columns)[::2][:100]
+    e = clip[:, 3:].reshape(len(clip), -1, 3)
+    spec, m = rigs.mixamo_like_rig(skel)
+    rig = _rig_rest(spec, rng)
+    t = mapping.build(skel, rig, m)
+    q = t.from_model(e, np.tile([1.0, 0, 0, 0], (len(e), len(rig.names), 1)))
+    d_model, d_rig = rigs.segment_directions(skel, t, rigs.model_positions_blender(skel, e), _posed_heads(rig, q))
+    assert rigs.angles_deg(d_model, d_rig).max() < 2.0
