@@ -1,5 +1,4 @@
 """Small builders shared by the tests."""
-import numpy as np
 import torch
 
 from pvred_blender.core import skeletons
