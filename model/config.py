@@ -39,6 +39,7 @@ class TrainConfig:
     max_minutes: float = None        # stop (and export) after this wall-clock budget
     log: str = None                  # JSON lines: iteration, seconds, loss, validation
     float16: bool = False            # store the exported weights as float16
+    keep_exports: bool = False       # also keep each validation-time export as OUT_it<N>.npz
     device: str = None               # cuda if available, else cpu
 
     def resolved_loss(self):

@@ -154,8 +154,12 @@ def main(argv=None):
                     "curve": [{k: e[k] for k in ("iteration", "seconds")} | {"average": e["validation"]["average"]} for e in history]}
         validation = {"set": validation_set(cfg, held_out), "euler": convention, "ms": list(protocol.REPORT_MS),
                       "windows": 80 if cfg.dataset == "cmu" else cfg.val_windows, "errors": table}
-        export(net, cfg.out, skel, cfg.qt, cfg.observed, cfg.predicted, training, validation, cfg.float16,
-               name=skel.name if cfg.dataset == "bvh" else cfg.dataset, fps=fps)
+        name = skel.name if cfg.dataset == "bvh" else cfg.dataset
+        export(net, cfg.out, skel, cfg.qt, cfg.observed, cfg.predicted, training, validation, cfg.float16, name=name, fps=fps)
+        if cfg.keep_exports:
+            stem = cfg.out[:-4] if cfg.out.endswith(".npz") else cfg.out
+            export(net, f"{stem}_it{iteration}.npz", skel, cfg.qt, cfg.observed, cfg.predicted, training, validation,
+                   cfg.float16, name=name, fps=fps)
 
     from tqdm import tqdm
     t0 = time.time() - elapsed_before

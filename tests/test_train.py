@@ -41,6 +41,36 @@ def test_train_exports_a_model_with_metadata(tiny_cmu, tmp_path):
     assert mf.meta["skeleton"]["name"] == "cmu" and mf.meta["switches"] == {"velocity": True, "position": True, "qt": True}
 
 
+def test_keep_exports_keeps_each_validation_export(tiny_cmu, tmp_path):
+    run_train(tiny_cmu, tmp_path / "k.npz", "--keep-exports")
+    assert modelfile.load_model(str(tmp_path / "k_it2.npz")).meta["training"]["iterations"] == 2
+    assert modelfile.load_model(str(tmp_path / "k_it4.npz")).meta["training"]["iterations"] == 4
+
+
+def test_a_folder_of_bvh_files_trains_a_model_carrying_their_skeleton(tmp_path):
+    from model import bvh
+    from pvred_blender.core import clips, skeletons
+    S = skeletons.CMU
+    clip = clips.read_clip(SAMPLE_CLIP, S.n_columns)
+    names = {j: "b_" + j for k, j in enumerate(S.joint_names) if S.children(k) or k == 0}
+    (tmp_path / "takes").mkdir()
+    bvh.write_bvh(tmp_path / "takes" / "a.bvh", S, clip[:220], 50, names, "YXZ")
+    bvh.write_bvh(tmp_path / "takes" / "b.bvh", S, clip[110:], 50, names, "YXZ")
+    out = tmp_path / "mine.npz"
+    assert train.main(["--bvh-dir", str(tmp_path / "takes"), "--out", str(out), "--hidden-size", "16", "--batch-size", "8",
+                       "--iterations", "3", "--val-every", "3", "--val-windows", "2", "--threads", "1"]) == 0
+    mf = modelfile.load_model(str(out))
+    assert mf.meta["fps"] == 25.0 and mf.skeleton.name == "takes" and mf.skeleton.n_joints == 31
+    assert mf.skeleton.joint_names[0] == "b_root" and mf.meta["validation"]["set"] == "BVH file b.bvh"
+    # the skeleton is the files' own: same forward kinematics as the dataset's for the same motion
+    skel, c, fps = bvh.read_bvh(tmp_path / "takes" / "a.bvh")
+    inv = {v: k for k, v in names.items()}
+    cols = [S.joint_names.index(inv[n]) for n in skel.joint_names]
+    P1 = skeletons.forward_kinematics(S, clip[:220, 3:].reshape(220, -1, 3), clip[:220, :3])[:, cols]
+    P2 = skeletons.forward_kinematics(skel, c[:, 3:].reshape(len(c), -1, 3), c[:, :3])
+    assert fps == 50.0 and np.abs(P1 - P2).max() < 1e-5
+
+
 def test_deterministic_with_seed(tiny_cmu, tmp_path):
     a = run_train(tiny_cmu, tmp_path / "a.npz", "--seed", "7")
     b = run_train(tiny_cmu, tmp_path / "b.npz", "--seed", "7")
