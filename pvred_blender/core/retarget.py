@@ -118,8 +118,9 @@ class Retarget:
         self.bone_joint = {b: j for j, b in enumerate(self.joint_bones) if b is not None}
         self.model_rest = model_rest_positions(skeleton)
         self.alignment = self._alignments()
-        self._segment_joints = [[(c, v) for c, _, v, direct in self._segments_to(j) if direct]
-                                if self.joint_bones[j] is not None else [] for j in range(skeleton.n_joints)]
+        # per mapped joint: its direct segments, if any passes model joints without bones (else the
+        # alignment alone makes them follow, and no per-frame turn is needed)
+        self._segment_joints = [self._followed_segments(j) for j in range(skeleton.n_joints)]
         # bones whose rotation reaches a mapped bone: the mapped ones and their ancestors, in order
         needed = set(self.bone_joint)
         for b in list(needed):
@@ -183,6 +184,13 @@ class Retarget:
             stack.extend((k, direct and not mapped) for k in self.skeleton.children(c))
         return out
 
+    def _followed_segments(self, j):
+        if self.joint_bones[j] is None:
+            return []
+        seg = [(c, v) for c, _, v, direct in self._segments_to(j) if direct]
+        crosses = any(self.skeleton.parents[c] != j for c, _ in seg)  # a joint without a bone in between
+        return seg if crosses else []
+
     def _alignments(self):
         A = np.tile(IDENTITY, (self.skeleton.n_joints, 1))
         for j in range(self.skeleton.n_joints):
@@ -209,12 +217,12 @@ class Retarget:
     # -- conversions --------------------------------------------------------------------------
     def _bone_deltas(self, basis):
         """Armature-space deltas (T, N, 4) of the chain bones from their pose quaternions."""
-        B = self.rig.rest_quats
+        B = self.rig.rest_quats[self.chain]
+        local = _qmul(B, _qmul(basis[:, self.chain], _qinv(B)))  # all chain bones at once
         D = np.tile(IDENTITY, basis.shape[:-1] + (1,))
-        for b in self.chain:
-            local = _qmul(B[b], _qmul(basis[:, b], _qinv(B[b])))
+        for i, b in enumerate(self.chain):
             p = self.rig.parents[b]
-            D[:, b] = local if p < 0 else _qmul(D[:, p], local)
+            D[:, b] = local[:, i] if p < 0 else _qmul(D[:, p], local[:, i])
         return D
 
     def to_model(self, basis):
@@ -245,18 +253,22 @@ class Retarget:
         Dm = np.empty_like(local)
         for j, p in enumerate(skel.parents):
             Dm[:, j] = local[:, j] if p < 0 else _qmul(Dm[:, p], local[:, j])
-        P = self._posed_model_joints(Dm)
+        P = self._posed_model_joints(Dm) if any(self._segment_joints) else None
         B = self.rig.rest_quats
         D = np.tile(IDENTITY, out.shape[:-1] + (1,))
+        parents = np.tile(IDENTITY, out.shape[:-1] + (1,))  # each chain bone's parent delta
         for b in self.chain:
             p = self.rig.parents[b]
-            parent = D[:, p] if p >= 0 else np.tile(IDENTITY, (len(out), 1))
+            if p >= 0:
+                parents[:, b] = D[:, p]
             j = self.bone_joint.get(b)
             if j is None:
-                D[:, b] = _qmul(parent, _qmul(B[b], _qmul(out[:, b], _qinv(B[b]))))
+                D[:, b] = _qmul(parents[:, b], _qmul(B[b], _qmul(out[:, b], _qinv(B[b]))))
             else:
                 D[:, b] = self._follow_segments(j, _qmul(Dm[:, j], self.alignment[j]), P)
-                out[:, b] = _qmul(_qinv(B[b]), _qmul(_qinv(parent), _qmul(D[:, b], B[b])))
+        mapped = sorted(self.bone_joint)  # all mapped bones at once: q_b = B^-1 D_parent^-1 D_b B
+        Bm = B[mapped]
+        out[:, mapped] = _qmul(_qinv(Bm), _qmul(_qinv(parents[:, mapped]), _qmul(D[:, mapped], Bm)))
         return out
 
     def _posed_model_joints(self, Dm):
