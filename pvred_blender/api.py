@@ -94,11 +94,8 @@ def _check_object(obj, need_action=True):
 def _read_window(obj, target, times):
     """At scene-frame times: joint exp maps (T, J, 3) with joint 0 the absolute orientation, the
     chain bones' own quaternions (T, N, 4), root positions and orientations, and the channel reader."""
-    rig_rest = target.rig
     reader = anim.ChannelReader(obj)
-    q = np.tile([1.0, 0.0, 0.0, 0.0], (len(times), len(rig_rest.names), 1))
-    for b in target.chain:
-        q[:, b] = anim.sample_rotations(reader, obj.pose.bones[rig_rest.names[b]], times)
+    q = _sample_bones(reader, obj, target, target.chain, times)
     e = target.to_model(q)
     loc = anim.sample_location(reader, _root_bone(obj, target), times)
     pos = target.root_position(loc)
@@ -129,7 +126,7 @@ def read_clip(obj, model, frame_start, frame_end, mapping=None):
 
 
 def _clip_from_times(obj, target, times, step):
-    """_read_window's arrays with the dataset clip (T, columns) in front."""
+    """_read_window's arrays with the dataset clip (T, columns) in front (the reader last)."""
     skel = target.skeleton
     e, q, pos, G, reader = _read_window(obj, target, times)
     initial = None
@@ -142,7 +139,7 @@ def _clip_from_times(obj, target, times, step):
     clip = np.zeros((len(times), skel.n_columns))
     clip[:, 3:] = e.reshape(len(times), -1)
     clip[:, :6] = rootmotion.relative_root(pos, G, skel, initial)
-    return clip, e, q, pos, G
+    return clip, e, q, pos, G, reader
 
 
 def keyframe_clip(obj, clip, model, start_frame=1, mapping=None):
@@ -163,10 +160,9 @@ def keyframe_clip(obj, clip, model, start_frame=1, mapping=None):
     pos, G = rootmotion.absolute_root(clip[:, :6], skel)
     e = clip[:, 3:].reshape(len(clip), skel.n_joints, 3).copy()
     e[:, 0] = rotations.rotmat_to_expmap(G)
-    between = [b for b in target.chain if b not in target.bone_joint]
-    q = target.from_model(e, _sample_bones(anim.ChannelReader(obj), obj, target, between, frames))
+    q = target.from_model(e, _sample_bones(anim.ChannelReader(obj), obj, target, target.between, frames))
     compat.ensure_action(obj, f"{obj.name}Action")
-    mapped = sorted(target.bone_joint)
+    mapped = target.mapped
     for b in mapped:
         obj.pose.bones[target.rig.names[b]].rotation_mode = "QUATERNION"
     q = rotations.quat_continuity(q[:, mapped], axis=0)
@@ -221,8 +217,7 @@ def extend_motion(obj, frames, model="h36m", observed=None, start="end", key_eve
     report(0.05)
     t0 = time.perf_counter()
     times = timing.window_times(end, n_obs, step)
-    clip, obs_e, obs_q, obs_pos, obs_G = _clip_from_times(obj, target, times, step)
-    reader = anim.ChannelReader(obj)
+    clip, obs_e, obs_q, obs_pos, obs_G, reader = _clip_from_times(obj, target, times, step)
     report(0.2)
     t1 = time.perf_counter()
     n_model = int(math.ceil(frames / step)) + 1
@@ -240,14 +235,14 @@ def extend_motion(obj, frames, model="h36m", observed=None, start="end", key_eve
     src_t = end + step * np.arange(n_model + 1)
     all_e = np.concatenate([obs_e[-1:], pred_e])
     # bones between mapped ones move as they will be keyed: their own curves, or their fallback
-    between = [b for b in target.chain if b not in target.bone_joint]
+    # (from the same last two observed frames as their keys)
     if unmapped == "keep":
-        other = _sample_bones(reader, obj, target, between, src_t)
+        other = _sample_bones(reader, obj, target, target.between, src_t)
     else:
         other = np.tile([1.0, 0.0, 0.0, 0.0], (len(src_t), len(target.rig.names), 1))
-        for b in between:
-            other[:, b] = fallback.extrapolate(times / fps, obs_q[:, b], src_t / fps, unmapped, unit_quaternion=True)
-    mapped = sorted(target.bone_joint)
+        for b in target.between:
+            other[:, b] = fallback.extrapolate(times[-2:] / fps, obs_q[-2:, b], src_t / fps, unmapped, unit_quaternion=True)
+    mapped = target.mapped
     all_q = target.from_model(all_e, other)[:, mapped]
     all_pos = np.concatenate([obs_pos[-1:], pred_pos])
     first_new = math.floor(end) + 1
@@ -258,7 +253,8 @@ def extend_motion(obj, frames, model="h36m", observed=None, start="end", key_eve
     flip = np.sum(q_new[0] * obs_q[-1, mapped], axis=-1) < 0
     q_keys = np.where(flip[None, :, None], -q_new, q_new)
     names = target.rig.names
-    free = [pb for pb in obj.pose.bones if names.index(pb.name) not in target.bone_joint]
+    mapped_names = {names[b] for b in mapped}
+    free = [pb for pb in obj.pose.bones if pb.name not in mapped_names]
     animated_free = [pb for pb in free if any(reader.is_animated(pb, prop, size) for prop, size in _channels(pb))]
     fallback_keys = _fallback_keys(reader, animated_free, times[-2:], dst_t, fps, unmapped) if unmapped != "keep" else []
     # everything is computed: now change the file
@@ -318,7 +314,7 @@ def _channels(pose_bone):
 def _write_quaternions(obj, target, frames, q, root_location, replace_after=None, replace_range=None):
     """Quaternion keys (frames, mapped bones in index order, 4) and location keys on the root's bone."""
     curves = anim.curve_index(obj)
-    for i, b in enumerate(sorted(target.bone_joint)):
+    for i, b in enumerate(target.mapped):
         pb = obj.pose.bones[target.rig.names[b]]
         anim.write_keys(obj, pb, "rotation_quaternion", frames, q[:, i], replace_after, replace_range, curves)
     anim.write_keys(obj, _root_bone(obj, target), "location", frames, root_location, replace_after, replace_range, curves)

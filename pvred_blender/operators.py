@@ -53,6 +53,17 @@ def _settings_from_sidebar(op, context, names):
                 setattr(op, name, getattr(settings, name))
 
 
+def _reported(op, call, message):
+    """Run an API call for an operator: its one-line error, or message(result), goes to the report."""
+    try:
+        result = call()
+    except PVREDError as err:
+        op.report({"ERROR"}, str(err))
+        return {"CANCELLED"}
+    op.report({"INFO"}, message(result))
+    return {"FINISHED"}
+
+
 def _model_arg(model, path):
     return path if model == "FILE" else model
 
@@ -71,17 +82,12 @@ class PVRED_OT_extend_motion(bpy.types.Operator):
         wm = context.window_manager
         wm.progress_begin(0, 100)
         try:
-            summary = api.extend_motion(context.active_object, self.frames, _model_arg(self.model, self.model_path),
-                                        observed=self.observed, start=self.start, key_every=self.key_every,
-                                        unmapped=self.unmapped,
-                                        progress=lambda f: wm.progress_update(int(100 * f)))
-        except PVREDError as err:
-            self.report({"ERROR"}, str(err))
-            return {"CANCELLED"}
+            return _reported(self, lambda: api.extend_motion(
+                context.active_object, self.frames, _model_arg(self.model, self.model_path), observed=self.observed,
+                start=self.start, key_every=self.key_every, unmapped=self.unmapped,
+                progress=lambda f: wm.progress_update(int(100 * f))), lambda summary: summary["report"])
         finally:
             wm.progress_end()
-        self.report({"INFO"}, summary["report"])
-        return {"FINISHED"}
 
 
 class PVRED_OT_create_armature(bpy.types.Operator):
@@ -94,13 +100,8 @@ class PVRED_OT_create_armature(bpy.types.Operator):
     model_path: StringProperty(name="Model File", subtype="FILE_PATH")
 
     def execute(self, context):
-        try:
-            obj = api.create_armature(_model_arg(self.model, self.model_path))
-        except PVREDError as err:
-            self.report({"ERROR"}, str(err))
-            return {"CANCELLED"}
-        self.report({"INFO"}, f"Added armature {obj.name} ({len(obj.data.bones)} bones)")
-        return {"FINISHED"}
+        return _reported(self, lambda: api.create_armature(_model_arg(self.model, self.model_path)),
+                         lambda obj: f"Added armature {obj.name} ({len(obj.data.bones)} bones)")
 
 
 class PVRED_OT_detect_mapping(bpy.types.Operator):
@@ -115,14 +116,9 @@ class PVRED_OT_detect_mapping(bpy.types.Operator):
 
     def execute(self, context):
         _settings_from_sidebar(self, context, ("model", "model_path"))
-        try:
-            summary = api.detect_mapping(context.active_object, _model_arg(self.model, self.model_path),
-                                         None if self.preset == "AUTO" else self.preset)
-        except PVREDError as err:
-            self.report({"ERROR"}, str(err))
-            return {"CANCELLED"}
-        self.report({"INFO"}, summary["report"])
-        return {"FINISHED"}
+        return _reported(self, lambda: api.detect_mapping(context.active_object, _model_arg(self.model, self.model_path),
+                                                          None if self.preset == "AUTO" else self.preset),
+                         lambda summary: summary["report"])
 
 
 class PVRED_OT_clear_mapping(bpy.types.Operator):

@@ -115,6 +115,4 @@ def resolve_mapping(obj, skeleton, mapping=None):
 def retarget_for(obj, skeleton, mapping=None):
     """The Retarget driving obj's bones from the model's joints (checked: PVREDError if bad)."""
     joint_to_bone, source = resolve_mapping(obj, skeleton, mapping)
-    target = mapping_core.build(skeleton, rig_rest(obj), joint_to_bone)
-    target.source = source
-    return target
+    return mapping_core.build(skeleton, rig_rest(obj), joint_to_bone, source)

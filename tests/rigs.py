@@ -41,7 +41,7 @@ def mixamo_like_rig(skeleton=skeletons.H36M, seed=3):
     an unmapped SpineTwist between the Spine bone and the next mapped bone above it, a finger and
     a prop; every bone with a random direction and roll."""
     rng = np.random.default_rng(seed)
-    table = {j: b for j, b in mapping.PRESETS[skeleton.name]["mixamo"].items()}
+    table = mapping.PRESETS[skeleton.name]["mixamo"]
     bone_joint = {b: j for j, b in table.items()}
     heads = rest_pose_heads(skeleton, {bone_joint[b]: v for b, v in REST_CHANGES.items()})
     index = {n: i for i, n in enumerate(skeleton.joint_names)}

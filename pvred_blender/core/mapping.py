@@ -13,46 +13,39 @@ from .retarget import Retarget
 _SIDES = (("l", "Left", "L"), ("r", "Right", "R"))
 
 
-def _cmu_bvh_for_cmu():
-    m = {"root": "Hips", "lowerback": "LowerBack", "upperback": "Spine", "thorax": "Spine1",
-         "lowerneck": "Neck", "upperneck": "Neck1", "head": "Head"}
+def _table(center, sided):
+    """{joint: bone} from the centre joints and per-side templates: in joint names {s} is l/r and
+    {side} Left/Right; in bone names {side} is Left/Right and {short} L/R."""
+    m = dict(center)
     for s, side, short in _SIDES:
-        m.update({f"{s}hipjoint": f"{short}HipJoint", f"{s}femur": f"{side}UpLeg", f"{s}tibia": f"{side}Leg",
-                  f"{s}foot": f"{side}Foot", f"{s}toes": f"{side}ToeBase", f"{s}clavicle": f"{side}Shoulder",
-                  f"{s}humerus": f"{side}Arm", f"{s}radius": f"{side}ForeArm", f"{s}wrist": f"{side}Hand",
-                  f"{s}hand": f"{side}FingerBase", f"{s}fingers": f"{side}HandIndex1", f"{s}thumb": f"{short}Thumb"})
+        m.update({j.format(s=s, side=side): b.format(side=side, short=short) for j, b in sided.items()})
     return m
 
 
-def _mixamo_for_cmu():
-    m = {"root": "Hips", "lowerback": "Spine", "upperback": "Spine1", "thorax": "Spine2",
-         "lowerneck": "Neck", "head": "Head", "head_end": "HeadTop_End"}
-    for s, side, _ in _SIDES:
-        m.update({f"{s}femur": f"{side}UpLeg", f"{s}tibia": f"{side}Leg", f"{s}foot": f"{side}Foot",
-                  f"{s}toes": f"{side}ToeBase", f"{s}toes_end": f"{side}Toe_End", f"{s}clavicle": f"{side}Shoulder",
-                  f"{s}humerus": f"{side}Arm", f"{s}radius": f"{side}ForeArm", f"{s}wrist": f"{side}Hand"})
-    return m
-
-
-def _body_for_h36m(spine, spine1, neck, toe_end, head_end):
-    """Human3.6M's own names are BVH-style; the rigs differ in the spine and the end bones."""
-    m = {"Hips": "Hips", "Spine": spine, "Spine1": spine1, "Neck": neck, "Head": "Head"}
-    if head_end:
-        m["Head_End"] = head_end
-    for _, side, _ in _SIDES:
-        for part in ("UpLeg", "Leg", "Foot", "ToeBase", "Shoulder", "Arm", "ForeArm", "Hand"):
-            m[side + part] = side + part
-        if toe_end:
-            m[f"{side}ToeBase_End"] = side + toe_end
-    return m
-
+_ARM_LEG = {"{s}femur": "{side}UpLeg", "{s}tibia": "{side}Leg", "{s}foot": "{side}Foot", "{s}toes": "{side}ToeBase",
+            "{s}clavicle": "{side}Shoulder", "{s}humerus": "{side}Arm", "{s}radius": "{side}ForeArm",
+            "{s}wrist": "{side}Hand"}
+_H36M_BODY = {"{side}" + part: "{side}" + part
+              for part in ("UpLeg", "Leg", "Foot", "ToeBase", "Shoulder", "Arm", "ForeArm", "Hand")}
 
 PRESETS = {
-    "cmu": {"cmu_bvh": _cmu_bvh_for_cmu(), "mixamo": _mixamo_for_cmu()},
-    "h36m": {"cmu_bvh": _body_for_h36m("LowerBack", "Spine1", "Neck", None, None),
-             "mixamo": _body_for_h36m("Spine", "Spine2", "Neck", "Toe_End", "HeadTop_End")},
+    "cmu": {
+        "cmu_bvh": _table({"root": "Hips", "lowerback": "LowerBack", "upperback": "Spine", "thorax": "Spine1",
+                           "lowerneck": "Neck", "upperneck": "Neck1", "head": "Head"},
+                          {**_ARM_LEG, "{s}hipjoint": "{short}HipJoint", "{s}hand": "{side}FingerBase",
+                           "{s}fingers": "{side}HandIndex1", "{s}thumb": "{short}Thumb"}),
+        "mixamo": _table({"root": "Hips", "lowerback": "Spine", "upperback": "Spine1", "thorax": "Spine2",
+                          "lowerneck": "Neck", "head": "Head", "head_end": "HeadTop_End"},
+                         {**_ARM_LEG, "{s}toes_end": "{side}Toe_End"}),
+    },
+    # Human3.6M's own names are BVH-style; the rigs differ in the spine and the end bones
+    "h36m": {
+        "cmu_bvh": _table({"Hips": "Hips", "Spine": "LowerBack", "Spine1": "Spine1", "Neck": "Neck", "Head": "Head"},
+                          _H36M_BODY),
+        "mixamo": _table({"Hips": "Hips", "Spine": "Spine", "Spine1": "Spine2", "Neck": "Neck", "Head": "Head",
+                          "Head_End": "HeadTop_End"}, {**_H36M_BODY, "{side}ToeBase_End": "{side}Toe_End"}),
+    },
 }
-PRESET_NAMES = ("dataset", "cmu_bvh", "mixamo")
 
 
 def _unprefixed(bone_names):
@@ -101,8 +94,9 @@ def detect(skeleton, bone_names):
     return best
 
 
-def build(skeleton, rig, mapping):
-    """A Retarget from {joint name: bone name} (empty bone = unmapped); names checked first."""
+def build(skeleton, rig, mapping, source=""):
+    """A Retarget from {joint name: bone name} (empty bone = unmapped); names checked first.
+    source: where the mapping came from, for the report."""
     joint_bones = [None] * skeleton.n_joints
     for joint, bone in mapping.items():
         if joint not in skeleton.joint_names:
@@ -113,4 +107,4 @@ def build(skeleton, rig, mapping):
         if b is None:
             raise PVREDError(f"the mapping gives joint {joint!r} the bone {bone!r}, which the armature does not have")
         joint_bones[skeleton.joint_names.index(joint)] = b
-    return Retarget(skeleton, rig, joint_bones)
+    return Retarget(skeleton, rig, joint_bones, source)

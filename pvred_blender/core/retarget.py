@@ -57,12 +57,8 @@ def model_rest_positions(skeleton):
     return bonespace.dataset_to_blender_vector(pos, skeleton.units_to_meters)
 
 
-def _qmul(a, b):
-    return rotations.quat_multiply(a, b)
-
-
-def _qinv(q):
-    return rotations.quat_conjugate(q)
+_qmul = rotations.quat_multiply
+_qinv = rotations.quat_conjugate
 
 
 def rotations_between(v, u):
@@ -111,8 +107,8 @@ class Retarget:
     the bone of its nearest mapped model ancestor (anything else would make a cycle or cross branches).
     """
 
-    def __init__(self, skeleton, rig, joint_bones):
-        self.skeleton, self.rig = skeleton, rig
+    def __init__(self, skeleton, rig, joint_bones, source=""):
+        self.skeleton, self.rig, self.source = skeleton, rig, source
         self.joint_bones = [None if b is None else int(b) for b in joint_bones]
         self._check()
         self.bone_joint = {b: j for j, b in enumerate(self.joint_bones) if b is not None}
@@ -126,6 +122,8 @@ class Retarget:
         for b in list(needed):
             needed.update(rig.ancestors(b))
         self.chain = sorted(needed)
+        self.between = [b for b in self.chain if b not in self.bone_joint]  # chain bones without a joint
+        self.mapped = sorted(self.bone_joint)
         self.scale = self._scale()
 
     # -- checks -------------------------------------------------------------------------------
@@ -253,7 +251,9 @@ class Retarget:
         Dm = np.empty_like(local)
         for j, p in enumerate(skel.parents):
             Dm[:, j] = local[:, j] if p < 0 else _qmul(Dm[:, p], local[:, j])
-        P = self._posed_model_joints(Dm) if any(self._segment_joints) else None
+        P = None
+        if any(self._segment_joints):  # the model's posed joints, in armature axes
+            P = bonespace.dataset_to_blender_vector(skeletons.forward_kinematics(skel, expmaps), skel.units_to_meters)
         B = self.rig.rest_quats
         D = np.tile(IDENTITY, out.shape[:-1] + (1,))
         parents = np.tile(IDENTITY, out.shape[:-1] + (1,))  # each chain bone's parent delta
@@ -266,18 +266,10 @@ class Retarget:
                 D[:, b] = _qmul(parents[:, b], _qmul(B[b], _qmul(out[:, b], _qinv(B[b]))))
             else:
                 D[:, b] = self._follow_segments(j, _qmul(Dm[:, j], self.alignment[j]), P)
-        mapped = sorted(self.bone_joint)  # all mapped bones at once: q_b = B^-1 D_parent^-1 D_b B
+        mapped = self.mapped  # all mapped bones at once: q_b = B^-1 D_parent^-1 D_b B
         Bm = B[mapped]
         out[:, mapped] = _qmul(_qinv(Bm), _qmul(_qinv(parents[:, mapped]), _qmul(D[:, mapped], Bm)))
         return out
-
-    def _posed_model_joints(self, Dm):
-        """The model's joint positions (T, J, 3) in armature axes from its joint deltas."""
-        P0 = self.model_rest
-        P = np.empty(Dm.shape[:-1] + (3,))
-        for j, p in enumerate(self.skeleton.parents):
-            P[:, j] = P0[j] if p < 0 else P[:, p] + np.einsum("tij,j->ti", rotations.quat_to_rotmat(Dm[:, p]), P0[j] - P0[p])
-        return P
 
     def _follow_segments(self, j, W, P):
         """Turn the bone's delta W (T, 4) so that its rig segments point along the model's posed
