@@ -18,7 +18,7 @@ from pvred_blender.core import modelfile, skeletons
 from pvred_blender.core.errors import PVREDError
 
 from . import config as config_mod
-from . import data, protocol
+from . import augment, data, protocol
 from .export import export, module_from_model, torch_predictor
 from .losses import get_loss
 from .network import PVRED
@@ -89,6 +89,8 @@ def main(argv=None):
     rng = np.random.default_rng(cfg.seed + rank)
 
     sequences, skel, fps, held_out = load_training_data(cfg)
+    if cfg.mirror:
+        sequences = augment.with_mirrored(sequences, skel)
     cols = skel.pose_columns
     mask = data.active_columns(sequences, cols)
     longest = max(cfg.predicted, cfg.predicted_long or 0)
@@ -211,14 +213,14 @@ def validation_set(cfg, held_out=None):
 
 
 def describe_data(cfg, sequences):
+    mirrored = ", and each mirrored left to right" if cfg.mirror else ""
     if cfg.dataset == "bvh":
-        return {"description": f"BVH files of {os.path.abspath(cfg.bvh_dir)} except the validation file",
-                "sequences": len(sequences), "frames": int(sum(len(s.frames) for s in sequences))}
-    if cfg.dataset == "h36m":
-        desc = f"Human3.6M subjects {cfg.train_subjects}"
+        desc = f"BVH files of {os.path.abspath(cfg.bvh_dir)} except the validation file"
     else:
-        desc = "CMU mocap training files except the highest-numbered file of each action"
-    return {"description": desc + (", even and odd 25 fps phases" if cfg.odd_frames else ", even 25 fps phase"),
+        desc = (f"Human3.6M subjects {cfg.train_subjects}" if cfg.dataset == "h36m" else
+                "CMU mocap training files except the highest-numbered file of each action")
+        desc += ", even and odd 25 fps phases" if cfg.odd_frames else ", even 25 fps phase"
+    return {"description": desc + mirrored,
             "sequences": len(sequences), "frames": int(sum(len(s.frames) for s in sequences))}
 
 

@@ -13,6 +13,8 @@ from . import compat
 from .core import rotations
 from .core.errors import PVREDError
 
+# a frame this close to a key's time is read from the key (key times are stored as float32)
+KEY_TIME_TOLERANCE = 1e-3
 ROTATION_PATHS = {"QUATERNION": ("rotation_quaternion", 4), "AXIS_ANGLE": ("rotation_axis_angle", 4)}
 
 
@@ -27,7 +29,28 @@ class ChannelReader:
         fc = self.curves.get((owner.path_from_id(prop), index))
         if fc is None:
             return np.full(len(frames), float(getattr(owner, prop)[index]))
+        keyed = self._values_at_keys(fc, frames)
+        if keyed is not None:
+            return keyed
         return np.array([fc.evaluate(float(f)) for f in frames])
+
+    def _values_at_keys(self, fc, frames):
+        """The curve's values at frames that are all its key frames, read in bulk (every
+        interpolation passes through its keys), or None: then each frame is evaluated. Curves with
+        modifiers are always evaluated, as modifiers change the values at keys too."""
+        if len(fc.modifiers):
+            return None
+        kp = fc.keyframe_points
+        if len(kp) == 0:
+            return None
+        co = np.empty(2 * len(kp), dtype=np.float32)
+        kp.foreach_get("co", co)
+        t = co[0::2].astype(np.float64)
+        frames = np.asarray(frames, dtype=np.float64)
+        i = np.clip(np.searchsorted(t, frames - KEY_TIME_TOLERANCE), 0, len(t) - 1)
+        if np.any(np.abs(t[i] - frames) > KEY_TIME_TOLERANCE) or np.any(np.diff(t) <= KEY_TIME_TOLERANCE):
+            return None
+        return co[1::2][i].astype(np.float64)
 
     def is_animated(self, owner, prop, size):
         return any((owner.path_from_id(prop), i) in self.curves for i in range(size))

@@ -142,3 +142,29 @@ def test_mixed_horizons(tiny_cmu, tmp_path):
     mf = run_train(tiny_cmu, tmp_path / "mix.npz", "--predicted-long", "40", "--long-every", "2", "--clip-grad", "1.0")
     assert mf.meta["training"]["config"]["predicted_long"] == 40
     assert mf.meta["predicted_length"] == 25  # validation and the recorded training length stay 25
+
+
+def test_mirror_doubles_the_training_sequences(shared_data, tmp_path):
+    """--mirror on a small Human3.6M folder (S11's walking as both training subject S1 and
+    validation subject S11): the model records twice the sequences and says they were mirrored."""
+    for subject in ("S1", "S11"):
+        d = tmp_path / "h3.6m" / "dataset" / subject
+        d.mkdir(parents=True)
+        for sub in (1, 2):
+            shutil.copy(os.path.join(shared_data, "h3.6m", "dataset", "S11", f"walking_{sub}.txt.gz"), d)
+    common = ["--dataset", "h36m", "--data-dir", str(tmp_path), "--train-subjects", "1", "--hidden-size", "16",
+              "--batch-size", "8", "--iterations", "2", "--val-every", "2", "--threads", "1"]
+    with pytest.warns(UserWarning):  # the other actions' files are missing
+        assert train.main(common + ["--out", str(tmp_path / "plain.npz")]) == 0
+        assert train.main(common + ["--out", str(tmp_path / "mirrored.npz"), "--mirror"]) == 0
+    plain = modelfile.load_model(str(tmp_path / "plain.npz")).meta["training"]["data"]
+    mirrored = modelfile.load_model(str(tmp_path / "mirrored.npz")).meta["training"]["data"]
+    assert mirrored["sequences"] == 2 * plain["sequences"] == 8 and mirrored["frames"] == 2 * plain["frames"]
+    assert "mirrored" in mirrored["description"] and "mirrored" not in plain["description"]
+
+
+def test_mirror_refuses_a_skeleton_that_does_not_mirror(tiny_cmu, tmp_path):
+    from pvred_blender.core.errors import PVREDError
+    with pytest.raises(PVREDError, match="cannot be mirrored"):
+        run_train(tiny_cmu, tmp_path / "m.npz", "--mirror")
+    assert not (tmp_path / "m.npz").exists()
