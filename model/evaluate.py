@@ -20,6 +20,13 @@ from . import protocol
 PRIMARY_EULER = {"h36m": "srnn", "cmu": "zyx"}
 
 
+MIRROR_AVERAGE = {"model": None, "on": True, "off": False}
+
+
+def model_label(path, engine):
+    return os.path.basename(path) + (" (mirror-averaged)" if engine.mirror_average else "")
+
+
 def parse_subject(text):
     t = str(text).upper().lstrip("S")
     if not t.isdigit():
@@ -65,16 +72,18 @@ def main(argv=None):
     p.add_argument("--dump", help="write predictions and ground truth (npz: ACTION/pred, ACTION/gt)")
     p.add_argument("--plot", help="PNG of error against milliseconds, with the baselines")
     p.add_argument("--filmstrip", help="PNG of predicted and real poses of the first window of a few actions")
+    p.add_argument("--mirror-average", choices=("model", "on", "off"), default="model",
+                   help="average with the mirrored prediction of the mirrored clip: as the model file says (default), on, off")
     a = p.parse_args(argv)
 
     subject = parse_subject(a.subject) if a.subject else None
     if a.dataset == "cmu" and subject is not None:
         raise PVREDError("--subject is for Human3.6M; CMU uses --split")
     if a.model:
-        engine = Engine(a.model)
+        engine = Engine(a.model, mirror_average=MIRROR_AVERAGE[a.mirror_average])
         if engine.model.skeleton.name != a.dataset:
             raise PVREDError(f"{a.model}: a model of the {engine.model.skeleton.name} skeleton cannot be evaluated on {a.dataset}")
-        predictor, label = engine.predict_clip, os.path.basename(a.model)
+        predictor, label = engine.predict_clip, model_label(a.model, engine)
     else:
         predictor, label = (lambda o, n: protocol.baseline_predict(a.baseline, o, n)), a.baseline
     conventions = ["zyx", "srnn"] if a.dataset == "cmu" else ["srnn"]

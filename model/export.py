@@ -63,20 +63,29 @@ def torch_predictor(net, columns, device="cpu"):
 
 
 def main(argv=None):
-    """python -m model.export IN.npz OUT.npz --float16: re-save a model file in float16 and report
-    how far the numpy engine's output moves on real windows (the bundled files must stay < 1e-3)."""
+    """python -m model.export IN.npz OUT.npz [--float16] [--mirror-average]: re-save a model file
+    (in float16: and report how far the numpy engine's output moves on real windows, the bundled
+    files must stay < 1e-3; --mirror-average: with that inference setting, checked against the
+    skeleton)."""
     import argparse
 
-    from pvred_blender.core import clips
+    from pvred_blender.core import clips, mirror
     from pvred_blender.core.engine import Engine
     p = argparse.ArgumentParser(prog="python -m model.export")
     p.add_argument("src")
     p.add_argument("dst")
     p.add_argument("--float16", action="store_true")
     p.add_argument("--clip", help="a data file of the model's skeleton to measure on")
+    p.add_argument("--mirror-average", action=argparse.BooleanOptionalAction, default=None,
+                   help="store whether the engine averages with the mirrored prediction of the mirrored clip")
     a = p.parse_args(argv)
     mf = modelfile.load_model(a.src)
-    modelfile.save_model(a.dst, mf.weights, mf.meta, dtype="float16" if a.float16 else "float32")
+    meta = dict(mf.meta)
+    if a.mirror_average is not None:
+        meta["inference"] = {**meta.get("inference", {}), "mirror_average": a.mirror_average}
+        if a.mirror_average:
+            mirror.mirror_permutation(mf.skeleton)  # one line, and no file, for a skeleton that does not mirror
+    modelfile.save_model(a.dst, mf.weights, meta, dtype="float16" if a.float16 else "float32")
     skel = mf.skeleton
     if a.clip:
         frames = clips.read_clip(a.clip, skel.n_columns)[::2]

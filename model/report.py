@@ -12,7 +12,7 @@ import numpy as np
 from pvred_blender.core.engine import Engine
 
 from . import protocol
-from .evaluate import PRIMARY_EULER, run
+from .evaluate import MIRROR_AVERAGE, PRIMARY_EULER, model_label, run
 
 PAPER = {  # paper Tables I-IV and VI-VII, "Ours" rows, on S5 / CMU test (not the data below)
     "h36m": {"walking": [0.20, 0.35, 0.54, 0.59, 0.65, 0.66], "eating": [0.18, 0.32, 0.54, 0.66, 0.76, 1.14],
@@ -46,12 +46,17 @@ def main(argv=None):
     p.add_argument("--no-baselines", action="store_true")
     p.add_argument("--curve-png", help="PNG of each model's validation average against training minutes")
     p.add_argument("--only-curves", action="store_true", help="skip the evaluation, print/plot the stored curves")
+    p.add_argument("--mirror-average", choices=("model", "on", "off", "both"), default="model",
+                   help="models' mirror averaging: as each file says (default), on, off, or a row with and one without")
     p.add_argument("models", nargs="*")
     a = p.parse_args(argv)
     ms = [m for m in protocol.REPORT_MS if m <= 40 * a.predicted] + ([40 * a.predicted] if a.predicted > protocol.PREDICTED else [])
     predictors = {}
+    settings = [True, False] if a.mirror_average == "both" else [MIRROR_AVERAGE[a.mirror_average]]
     for path in a.models:
-        predictors[os.path.basename(path)] = Engine(path).predict_clip
+        for setting in settings:
+            engine = Engine(path, mirror_average=setting)
+            predictors[model_label(path, engine)] = engine.predict_clip
     if not a.no_baselines:
         for b in protocol.BASELINES:
             predictors[b] = (lambda name: lambda o, n: protocol.baseline_predict(name, o, n))(b)

@@ -13,8 +13,6 @@ from . import compat
 from .core import rotations
 from .core.errors import PVREDError
 
-# a frame this close to a key's time is read from the key (key times are stored as float32)
-KEY_TIME_TOLERANCE = 1e-3
 ROTATION_PATHS = {"QUATERNION": ("rotation_quaternion", 4), "AXIS_ANGLE": ("rotation_axis_angle", 4)}
 
 
@@ -29,28 +27,7 @@ class ChannelReader:
         fc = self.curves.get((owner.path_from_id(prop), index))
         if fc is None:
             return np.full(len(frames), float(getattr(owner, prop)[index]))
-        keyed = self._values_at_keys(fc, frames)
-        if keyed is not None:
-            return keyed
         return np.array([fc.evaluate(float(f)) for f in frames])
-
-    def _values_at_keys(self, fc, frames):
-        """The curve's values at frames that are all its key frames, read in bulk (every
-        interpolation passes through its keys), or None: then each frame is evaluated. Curves with
-        modifiers are always evaluated, as modifiers change the values at keys too."""
-        if len(fc.modifiers):
-            return None
-        kp = fc.keyframe_points
-        if len(kp) == 0:
-            return None
-        co = np.empty(2 * len(kp), dtype=np.float32)
-        kp.foreach_get("co", co)
-        t = co[0::2].astype(np.float64)
-        frames = np.asarray(frames, dtype=np.float64)
-        i = np.clip(np.searchsorted(t, frames - KEY_TIME_TOLERANCE), 0, len(t) - 1)
-        if np.any(np.abs(t[i] - frames) > KEY_TIME_TOLERANCE) or np.any(np.diff(t) <= KEY_TIME_TOLERANCE):
-            return None
-        return co[1::2][i].astype(np.float64)
 
     def is_animated(self, owner, prop, size):
         return any((owner.path_from_id(prop), i) in self.curves for i in range(size))
@@ -74,21 +51,30 @@ def rotation_property(pose_bone):
 
 def sample_rotations(reader, pose_bone, frames):
     """The bone's local rotation as quaternions (F, 4) at frames, whatever its rotation mode."""
-    mode = pose_bone.rotation_mode
-    prop, size = rotation_property(pose_bone)
-    v = np.stack([reader.channel(pose_bone, prop, i, frames) for i in range(size)], axis=-1)
-    if not np.all(np.isfinite(v)):
-        raise PVREDError(f"bone {pose_bone.name}: its {prop} curves give NaN or infinite values")
-    if mode == "QUATERNION":
-        q = v
-    elif mode == "AXIS_ANGLE":
-        q = np.array([tuple(mathutils.Quaternion(r[1:], r[0])) for r in v])
-    else:
-        q = np.array([tuple(mathutils.Euler(r, mode).to_quaternion()) for r in v])
-    n = np.linalg.norm(q, axis=-1, keepdims=True)
-    if np.any(n < 1e-9):
-        raise PVREDError(f"bone {pose_bone.name}: zero-length rotation quaternion in its curves")
-    return rotations.quat_continuity(q / n)
+    return sample_bone_rotations(reader, [pose_bone], frames)[:, 0]
+
+
+def sample_bone_rotations(reader, pose_bones, frames):
+    """Local rotations of several bones as quaternions (F, N, 4): curves are evaluated per bone,
+    the checks, normalisation and hemisphere continuity run once over all of them."""
+    q = np.empty((len(frames), len(pose_bones), 4))
+    for n, pb in enumerate(pose_bones):
+        mode = pb.rotation_mode
+        prop, size = rotation_property(pb)
+        v = np.array([reader.channel(pb, prop, i, frames) for i in range(size)]).T
+        if not np.all(np.isfinite(v)):
+            raise PVREDError(f"bone {pb.name}: its {prop} curves give NaN or infinite values")
+        if mode == "QUATERNION":
+            q[:, n] = v
+        elif mode == "AXIS_ANGLE":
+            q[:, n] = [tuple(mathutils.Quaternion(r[1:], r[0])) for r in v]
+        else:
+            q[:, n] = [tuple(mathutils.Euler(r, mode).to_quaternion()) for r in v]
+    norm = np.linalg.norm(q, axis=-1, keepdims=True)
+    if np.any(norm < 1e-9):
+        bad = pose_bones[int(np.flatnonzero((norm < 1e-9).any(axis=0))[0])]
+        raise PVREDError(f"bone {bad.name}: zero-length rotation quaternion in its curves")
+    return rotations.quat_continuity(q / norm)
 
 
 def sample_location(reader, pose_bone, frames):

@@ -110,8 +110,9 @@ def _root_bone(obj, target):
 def _sample_bones(reader, obj, target, bones, times):
     """Pose quaternions (T, N, 4) of the given rig bones from their curves (identity elsewhere)."""
     q = np.tile([1.0, 0.0, 0.0, 0.0], (len(times), len(target.rig.names), 1))
-    for b in bones:
-        q[:, b] = anim.sample_rotations(reader, obj.pose.bones[target.rig.names[b]], times)
+    bones = list(bones)
+    if bones:
+        q[:, bones] = anim.sample_bone_rotations(reader, [obj.pose.bones[target.rig.names[b]] for b in bones], times)
     return q
 
 

@@ -53,6 +53,53 @@ def test_engine_equals_torch_on_real_h36m_windows(tmp_path, shared_data):
     assert np.all(eng.predict(obs, 30)[:, :, ~mask] == 0)
 
 
+def _with_inference(path, out, **settings):
+    mf = modelfile.load_model(str(path))
+    modelfile.save_model(str(out), mf.weights, {**mf.meta, "inference": settings})
+    return str(out)
+
+
+def test_mirror_average_is_the_torch_model_on_the_clip_and_its_mirror_image(tmp_path, shared_data):
+    """predict_clip with mirror averaging on real S11 windows: the mean of the torch model's
+    prediction and its mirrored prediction of the mirrored clip (to 1e-5), the same whether the
+    setting comes from the model file or the caller, and symmetric: the mirrored clip gives the
+    mirrored prediction. Without the setting, the plain prediction."""
+    from pvred_blender.core import mirror
+    skel = skeletons.H36M
+    seqs = data.load_h36m(shared_data, [11], actions=["walking", "phoning"])
+    mask = data.active_columns(seqs, skel.pose_columns)
+    net = random_model_file(tmp_path / "h.npz", skel, hidden=64, mask=mask, seed=5, out_scale=0.1)
+    clips_ = np.stack([s.frames[300:350] for s in seqs])
+    mirrored = mirror.mirror_frames(skel, clips_)
+    n = 30
+
+    def torch_clip(c):
+        out = np.repeat(c[:, -1:], n, axis=1)
+        out[:, :, 3:] = torch_predict(net, c[:, :, 3:], n)
+        return out
+    want = mirror.average_frames(torch_clip(clips_), mirror.mirror_frames(skel, torch_clip(mirrored)))
+    from_file = Engine(_with_inference(tmp_path / "h.npz", tmp_path / "avg.npz", mirror_average=True))
+    assert from_file.mirror_average
+    got = from_file.predict_clip(clips_, n)
+    np.testing.assert_allclose(got, want, atol=1e-5, rtol=0)
+    np.testing.assert_allclose(Engine(str(tmp_path / "h.npz"), mirror_average=True).predict_clip(clips_[0], n), want[0], atol=1e-5, rtol=0)
+    np.testing.assert_allclose(from_file.predict_clip(mirrored, n), mirror.mirror_frames(skel, got), atol=1e-5, rtol=0)
+    plain = Engine(str(tmp_path / "h.npz")).predict_clip(clips_, n)
+    np.testing.assert_allclose(plain, torch_clip(clips_), atol=1e-5, rtol=0)
+    assert np.abs(plain - got).max() > 1e-3  # the averaging changes the prediction
+    np.testing.assert_allclose(Engine(tmp_path / "avg.npz", mirror_average=False).predict_clip(clips_, n), plain, atol=0)
+
+
+def test_mirror_average_refuses_a_skeleton_that_does_not_mirror(tmp_path):
+    random_model_file(tmp_path / "c.npz", skeletons.CMU, hidden=16)
+    path = _with_inference(tmp_path / "c.npz", tmp_path / "c_avg.npz", mirror_average=True)
+    with pytest.raises(PVREDError, match="cannot be mirrored"):
+        Engine(path)
+    with pytest.raises(PVREDError, match="bad inference settings"):  # refused when written, too
+        _with_inference(tmp_path / "c.npz", tmp_path / "c_bad.npz", mirror_avg=True)
+    assert not (tmp_path / "c_bad.npz").exists()
+
+
 def test_bundled_models_load_and_match_torch(cmu_clip):
     folder = os.path.join(os.path.dirname(os.path.dirname(__file__)), "pvred_blender", "models")
     files = sorted(f for f in os.listdir(folder) if f.endswith(".npz")) if os.path.isdir(folder) else []

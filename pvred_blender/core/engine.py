@@ -4,7 +4,7 @@ Used by the Blender extension; tested against the PyTorch model in eval mode to 
 """
 import numpy as np
 
-from . import blas
+from . import blas, mirror
 from .errors import PVREDError
 from .modelfile import ModelFile, load_model
 
@@ -29,13 +29,20 @@ def _sigmoid(x):
 class Engine:
     """Predicts future pose vectors from observed ones with a loaded model file."""
 
-    def __init__(self, model, dtype=np.float32):
-        """model: a ModelFile or a path. dtype: float32 (fast, as trained) or float64."""
+    def __init__(self, model, dtype=np.float32, mirror_average=None):
+        """model: a ModelFile or a path. dtype: float32 (fast, as trained) or float64.
+        mirror_average: predict_clip averages the prediction with the mirrored prediction of the
+        mirrored clip (see predict_clip); None = as the model file's "inference" settings say."""
         if not isinstance(model, ModelFile):
             model = load_model(model)
         self.model = model
         self.dtype = np.dtype(dtype)
         meta, w = model.meta, model.weights
+        if mirror_average is None:
+            mirror_average = bool(meta.get("inference", {}).get("mirror_average", False))
+        self.mirror_average = bool(mirror_average)
+        # raises, naming the skeleton, when its left and right sides do not mirror
+        self._mirror_perm = mirror.mirror_permutation(model.skeleton) if self.mirror_average else None
         self.pose_dim = int(meta["pose_dim"])
         self.hidden_size = int(meta["hidden_size"])
         self.observed_length = int(meta["observed_length"])
@@ -109,11 +116,22 @@ class Engine:
     def predict_clip(self, frames, n_future):
         """Dataset-layout frames (M, columns) or (B, M, columns) -> the next n_future frames in
         the same layout. Columns the model does not produce (the root position) repeat the last
-        observed frame."""
+        observed frame. With mirror_average, the mean of two predictions (below)."""
         frames = np.asarray(frames, dtype=np.float64)
         n_cols = self.model.skeleton.n_columns
         if frames.ndim not in (2, 3) or frames.shape[-1] != n_cols:
             raise PVREDError(f"clip has shape {frames.shape}, expected (frames, {n_cols}) for skeleton {self.model.skeleton.name}")
+        if not self.mirror_average:
+            return self._predict_clip(frames, n_future)
+        # mirror averaging (not in the paper): the clip and its mirror image run as one batch; the
+        # mirror image's prediction, mirrored back, is averaged with the clip's, joint by joint.
+        # Two views of one motion average out part of each one's drift at long horizons.
+        skel, perm = self.model.skeleton, self._mirror_perm
+        both = self._predict_clip(np.stack([frames, mirror.mirror_frames(skel, frames, perm)]).reshape((-1,) + frames.shape[-2:]), n_future)
+        both = both.reshape((2,) + frames.shape[:-2] + both.shape[-2:])
+        return mirror.average_frames(both[0], mirror.mirror_frames(skel, both[1], perm))
+
+    def _predict_clip(self, frames, n_future):
         pred = self.predict(frames[..., self.input_columns], n_future)
         out = np.repeat(frames[..., -1:, :], n_future, axis=-2)
         out[..., self.output_columns] = pred

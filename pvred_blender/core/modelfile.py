@@ -15,6 +15,8 @@ from .skeletons import Skeleton
 
 FORMAT = "pvred_blender.model"
 FORMAT_VERSION = 1
+# optional metadata "inference": {"mirror_average": bool} (engine.Engine.predict_clip)
+INFERENCE_KEYS = ("mirror_average",)
 REQUIRED_META = ("format", "format_version", "architecture", "switches", "hidden_size", "pose_dim",
                  "input_columns", "output_columns", "fps", "observed_length", "predicted_length",
                  "skeleton", "training", "validation")
@@ -72,6 +74,9 @@ def _validate(meta, weights, where):
         skel = Skeleton.from_dict(meta["skeleton"])
     except (ValueError, KeyError, TypeError) as err:
         raise PVREDError(f"{where}: bad skeleton ({err})") from None
+    inference = meta.get("inference", {})
+    if not isinstance(inference, dict) or any(k not in INFERENCE_KEYS or not isinstance(v, bool) for k, v in inference.items()):
+        raise PVREDError(f"{where}: bad inference settings {inference!r} (known: {', '.join(INFERENCE_KEYS)}, true or false)")
     cols = np.asarray(meta["input_columns"])
     if cols.min() < 0 or cols.max() >= skel.n_columns:
         raise PVREDError(f"{where}: input columns outside the skeleton's {skel.n_columns} data columns")

@@ -99,6 +99,21 @@ def best_rotations(vs, us):
     return out
 
 
+def depth_levels(parents, members):
+    """The members (indices into a parent list, parents first) grouped by tree depth, as
+    (index array, parent index array) per level: each level's products need only the previous
+    levels', so a chain of quaternion products runs one vectorised call per level."""
+    depth = {}
+    for m in members:
+        p = parents[m]
+        depth[m] = 0 if p < 0 or p not in depth else depth[p] + 1
+    levels = []
+    for d in range(max(depth.values(), default=-1) + 1):
+        idx = [m for m in members if depth[m] == d]
+        levels.append((np.array(idx), np.array([parents[m] for m in idx])))
+    return levels
+
+
 class Retarget:
     """The model joint <-> rig bone correspondence and the conversions through it.
 
@@ -125,6 +140,11 @@ class Retarget:
         self.between = [b for b in self.chain if b not in self.bone_joint]  # chain bones without a joint
         self.mapped = sorted(self.bone_joint)
         self.scale = self._scale()
+        self._chain_levels = depth_levels(rig.parents, self.chain)
+        self._joint_levels = depth_levels(skeleton.parents, range(skeleton.n_joints))
+        # per model joint: the nearest joint at or above it that has a bone (its delta's source)
+        self._delta_source = [j if b is not None else self._nearest_mapped_ancestor(j) for j, b in enumerate(self.joint_bones)]
+        self._mapped_joints = [j for j, b in enumerate(self.joint_bones) if b is not None]
 
     # -- checks -------------------------------------------------------------------------------
     def _nearest_mapped_ancestor(self, j):
@@ -215,12 +235,11 @@ class Retarget:
     # -- conversions --------------------------------------------------------------------------
     def _bone_deltas(self, basis):
         """Armature-space deltas (T, N, 4) of the chain bones from their pose quaternions."""
-        B = self.rig.rest_quats[self.chain]
-        local = _qmul(B, _qmul(basis[:, self.chain], _qinv(B)))  # all chain bones at once
+        B = self.rig.rest_quats
         D = np.tile(IDENTITY, basis.shape[:-1] + (1,))
-        for i, b in enumerate(self.chain):
-            p = self.rig.parents[b]
-            D[:, b] = local[:, i] if p < 0 else _qmul(D[:, p], local[:, i])
+        for idx, par in self._chain_levels:  # D_b = D_parent (B_b q_b B_b^-1)
+            local = _qmul(B[idx], _qmul(basis[:, idx], _qinv(B[idx])))
+            D[:, idx] = np.where((par < 0)[:, None], local, _qmul(D[:, np.maximum(par, 0)], local))
         return D
 
     def to_model(self, basis):
@@ -228,17 +247,19 @@ class Retarget:
         basis = np.asarray(basis, dtype=np.float64)
         basis = basis / np.linalg.norm(basis, axis=-1, keepdims=True)
         D = self._bone_deltas(basis)
-        skel = self.skeleton
+        skel, mj = self.skeleton, self._mapped_joints
+        # mapped joints: the model's delta Dm_j = D_b A_j^-1; a joint without a bone moves with
+        # the nearest mapped joint above it (its local rotation is the identity)
         Dm = np.empty(basis.shape[:1] + (skel.n_joints, 4))
-        local = np.empty_like(Dm)
-        for j, p in enumerate(skel.parents):
-            b = self.joint_bones[j]
-            if b is None:
-                Dm[:, j] = Dm[:, p]
-                local[:, j] = IDENTITY
-                continue
-            Dm[:, j] = _qmul(D[:, b], _qinv(self.alignment[j]))
-            local[:, j] = Dm[:, j] if p < 0 else _qmul(_qinv(Dm[:, p]), Dm[:, j])
+        Dm[:, mj] = _qmul(D[:, [self.joint_bones[j] for j in mj]], _qinv(self.alignment[mj]))
+        Dm = Dm[:, self._delta_source]
+        local = np.tile(IDENTITY, Dm.shape[:-1] + (1,))
+        for j in mj:  # root first: its local rotation is its delta
+            if skel.parents[j] < 0:
+                local[:, j] = Dm[:, j]
+        child = [j for j in mj if skel.parents[j] >= 0]
+        par = [skel.parents[j] for j in child]
+        local[:, child] = _qmul(_qinv(Dm[:, par]), Dm[:, child])
         return bonespace.armature_local_to_dataset(local)
 
     def from_model(self, expmaps, basis):
@@ -249,23 +270,29 @@ class Retarget:
         local = bonespace.dataset_to_armature_local(expmaps)
         skel = self.skeleton
         Dm = np.empty_like(local)
-        for j, p in enumerate(skel.parents):
-            Dm[:, j] = local[:, j] if p < 0 else _qmul(Dm[:, p], local[:, j])
+        for idx, par in self._joint_levels:
+            Dm[:, idx] = np.where((par < 0)[:, None], local[:, idx], _qmul(Dm[:, np.maximum(par, 0)], local[:, idx]))
         P = None
         if any(self._segment_joints):  # the model's posed joints, in armature axes
             P = bonespace.dataset_to_blender_vector(skeletons.forward_kinematics(skel, expmaps), skel.units_to_meters)
         B = self.rig.rest_quats
+        mj = self._mapped_joints
+        W = np.empty_like(Dm)  # each mapped bone's delta, D_b = Dm_j A_j
+        W[:, mj] = _qmul(Dm[:, mj], self.alignment[mj])
         D = np.tile(IDENTITY, out.shape[:-1] + (1,))
         parents = np.tile(IDENTITY, out.shape[:-1] + (1,))  # each chain bone's parent delta
-        for b in self.chain:
-            p = self.rig.parents[b]
-            if p >= 0:
-                parents[:, b] = D[:, p]
-            j = self.bone_joint.get(b)
-            if j is None:
-                D[:, b] = _qmul(parents[:, b], _qmul(B[b], _qmul(out[:, b], _qinv(B[b]))))
-            else:
-                D[:, b] = self._follow_segments(j, _qmul(Dm[:, j], self.alignment[j]), P)
+        for idx, par in self._chain_levels:
+            has = par >= 0
+            parents[:, idx[has]] = D[:, par[has]]
+            joint = np.array([self.bone_joint.get(b, -1) for b in idx])
+            free = idx[joint < 0]  # bones between mapped ones: their own rotation below the parent's
+            if len(free):
+                D[:, free] = _qmul(parents[:, free], _qmul(B[free], _qmul(out[:, free], _qinv(B[free]))))
+            turned = np.array([j >= 0 and bool(self._segment_joints[j]) for j in joint], dtype=bool)
+            plain = (joint >= 0) & ~turned
+            D[:, idx[plain]] = W[:, joint[plain]]
+            for b, j in zip(idx[turned], joint[turned]):
+                D[:, b] = self._follow_segments(j, W[:, j], P)
         mapped = self.mapped  # all mapped bones at once: q_b = B^-1 D_parent^-1 D_b B
         Bm = B[mapped]
         out[:, mapped] = _qmul(_qinv(Bm), _qmul(_qinv(parents[:, mapped]), _qmul(D[:, mapped], Bm)))

@@ -151,31 +151,6 @@ def check_read_clip_after_keyframe_clip():
                    rotations.expmap_to_quat(h[:, 3:].reshape(50, -1, 3)), 1e-5)
 
 
-def check_channel_reader_reads_keys_in_bulk_only_where_evaluate_agrees():
-    """Frames on keys are read from the keys in bulk; fractional frames, frames past the keys and
-    curves with modifiers are evaluated. Every path must give what F-Curve.evaluate gives."""
-    bpy.ops.wm.read_factory_settings(use_empty=True)
-    obj, last = cmu_rig(40)
-    pb = obj.pose.bones["lfemur"]
-    reader = anim.ChannelReader(obj)
-    fc = reader.curves[(pb.path_from_id("rotation_quaternion"), 1)]
-    on_keys = np.arange(1.0, last + 1.0)
-    cases = {"on keys": on_keys, "fractional": on_keys[:-1] + 0.4, "past the keys": on_keys + 3.0}
-    bulk = reader._values_at_keys(fc, on_keys)
-    assert bulk is not None and reader._values_at_keys(fc, cases["fractional"]) is None
-    assert reader._values_at_keys(fc, cases["past the keys"]) is None
-    for what, frames in cases.items():
-        want = np.array([fc.evaluate(float(f)) for f in frames])
-        got = reader.channel(pb, "rotation_quaternion", 1, frames)
-        assert np.abs(got - want).max() < 1e-7, (what, np.abs(got - want).max())
-    mod = fc.modifiers.new("NOISE")
-    mod.strength = 0.5
-    assert reader._values_at_keys(fc, on_keys) is None
-    noisy = reader.channel(pb, "rotation_quaternion", 1, on_keys)
-    assert np.abs(noisy - bulk).max() > 1e-3  # the modifier's values, not the keys'
-    assert np.abs(noisy - [fc.evaluate(float(f)) for f in on_keys]).max() < 1e-7
-
-
 # ---------------------------------------------------------------- extend motion
 
 def check_extend_motion_keys_prediction():

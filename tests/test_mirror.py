@@ -6,9 +6,10 @@ import pytest
 from pvred_blender.core import clips, rootmotion, skeletons
 from pvred_blender.core.errors import PVREDError
 from model import augment
+from pvred_blender.core import mirror
 from model.data import Sequence
 
-M = np.diag(augment.LATERAL)
+M = np.diag(mirror.LATERAL)
 
 
 def _s11_walk(shared_data):
@@ -27,8 +28,8 @@ def test_mirrored_human36m_motion_is_the_reflected_motion(shared_data):
     through x = 0, and the integrated root path and orientation are the reflected ones."""
     skel = skeletons.H36M
     frames = _s11_walk(shared_data)
-    mirrored = augment.mirror_frames(skel, frames)
-    perm = augment.mirror_permutation(skel)
+    mirrored = mirror.mirror_frames(skel, frames)
+    perm = mirror.mirror_permutation(skel)
     names = skel.joint_names
     assert names[perm[names.index("LeftArm")]] == "RightArm" and perm[names.index("Spine")] == names.index("Spine")
     J = skel.n_joints
@@ -47,7 +48,7 @@ def test_mirrored_human36m_motion_is_the_reflected_motion(shared_data):
     pos_m, G_m = rootmotion.absolute_root(mirrored[:, :6], skel)
     np.testing.assert_allclose(pos_m, pos @ M, atol=1e-6 * np.abs(pos).max())
     np.testing.assert_allclose(G_m, M @ G @ M, atol=1e-9)
-    np.testing.assert_allclose(augment.mirror_frames(skel, mirrored), frames, atol=1e-12)
+    np.testing.assert_allclose(mirror.mirror_frames(skel, mirrored), frames, atol=1e-12)
 
 
 def test_with_mirrored_doubles_the_sequences(shared_data):
@@ -60,4 +61,4 @@ def test_with_mirrored_doubles_the_sequences(shared_data):
 def test_an_asymmetric_skeleton_is_refused():
     """The CMU skeleton's upper arms point 3.6 degrees apart once mirrored (one subject's ASF)."""
     with pytest.raises(PVREDError, match="cannot be mirrored"):
-        augment.mirror_permutation(skeletons.CMU)
+        mirror.mirror_permutation(skeletons.CMU)
