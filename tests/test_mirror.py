@@ -3,10 +3,9 @@ import os
 import numpy as np
 import pytest
 
-from pvred_blender.core import clips, rootmotion, skeletons
+from pvred_blender.core import clips, mirror, rootmotion, skeletons
 from pvred_blender.core.errors import PVREDError
 from model import augment
-from pvred_blender.core import mirror
 from model.data import Sequence
 
 M = np.diag(mirror.LATERAL)

@@ -47,14 +47,6 @@ def mirror_permutation(skeleton, tolerance_degrees=TOLERANCE_DEGREES):
     return perm
 
 
-def can_mirror(skeleton):
-    try:
-        mirror_permutation(skeleton)
-    except PVREDError:
-        return False
-    return True
-
-
 def mirror_frames(skeleton, frames, perm=None):
     """Dataset frames (..., columns) -> the same motion mirrored left to right."""
     perm = mirror_permutation(skeleton) if perm is None else perm
@@ -72,10 +64,9 @@ def average_frames(a, b):
     """The mean of two dataset poses (..., columns): each joint's rotation halfway between the two
     (normalised sum of hemisphere-aligned quaternions), positions averaged."""
     shape = a.shape[:-1] + (-1, 3)
-    qa = rotations.expmap_to_quat(a[..., 3:].reshape(shape))
-    qb = rotations.expmap_to_quat(b[..., 3:].reshape(shape))
-    qb = np.where(np.sum(qa * qb, axis=-1, keepdims=True) < 0.0, -qb, qb)
+    q = rotations.quat_continuity(np.stack([rotations.expmap_to_quat(a[..., 3:].reshape(shape)),
+                                            rotations.expmap_to_quat(b[..., 3:].reshape(shape))]), axis=0)
     out = np.empty(np.broadcast_shapes(a.shape, b.shape))
     out[..., :3] = 0.5 * (a[..., :3] + b[..., :3])
-    out[..., 3:] = rotations.quat_to_expmap(qa + qb).reshape(a.shape[:-1] + (-1,))
+    out[..., 3:] = rotations.quat_to_expmap(q[0] + q[1]).reshape(a.shape[:-1] + (-1,))
     return out

@@ -145,6 +145,7 @@ class Retarget:
         # per model joint: the nearest joint at or above it that has a bone (its delta's source)
         self._delta_source = [j if b is not None else self._nearest_mapped_ancestor(j) for j, b in enumerate(self.joint_bones)]
         self._mapped_joints = [j for j, b in enumerate(self.joint_bones) if b is not None]
+        self._write_levels = [self._split_level(idx) for idx, _ in self._chain_levels]
 
     # -- checks -------------------------------------------------------------------------------
     def _nearest_mapped_ancestor(self, j):
@@ -232,6 +233,14 @@ class Retarget:
                     rig += np.linalg.norm(v)
         return rig / model if model > 0 else 1.0
 
+    def _split_level(self, idx):
+        """A chain level's bones for from_model: (bones without a joint, mapped bones that take
+        their joint's delta as it is and those joints, [(bone, joint)] of bones turned per frame)."""
+        joint = np.array([self.bone_joint.get(b, -1) for b in idx], dtype=int)
+        turned = np.array([j >= 0 and bool(self._segment_joints[j]) for j in joint], dtype=bool)
+        plain = (joint >= 0) & ~turned
+        return idx[joint < 0], idx[plain], joint[plain], list(zip(idx[turned], joint[turned]))
+
     # -- conversions --------------------------------------------------------------------------
     def _bone_deltas(self, basis):
         """Armature-space deltas (T, N, 4) of the chain bones from their pose quaternions."""
@@ -254,12 +263,9 @@ class Retarget:
         Dm[:, mj] = _qmul(D[:, [self.joint_bones[j] for j in mj]], _qinv(self.alignment[mj]))
         Dm = Dm[:, self._delta_source]
         local = np.tile(IDENTITY, Dm.shape[:-1] + (1,))
-        for j in mj:  # root first: its local rotation is its delta
-            if skel.parents[j] < 0:
-                local[:, j] = Dm[:, j]
-        child = [j for j in mj if skel.parents[j] >= 0]
-        par = [skel.parents[j] for j in child]
-        local[:, child] = _qmul(_qinv(Dm[:, par]), Dm[:, child])
+        local[:, 0] = Dm[:, 0]  # the root (joint 0, always mapped): its local rotation is its delta
+        child = mj[1:]
+        local[:, child] = _qmul(_qinv(Dm[:, [skel.parents[j] for j in child]]), Dm[:, child])
         return bonespace.armature_local_to_dataset(local)
 
     def from_model(self, expmaps, basis):
@@ -281,17 +287,13 @@ class Retarget:
         W[:, mj] = _qmul(Dm[:, mj], self.alignment[mj])
         D = np.tile(IDENTITY, out.shape[:-1] + (1,))
         parents = np.tile(IDENTITY, out.shape[:-1] + (1,))  # each chain bone's parent delta
-        for idx, par in self._chain_levels:
+        for (idx, par), (free, plain_bones, plain_joints, turned) in zip(self._chain_levels, self._write_levels):
             has = par >= 0
             parents[:, idx[has]] = D[:, par[has]]
-            joint = np.array([self.bone_joint.get(b, -1) for b in idx])
-            free = idx[joint < 0]  # bones between mapped ones: their own rotation below the parent's
-            if len(free):
+            if len(free):  # bones between mapped ones: their own rotation below the parent's
                 D[:, free] = _qmul(parents[:, free], _qmul(B[free], _qmul(out[:, free], _qinv(B[free]))))
-            turned = np.array([j >= 0 and bool(self._segment_joints[j]) for j in joint], dtype=bool)
-            plain = (joint >= 0) & ~turned
-            D[:, idx[plain]] = W[:, joint[plain]]
-            for b, j in zip(idx[turned], joint[turned]):
+            D[:, plain_bones] = W[:, plain_joints]
+            for b, j in turned:
                 D[:, b] = self._follow_segments(j, W[:, j], P)
         mapped = self.mapped  # all mapped bones at once: q_b = B^-1 D_parent^-1 D_b B
         Bm = B[mapped]
