@@ -23,6 +23,8 @@ class TrainConfig:
     clip_grad: float = None          # clip the global gradient norm (after backward, unlike the official code)
     velocity: bool = True            # VEL
     position: bool = True            # POS
+    velocity_input_scale: float = 1.0   # train U_v / s: v enters as s * v (folded into the exported weights)
+    velocity_output_scale: float = 1.0  # train [W, b] / s of Eq. 9 (folded likewise); see network.py
     qt: bool = True                  # QT: loss in quaternion space (Eq. 13)
     loss: str = None                 # qt_l1 | qt_l1_sign | expmap_l1 | expmap_l2 (default from qt)
     odd_frames: bool = True          # also train on the odd 25 fps phase (as the official code)

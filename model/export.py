@@ -12,7 +12,7 @@ from .network import PVRED
 
 def export(module, path, skeleton, qt, observed, predicted, training, validation, float16=False, name=None, fps=25):
     module = getattr(module, "module", module)  # unwrap DistributedDataParallel
-    weights = {k: v.detach().cpu().numpy() for k, v in module.state_dict().items()}
+    weights = {k: v.cpu().numpy() for k, v in module.paper_state_dict().items()}
     cols = skeleton.pose_columns.tolist()
     meta = {
         "name": name or skeleton.name,

@@ -44,7 +44,8 @@ class PaperGRUCell(nn.Module):
 
 class PVRED(nn.Module):
     def __init__(self, pose_dim, hidden_size=1024, use_velocity=True, use_position=True,
-                 dropout=0.2, observed_length=50, active_mask=None):
+                 dropout=0.2, observed_length=50, active_mask=None,
+                 velocity_input_scale=1.0, velocity_output_scale=1.0):
         super().__init__()
         self.pose_dim = pose_dim
         self.hidden_size = hidden_size
@@ -57,11 +58,37 @@ class PVRED(nn.Module):
         self.dropout = nn.Dropout(dropout)
         mask = torch.ones(pose_dim) if active_mask is None else torch.as_tensor(np.asarray(active_mask), dtype=torch.float32)
         self.register_buffer("active_mask", mask)
+        # Training-time reparametrisation, folded into the weights on export (paper_state_dict), so
+        # the model file holds Eq. 8-9 exactly: U_v = s_in * U_v' and [W, b] = s_out * [W', b'].
+        # Per-frame velocities are ~0.01 rad against exp maps of ~1 rad; Adam moves every weight by
+        # about lr per step whatever its scale, so unscaled the velocity pathway learns slowly.
+        self.velocity_input_scale = float(velocity_input_scale)
+        self.velocity_output_scale = float(velocity_output_scale)
 
     def config(self):
         return {"pose_dim": self.pose_dim, "hidden_size": self.hidden_size,
                 "use_velocity": self.use_velocity, "use_position": self.use_position,
                 "dropout": self.dropout.p, "observed_length": self.observed_length}
+
+    def _velocity_block(self):
+        """Columns of the input weights U that act on v (inputs are [x, v, p])."""
+        return slice(self.pose_dim, 2 * self.pose_dim) if self.use_velocity else slice(0, 0)
+
+    def paper_state_dict(self):
+        """The weights of Eq. 8-9 with the training-time scales folded in (what a model file holds)."""
+        state = {k: v.detach().clone() for k, v in self.state_dict().items()}
+        state["cell.input_weights.weight"][:, self._velocity_block()] *= self.velocity_input_scale
+        state["velocity_out.weight"] *= self.velocity_output_scale
+        state["velocity_out.bias"] *= self.velocity_output_scale
+        return state
+
+    def load_paper_state_dict(self, state):
+        """Inverse of paper_state_dict: a model file's weights into this (scaled) module."""
+        state = {k: v.detach().clone() for k, v in state.items()}
+        state["cell.input_weights.weight"][:, self._velocity_block()] /= self.velocity_input_scale
+        state["velocity_out.weight"] /= self.velocity_output_scale
+        state["velocity_out.bias"] /= self.velocity_output_scale
+        self.load_state_dict(state)
 
     def _positions(self, n_observed, n_future, like):
         """Eq. 7 rows for every frame. Time stamps are 1-based and aligned so that the last
@@ -79,7 +106,7 @@ class PVRED(nn.Module):
     def _step_inputs(self, x, v, p):
         parts = [x]
         if self.use_velocity:
-            parts.append(v)
+            parts.append(v * self.velocity_input_scale if self.velocity_input_scale != 1.0 else v)
         if self.use_position:
             parts.append(p.expand(x.shape[0], -1) if p.dim() == 1 else p.expand(x.shape[0], -1, -1))
         return torch.cat(parts, dim=-1)
@@ -100,7 +127,7 @@ class PVRED(nn.Module):
         outputs = []
         for k, p in enumerate(pos[n - 1:n - 1 + n_future].unbind(0)):
             h = self.cell(self._step_inputs(x, v, p), h)
-            v = self.velocity_out(self.dropout(h)) * self.active_mask      # Eq. 9
+            v = self.velocity_out(self.dropout(h)) * (self.velocity_output_scale * self.active_mask)  # Eq. 9
             x = x + v
             outputs.append(x)
         return torch.stack(outputs, dim=1)

@@ -95,14 +95,15 @@ def main(argv=None):
     mask = data.active_columns(sequences, cols)
     longest = max(cfg.predicted, cfg.predicted_long or 0)
     sampler = data.WindowSampler(sequences, cfg.observed + longest, cols, rng)
-    net = PVRED(len(cols), cfg.hidden_size, cfg.velocity, cfg.position, cfg.dropout, cfg.observed, mask)
+    net = PVRED(len(cols), cfg.hidden_size, cfg.velocity, cfg.position, cfg.dropout, cfg.observed, mask,
+                cfg.velocity_input_scale, cfg.velocity_output_scale)
     init_info = None
     if cfg.init:
         src = modelfile.load_model(cfg.init)
         loaded = module_from_model(src, cfg.dropout)
         if loaded.config() | {"dropout": cfg.dropout} != net.config() | {"dropout": cfg.dropout}:
             raise PVREDError(f"{cfg.init}: its network {loaded.config()} differs from the requested {net.config()}")
-        net.load_state_dict(loaded.state_dict())
+        net.load_paper_state_dict(loaded.state_dict())
         net.active_mask.copy_(torch.as_tensor(mask, dtype=torch.float32))
         init_info = {"file": os.path.basename(cfg.init), "iterations": src.meta["training"].get("iterations_total", 0),
                      "seconds": src.meta["training"].get("seconds_total", 0.0)}

@@ -39,6 +39,27 @@ def test_engine_equals_torch_on_real_cmu_windows(tmp_path, cmu_clip, switches):
         np.testing.assert_allclose(eng.predict(clip[:m], 10), torch_predict(net, clip[None, :m], 10)[0], atol=1e-5, rtol=0)
 
 
+def test_velocity_scales_are_folded_into_the_exported_weights(tmp_path, cmu_clip):
+    """A module trained with --velocity-input-scale / --velocity-output-scale exports Eq. 8-9
+    weights: the engine, which knows nothing of the scales, predicts what the module predicts."""
+    from model.export import export
+    from model.network import PVRED
+    torch.manual_seed(4)
+    D = len(skeletons.CMU.pose_columns)
+    net = PVRED(D, 96, velocity_input_scale=50.0, velocity_output_scale=0.02)
+    path = tmp_path / "scaled.npz"
+    export(net, str(path), skeletons.CMU, True, 50, 25, {"command": "test"}, {"errors": {}})
+    clip = cmu_clip[::2][:, 3:]
+    obs = np.stack([clip[i:i + 50] for i in (0, 37, 80)])
+    np.testing.assert_allclose(Engine(str(path)).predict(obs, 25), torch_predict(net, obs, 25), atol=1e-5, rtol=0)
+    stored = modelfile.load_model(str(path)).weights["velocity_out.weight"]
+    np.testing.assert_allclose(stored, 0.02 * net.velocity_out.weight.detach().numpy(), rtol=1e-6)
+    # and back: the file loaded into a scaled module is the same function again
+    again = PVRED(D, 96, velocity_input_scale=50.0, velocity_output_scale=0.02)
+    again.load_paper_state_dict(module_from_model(modelfile.load_model(str(path))).state_dict())
+    np.testing.assert_allclose(torch_predict(again, obs, 25), torch_predict(net, obs, 25), atol=1e-6, rtol=0)
+
+
 def test_engine_equals_torch_on_real_h36m_windows(tmp_path, shared_data):
     path = tmp_path / "h.npz"
     seqs = data.load_h36m(shared_data, [11], actions=["walking", "smoking"])

@@ -101,6 +101,16 @@ def test_init_warm_starts_from_an_exported_model(tiny_cmu, tmp_path):
         run_train(tiny_cmu, tmp_path / "x.npz", "--init", str(tmp_path / "first.npz"), "--no-velocity")
 
 
+def test_init_with_velocity_scales_keeps_the_function(tiny_cmu, tmp_path):
+    """--init into a scaled module unfolds the file's weights: at lr 0 the export is unchanged."""
+    first = run_train(tiny_cmu, tmp_path / "first.npz", "--seed", "1")
+    second = run_train(tiny_cmu, tmp_path / "second.npz", "--seed", "1", "--init", str(tmp_path / "first.npz"), "--lr", "0",
+                       "--velocity-input-scale", "25", "--velocity-output-scale", "0.04")
+    for k in first.weights:
+        np.testing.assert_allclose(second.weights[k], first.weights[k], rtol=1e-6, atol=1e-7)
+    assert second.meta["training"]["config"]["velocity_input_scale"] == 25
+
+
 def test_gradient_clipping_limits_the_step(tiny_cmu, tmp_path):
     a = run_train(tiny_cmu, tmp_path / "a.npz", "--seed", "4", "--lr", "1e-2")
     b = run_train(tiny_cmu, tmp_path / "b.npz", "--seed", "4", "--lr", "1e-2", "--clip-grad", "1e-6")
