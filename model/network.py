@@ -12,6 +12,7 @@ import torch
 from torch import nn
 
 from pvred_blender.core.engine import position_embedding
+from pvred_blender.core.errors import PVREDError
 
 
 class PaperGRUCell(nn.Module):
@@ -62,6 +63,9 @@ class PVRED(nn.Module):
         # the model file holds Eq. 8-9 exactly: U_v = s_in * U_v' and [W, b] = s_out * [W', b'].
         # Per-frame velocities are ~0.01 rad against exp maps of ~1 rad; Adam moves every weight by
         # about lr per step whatever its scale, so unscaled the velocity pathway learns slowly.
+        for name, value in (("velocity input", velocity_input_scale), ("velocity output", velocity_output_scale)):
+            if not (np.isfinite(value) and value > 0):
+                raise PVREDError(f"the {name} scale must be a positive number, got {value!r}")
         self.velocity_input_scale = float(velocity_input_scale)
         self.velocity_output_scale = float(velocity_output_scale)
 
@@ -70,25 +74,22 @@ class PVRED(nn.Module):
                 "use_velocity": self.use_velocity, "use_position": self.use_position,
                 "dropout": self.dropout.p, "observed_length": self.observed_length}
 
-    def _velocity_block(self):
-        """Columns of the input weights U that act on v (inputs are [x, v, p])."""
-        return slice(self.pose_dim, 2 * self.pose_dim) if self.use_velocity else slice(0, 0)
+    def _rescaled(self, state, power):
+        """state with U_v times s_in**power and W, b times s_out**power (+1 folds, -1 unfolds)."""
+        state = {k: v.detach().clone() for k, v in state.items()}
+        if self.use_velocity:  # inputs are [x, v, p]: U_v is the second block of columns
+            state["cell.input_weights.weight"][:, self.pose_dim:2 * self.pose_dim] *= self.velocity_input_scale ** power
+        for k in ("velocity_out.weight", "velocity_out.bias"):
+            state[k] *= self.velocity_output_scale ** power
+        return state
 
     def paper_state_dict(self):
         """The weights of Eq. 8-9 with the training-time scales folded in (what a model file holds)."""
-        state = {k: v.detach().clone() for k, v in self.state_dict().items()}
-        state["cell.input_weights.weight"][:, self._velocity_block()] *= self.velocity_input_scale
-        state["velocity_out.weight"] *= self.velocity_output_scale
-        state["velocity_out.bias"] *= self.velocity_output_scale
-        return state
+        return self._rescaled(self.state_dict(), 1)
 
     def load_paper_state_dict(self, state):
         """Inverse of paper_state_dict: a model file's weights into this (scaled) module."""
-        state = {k: v.detach().clone() for k, v in state.items()}
-        state["cell.input_weights.weight"][:, self._velocity_block()] /= self.velocity_input_scale
-        state["velocity_out.weight"] /= self.velocity_output_scale
-        state["velocity_out.bias"] /= self.velocity_output_scale
-        self.load_state_dict(state)
+        self.load_state_dict(self._rescaled(state, -1))
 
     def _positions(self, n_observed, n_future, like):
         """Eq. 7 rows for every frame. Time stamps are 1-based and aligned so that the last
@@ -106,7 +107,7 @@ class PVRED(nn.Module):
     def _step_inputs(self, x, v, p):
         parts = [x]
         if self.use_velocity:
-            parts.append(v * self.velocity_input_scale if self.velocity_input_scale != 1.0 else v)
+            parts.append(v * self.velocity_input_scale)
         if self.use_position:
             parts.append(p.expand(x.shape[0], -1) if p.dim() == 1 else p.expand(x.shape[0], -1, -1))
         return torch.cat(parts, dim=-1)

@@ -148,6 +148,14 @@ def test_train_bad_input(tmp_path):
         train.main(["--dataset", "cmu", "--data-dir", str(tmp_path), "--out", str(tmp_path / "m.npz")])
 
 
+def test_bad_velocity_scale_gives_one_line_and_no_file(tiny_cmu, tmp_path):
+    from pvred_blender.core.errors import PVREDError
+    for flag, value in (("--velocity-input-scale", "0"), ("--velocity-output-scale", "-1")):
+        with pytest.raises(PVREDError, match="scale must be a positive number"):
+            run_train(tiny_cmu, tmp_path / "m.npz", flag, value)
+    assert not (tmp_path / "m.npz").exists()
+
+
 def test_mixed_horizons(tiny_cmu, tmp_path):
     mf = run_train(tiny_cmu, tmp_path / "mix.npz", "--predicted-long", "40", "--long-every", "2", "--clip-grad", "1.0")
     assert mf.meta["training"]["config"]["predicted_long"] == 40
