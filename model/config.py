@@ -20,6 +20,7 @@ class TrainConfig:
     predicted_long: int = None       # if set: every `long_every`-th batch predicts this many frames
     long_every: int = 2              # (mixed horizons keep 1 s accuracy while 4 s rollouts stay stable)
     dropout: float = 0.2
+    weight_decay: float = 0.0        # decoupled (AdamW) weight decay; 0 = the paper's plain Adam
     clip_grad: float = None          # clip the global gradient norm (after backward, unlike the official code)
     velocity: bool = True            # VEL
     position: bool = True            # POS

@@ -112,7 +112,10 @@ def main(argv=None):
     if world > 1:
         from torch.nn.parallel import DistributedDataParallel
         model = DistributedDataParallel(net, device_ids=[device.index] if device.type == "cuda" else None)
-    optimizer = torch.optim.Adam(net.parameters(), lr=cfg.lr)
+    if not (cfg.weight_decay >= 0 and math.isfinite(cfg.weight_decay)):
+        raise PVREDError(f"--weight-decay must be 0 or a positive number, got {cfg.weight_decay}")
+    # AdamW with weight_decay 0 takes exactly Adam's steps, so the paper's default is unchanged.
+    optimizer = torch.optim.AdamW(net.parameters(), lr=cfg.lr, weight_decay=cfg.weight_decay)
     loss_fn = get_loss(cfg.resolved_loss())
 
     start_iter, elapsed_before, history = 0, 0.0, []

@@ -156,6 +156,21 @@ def test_bad_velocity_scale_gives_one_line_and_no_file(tiny_cmu, tmp_path):
     assert not (tmp_path / "m.npz").exists()
 
 
+def test_weight_decay_shrinks_the_weights(tiny_cmu, tmp_path):
+    plain = run_train(tiny_cmu, tmp_path / "a.npz", "--seed", "6", "--lr", "1e-2")
+    zero = run_train(tiny_cmu, tmp_path / "b.npz", "--seed", "6", "--lr", "1e-2", "--weight-decay", "0")
+    decayed = run_train(tiny_cmu, tmp_path / "c.npz", "--seed", "6", "--lr", "1e-2", "--weight-decay", "50")
+    k = "cell.gate_weights.weight"
+    np.testing.assert_array_equal(zero.weights[k], plain.weights[k])  # 0 is the paper's plain Adam
+    # each step multiplies by 1 - lr * wd = 0.5: after 4 steps the weights are a fraction of the plain run's
+    assert np.linalg.norm(decayed.weights[k]) < 0.3 * np.linalg.norm(plain.weights[k])
+    from pvred_blender.core.errors import PVREDError
+    for value in ("-0.1", "nan"):
+        with pytest.raises(PVREDError, match="--weight-decay must be 0 or a positive number"):
+            run_train(tiny_cmu, tmp_path / "m.npz", "--weight-decay", value)
+    assert not (tmp_path / "m.npz").exists()
+
+
 def test_mixed_horizons(tiny_cmu, tmp_path):
     mf = run_train(tiny_cmu, tmp_path / "mix.npz", "--predicted-long", "40", "--long-every", "2", "--clip-grad", "1.0")
     assert mf.meta["training"]["config"]["predicted_long"] == 40
