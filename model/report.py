@@ -29,6 +29,15 @@ def evaluate(dataset, data_dir, predictor, windows, n_predicted=protocol.PREDICT
     return {a: [float(c[f]) for f in frames] for a, c in curves.items()}
 
 
+ZV_CHECK_MS = 400  # the issue's per-action target: beat zero-velocity on every action up to 400 ms
+
+
+def zero_velocity_wins(rows, zero_rows, ms):
+    """[(action, ms, excess)] where zero-velocity's error is below the model's, up to ZV_CHECK_MS."""
+    return [(act, m, r[i] - zero_rows[act][i]) for act, r in rows.items()
+            for i, m in enumerate(ms) if m <= ZV_CHECK_MS and r[i] > zero_rows[act][i]]
+
+
 def table(rows, ms):
     head = "| action | " + " | ".join(f"{m}" for m in ms) + " |\n|---|" + "---|" * len(ms) + "\n"
     body = "".join(f"| {a} | " + " | ".join(f"{v:.3f}" for v in r) + " |\n" for a, r in rows.items())
@@ -63,15 +72,22 @@ def main(argv=None):
     where = "S11, 8 SRNN windows per action" if a.dataset == "h36m" else "CMU validation files, 80 windows per action"
     if a.windows:
         where = where.replace("8 SRNN" if a.dataset == "h36m" else "80", str(a.windows))
-    averages = {}
+    averages, all_rows = {}, {}
     for name, pred in ({} if a.only_curves else predictors).items():
-        rows = evaluate(a.dataset, a.data_dir, pred, a.windows, a.predicted)
+        rows = all_rows[name] = evaluate(a.dataset, a.data_dir, pred, a.windows, a.predicted)
         averages[name] = np.mean(list(rows.values()), axis=0).tolist()
         print(f"\n**{name}** ({where}, {PRIMARY_EULER[a.dataset]} Euler error, radians; columns: ms)\n")
         print(table(rows, ms))
     if averages:
         print(f"\n**Averages** ({where})\n")
         print(table(averages, ms).replace("| action |", "| predictor |").rsplit("| **average**", 1)[0])
+    if "zero_velocity" in all_rows:
+        print(f"\n**Where zero-velocity is better, up to {ZV_CHECK_MS} ms** ({where}; model - zero-velocity)\n")
+        for name, rows in all_rows.items():
+            if name not in protocol.BASELINES:
+                cells = zero_velocity_wins(rows, all_rows["zero_velocity"], ms)
+                print(f"- {name}: {len(cells)} of {len(rows) * sum(m <= ZV_CHECK_MS for m in ms)} cells"
+                      + (": " + ", ".join(f"{act} {m} ms (+{d:.3f})" for act, m, d in cells) if cells else ""))
     if a.curve:
         from pvred_blender.core.modelfile import load_model
         for path in a.models:

@@ -76,3 +76,14 @@ def test_evaluate_bad_input(tmp_path, shared_data, capsys):
         evaluate.main(["--dataset", "h36m", "--data-dir", str(tmp_path), "--baseline", "zero_velocity"])
     with pytest.raises(PVREDError, match="no such model file"):
         evaluate.main(["--dataset", "h36m", "--data-dir", shared_data, "--model", str(tmp_path / "x.npz")])
+
+
+def test_zero_velocity_wins_lists_only_cells_up_to_400_ms():
+    from model.report import zero_velocity_wins
+    ms = [80, 160, 320, 400, 560, 1000]
+    model = {"walking": [0.1, 0.2, 0.5, 0.6, 0.9, 1.0], "posing": [0.2, 0.3, 0.4, 0.5, 0.6, 0.7]}
+    zero = {"walking": [0.2, 0.3, 0.4, 0.7, 0.8, 0.9], "posing": [0.3, 0.4, 0.5, 0.6, 0.7, 0.8]}
+    cells = zero_velocity_wins(model, zero, ms)
+    assert [(a, m) for a, m, _ in cells] == [("walking", 320)]  # 560 and 1000 ms are not checked
+    assert abs(cells[0][2] - 0.1) < 1e-12
+    assert zero_velocity_wins(zero, zero, ms) == []  # a tie is not a loss
