@@ -85,8 +85,11 @@ def sequence_windows(action, seq, label, n_windows=80, n_predicted=PREDICTED):
     return ActionWindows(action, np.stack(obs), np.stack(tgt), starts)
 
 
-def euler_error(pred, gt, convention="srnn"):
+def euler_error(pred, gt, convention="srnn", wrap=False):
     """Mean over windows of the per-frame Euler distance; pred, gt (W, T, columns) exp maps.
+
+    wrap: not the protocol; each angle difference is taken in (-pi, pi], so that an angle that
+    crosses +-pi (3.14 against -3.14) counts as a small error rather than ~2 pi. For diagnosis only.
 
     srnn: SRNN Euler of every joint triplet, root position and global rotation (columns 0:6)
     zeroed, only columns whose std over the window's ground-truth frames exceeds 1e-4.
@@ -107,14 +110,19 @@ def euler_error(pred, gt, convention="srnn"):
         errors = np.empty((W, T))
         for w in range(W):
             keep = np.std(eg[w], axis=0) > 1e-4
-            errors[w] = np.sqrt(np.sum((eg[w][:, keep] - ep[w][:, keep]) ** 2, axis=-1))
+            errors[w] = np.sqrt(np.sum(_angle_difference(eg[w][:, keep], ep[w][:, keep], wrap) ** 2, axis=-1))
     elif convention == "zyx":
         ep = rotations.expmap_to_euler_zyx(trip_p[:, :, 1:]).reshape(W, T, -1)
         eg = rotations.expmap_to_euler_zyx(trip_g[:, :, 1:]).reshape(W, T, -1)
-        errors = np.sqrt(np.sum((eg - ep) ** 2, axis=-1))
+        errors = np.sqrt(np.sum(_angle_difference(eg, ep, wrap) ** 2, axis=-1))
     else:
         raise PVREDError(f"unknown Euler convention {convention!r} ({', '.join(EULER_CONVENTIONS)})")
     return errors.mean(axis=0)
+
+
+def _angle_difference(a, b, wrap):
+    d = a - b
+    return (d + np.pi) % (2 * np.pi) - np.pi if wrap else d
 
 
 def at_report_frames(curve):

@@ -87,3 +87,14 @@ def test_zero_velocity_wins_lists_only_cells_up_to_400_ms():
     assert [(a, m) for a, m, _ in cells] == [("walking", 320)]  # 560 and 1000 ms are not checked
     assert abs(cells[0][2] - 0.1) < 1e-12
     assert zero_velocity_wins(zero, zero, ms) == []  # a tie is not a loss
+
+
+def test_wrapped_euler_difference_counts_a_crossing_of_pi_as_small():
+    from model.protocol import _angle_difference, euler_error
+    a, b = np.array([np.pi - 0.01, 0.3]), np.array([-np.pi + 0.01, 0.1])
+    np.testing.assert_allclose(_angle_difference(a, b, wrap=False), [2 * np.pi - 0.02, 0.2])
+    np.testing.assert_allclose(_angle_difference(a, b, wrap=True), [-0.02, 0.2], atol=1e-12)
+    rng = np.random.default_rng(3)
+    gt = rng.normal(scale=0.3, size=(2, 25, 99))
+    pred = gt + rng.normal(scale=0.01, size=gt.shape)
+    np.testing.assert_allclose(euler_error(pred, gt, wrap=True), euler_error(pred, gt))  # far from +-pi: the same

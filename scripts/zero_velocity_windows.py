@@ -1,0 +1,49 @@
+"""Where zero-velocity beats a Human3.6M model on S11, window by window (a diagnosis, not the protocol).
+
+    .venv/bin/python scripts/zero_velocity_windows.py MODEL.npz ACTION [ACTION ...]
+
+For each action: the protocol's 8-window error of the model (as its file says about mirror
+averaging) and of zero-velocity at 80-1000 ms, the same with every Euler difference wrapped to
+(-pi, pi] (separates real misses from angles crossing +-pi), and each window's 320 / 400 ms errors
+with the size of the last observed frame-to-frame change (sum of |delta| over the exp-map columns).
+"""
+import os
+import sys
+
+import numpy as np
+
+sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
+
+from model import protocol  # noqa: E402
+from pvred_blender.core.engine import Engine  # noqa: E402
+
+FRAMES = protocol.REPORT_FRAMES
+
+
+def fmt(curve):
+    return " ".join(f"{curve[f]:.3f}" for f in FRAMES)
+
+
+def main(path, actions):
+    engine = Engine(path)
+    windows, _ = protocol.collect_windows("h36m", "../shared/data", subject=11, actions=actions)
+    for action, w in windows.items():
+        pred = engine.predict_clip(w.observed, protocol.PREDICTED)
+        zero = protocol.baseline_predict("zero_velocity", w.observed, protocol.PREDICTED)
+        print(f"{action} (80 160 320 400 560 1000 ms)")
+        for wrap in (False, True):
+            label = "wrapped" if wrap else "protocol"
+            print(f"  {label:<9} model {fmt(protocol.euler_error(pred, w.target, wrap=wrap))}"
+                  f"   zero-velocity {fmt(protocol.euler_error(zero, w.target, wrap=wrap))}")
+        for k in range(len(w.observed)):
+            m = protocol.euler_error(pred[k:k + 1], w.target[k:k + 1])
+            z = protocol.euler_error(zero[k:k + 1], w.target[k:k + 1])
+            motion = np.abs(np.diff(w.observed[k, -2:, 6:], axis=0)).sum()
+            print(f"  window {k}: 320/400 ms model {m[FRAMES[2]]:.3f} {m[FRAMES[3]]:.3f}"
+                  f"  zero-velocity {z[FRAMES[2]]:.3f} {z[FRAMES[3]]:.3f}  last-frame motion {motion:.3f}")
+
+
+if __name__ == "__main__":
+    if len(sys.argv) < 3:
+        sys.exit(__doc__)
+    main(sys.argv[1], sys.argv[2:])
