@@ -85,10 +85,11 @@ def main(argv=None):
         meta["inference"] = {**meta.get("inference", {}), "mirror_average": a.mirror_average}
         if a.mirror_average:
             mirror.mirror_permutation(mf.skeleton)  # one line, and no file, for a skeleton that does not mirror
-    modelfile.save_model(a.dst, mf.weights, meta, dtype="float16" if a.float16 else "float32")
     skel = mf.skeleton
+    # the clip is read before anything is written: a bad --clip leaves no output file
+    frames = clips.read_clip(a.clip, skel.n_columns)[::2] if a.clip else None
+    modelfile.save_model(a.dst, mf.weights, meta, dtype="float16" if a.float16 else "float32")
     if a.clip:
-        frames = clips.read_clip(a.clip, skel.n_columns)[::2]
         starts = np.linspace(0, len(frames) - 50, 8).astype(int)
         obs = np.stack([frames[s:s + 50] for s in starts])
         e32, e16 = Engine(mf), Engine(a.dst)

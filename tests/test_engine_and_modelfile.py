@@ -145,6 +145,18 @@ def test_float16_model_stays_close(tmp_path, cmu_clip):
     assert os.path.getsize(tmp_path / "b.npz") < os.path.getsize(tmp_path / "a.npz")
 
 
+def test_export_cli_measures_float16_and_a_bad_clip_writes_nothing(tmp_path, capsys):
+    from model.export import main as export_main
+    from conftest import SAMPLE_CLIP
+    random_model_file(tmp_path / "a.npz", hidden=64, seed=1)
+    with pytest.raises(PVREDError, match="no such file"):
+        export_main([str(tmp_path / "a.npz"), str(tmp_path / "b.npz"), "--float16", "--clip", str(tmp_path / "missing.txt")])
+    assert not (tmp_path / "b.npz").exists()
+    assert export_main([str(tmp_path / "a.npz"), str(tmp_path / "b.npz"), "--float16", "--clip", SAMPLE_CLIP]) == 0
+    assert "max |float16 - float32|" in capsys.readouterr().out
+    assert np.load(tmp_path / "b.npz")["cell.gate_weights.weight"].dtype == np.float16  # stored as float16
+
+
 def test_model_file_round_trip(tmp_path):
     random_model_file(tmp_path / "m.npz")
     mf = modelfile.load_model(str(tmp_path / "m.npz"))
