@@ -92,7 +92,9 @@ def main(argv=None):
     if a.clip:
         starts = np.linspace(0, len(frames) - 50, 8).astype(int)
         obs = np.stack([frames[s:s + 50] for s in starts])
-        e32, e16 = Engine(mf), Engine(a.dst)
+        # both with the written file's inference setting, so only the float16 rounding differs
+        e16 = Engine(a.dst)
+        e32 = Engine(mf, mirror_average=e16.mirror_average)
         d = max(np.abs(e32.predict_clip(o, 25) - e16.predict_clip(o, 25)).max() for o in obs)
         print(f"max |float16 - float32| of 25 predicted frames on 8 windows of {os.path.basename(a.clip)}: {d:.2e}")
     print(f"wrote {a.dst} ({os.path.getsize(a.dst) / 1e6:.1f} MB)")
