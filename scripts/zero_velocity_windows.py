@@ -1,12 +1,14 @@
 """Where zero-velocity beats a Human3.6M model on S11, window by window (a diagnosis, not the protocol).
 
-    .venv/bin/python scripts/zero_velocity_windows.py MODEL.npz ACTION [ACTION ...]
+    .venv/bin/python scripts/zero_velocity_windows.py [--data-dir DIR] MODEL.npz ACTION [ACTION ...]
 
 For each action: the protocol's 8-window error of the model (as its file says about mirror
 averaging) and of zero-velocity at 80-1000 ms, the same with every Euler difference wrapped to
 (-pi, pi] (separates real misses from angles crossing +-pi), and each window's 320 / 400 ms errors
-with the size of the last observed frame-to-frame change (sum of |delta| over the exp-map columns).
+with the size of the last observed frame-to-frame change (sum of |delta| over the joint columns,
+6 on: the root's position and rotation left out).
 """
+import argparse
 import os
 import sys
 
@@ -24,9 +26,9 @@ def fmt(curve):
     return " ".join(f"{curve[f]:.3f}" for f in FRAMES)
 
 
-def main(path, actions):
+def main(path, actions, data_dir):
     engine = Engine(path)
-    windows, _ = protocol.collect_windows("h36m", "../shared/data", subject=11, actions=actions)
+    windows, _ = protocol.collect_windows("h36m", data_dir, subject=11, actions=actions)
     for action, w in windows.items():
         pred = engine.predict_clip(w.observed, protocol.PREDICTED)
         zero = protocol.baseline_predict("zero_velocity", w.observed, protocol.PREDICTED)
@@ -44,6 +46,9 @@ def main(path, actions):
 
 
 if __name__ == "__main__":
-    if len(sys.argv) < 3:
-        sys.exit(__doc__)
-    main(sys.argv[1], sys.argv[2:])
+    p = argparse.ArgumentParser(usage=__doc__)
+    p.add_argument("--data-dir", default="../shared/data")
+    p.add_argument("model")
+    p.add_argument("actions", nargs="+")
+    a = p.parse_args()
+    main(a.model, a.actions, a.data_dir)

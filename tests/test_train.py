@@ -156,12 +156,28 @@ def test_bad_velocity_scale_gives_one_line_and_no_file(tiny_cmu, tmp_path):
     assert not (tmp_path / "m.npz").exists()
 
 
+def test_adamw_without_decay_takes_adams_steps():
+    """The trainer's optimizer is AdamW; with weight decay 0 it must be the paper's Adam exactly."""
+    import torch
+    torch.manual_seed(0)
+    p_adam = torch.nn.Parameter(torch.randn(5, 3))
+    p_adamw = torch.nn.Parameter(p_adam.detach().clone())
+    adam, adamw = torch.optim.Adam([p_adam], lr=1e-2), torch.optim.AdamW([p_adamw], lr=1e-2, weight_decay=0.0)
+    for step in range(5):
+        g = torch.randn(5, 3)
+        for p, opt in ((p_adam, adam), (p_adamw, adamw)):
+            opt.zero_grad()
+            p.grad = g.clone()
+            opt.step()
+    assert torch.equal(p_adam, p_adamw)
+
+
 def test_weight_decay_shrinks_the_weights(tiny_cmu, tmp_path):
     plain = run_train(tiny_cmu, tmp_path / "a.npz", "--seed", "6", "--lr", "1e-2")
     zero = run_train(tiny_cmu, tmp_path / "b.npz", "--seed", "6", "--lr", "1e-2", "--weight-decay", "0")
     decayed = run_train(tiny_cmu, tmp_path / "c.npz", "--seed", "6", "--lr", "1e-2", "--weight-decay", "50")
     k = "cell.gate_weights.weight"
-    np.testing.assert_array_equal(zero.weights[k], plain.weights[k])  # 0 is the paper's plain Adam
+    np.testing.assert_array_equal(zero.weights[k], plain.weights[k])  # 0 is the default
     # each step multiplies by 1 - lr * wd = 0.5: after 4 steps the weights are a fraction of the plain run's
     assert np.linalg.norm(decayed.weights[k]) < 0.3 * np.linalg.norm(plain.weights[k])
     from pvred_blender.core.errors import PVREDError
