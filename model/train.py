@@ -73,6 +73,8 @@ def format_table(table):
 
 def main(argv=None):
     cfg = config_mod.from_args(argv)
+    if not (cfg.weight_decay >= 0 and math.isfinite(cfg.weight_decay)):  # before any data is read
+        raise PVREDError(f"--weight-decay must be 0 or a positive number, got {cfg.weight_decay}")
     world = int(os.environ.get("WORLD_SIZE", "1"))
     rank = int(os.environ.get("RANK", "0"))
     device = torch.device(cfg.device or ("cuda" if torch.cuda.is_available() else "cpu"))
@@ -112,8 +114,6 @@ def main(argv=None):
     if world > 1:
         from torch.nn.parallel import DistributedDataParallel
         model = DistributedDataParallel(net, device_ids=[device.index] if device.type == "cuda" else None)
-    if not (cfg.weight_decay >= 0 and math.isfinite(cfg.weight_decay)):
-        raise PVREDError(f"--weight-decay must be 0 or a positive number, got {cfg.weight_decay}")
     # AdamW with weight_decay 0 takes exactly Adam's steps, so the paper's default is unchanged.
     optimizer = torch.optim.AdamW(net.parameters(), lr=cfg.lr, weight_decay=cfg.weight_decay)
     loss_fn = get_loss(cfg.resolved_loss())

@@ -19,11 +19,8 @@ sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 from model import protocol  # noqa: E402
 from pvred_blender.core.engine import Engine  # noqa: E402
 
-FRAMES = protocol.REPORT_FRAMES
-
-
 def fmt(curve):
-    return " ".join(f"{curve[f]:.3f}" for f in FRAMES)
+    return " ".join(f"{v:.3f}" for v in protocol.at_report_frames(curve))
 
 
 def main(path, actions, data_dir):
@@ -38,11 +35,11 @@ def main(path, actions, data_dir):
             print(f"  {label:<9} model {fmt(protocol.euler_error(pred, w.target, wrap=wrap))}"
                   f"   zero-velocity {fmt(protocol.euler_error(zero, w.target, wrap=wrap))}")
         for k in range(len(w.observed)):
-            m = protocol.euler_error(pred[k:k + 1], w.target[k:k + 1])
-            z = protocol.euler_error(zero[k:k + 1], w.target[k:k + 1])
+            m = protocol.at_report_frames(protocol.euler_error(pred[k:k + 1], w.target[k:k + 1]))
+            z = protocol.at_report_frames(protocol.euler_error(zero[k:k + 1], w.target[k:k + 1]))
             motion = np.abs(np.diff(w.observed[k, -2:, 6:], axis=0)).sum()
-            print(f"  window {k}: 320/400 ms model {m[FRAMES[2]]:.3f} {m[FRAMES[3]]:.3f}"
-                  f"  zero-velocity {z[FRAMES[2]]:.3f} {z[FRAMES[3]]:.3f}  last-frame motion {motion:.3f}")
+            print(f"  window {k}: 320/400 ms model {m[2]:.3f} {m[3]:.3f}"
+                  f"  zero-velocity {z[2]:.3f} {z[3]:.3f}  last-frame motion {motion:.3f}")
 
 
 if __name__ == "__main__":
