@@ -29,6 +29,7 @@ class TrainConfig:
     qt: bool = True                  # QT: loss in quaternion space (Eq. 13)
     loss: str = None                 # qt_l1 | qt_l1_sign | expmap_l1 | expmap_l2 (default from qt)
     odd_frames: bool = True          # also train on the odd 25 fps phase (as the official code)
+    still_fraction: float = 0.0      # share of each batch from the least-moving quarter of windows (not in the paper)
     mirror: bool = False             # also train on every sequence mirrored left to right (not in the paper)
     train_subjects: str = "1,6,7,8,9"
     val_subject: int = 11

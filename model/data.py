@@ -186,10 +186,17 @@ class WindowSampler:
     """Uniformly sampled training windows: every valid start of every sequence equally likely.
 
     Sequences are concatenated once, so a batch is one fancy-indexing gather.
+    still_fraction (not in the paper): that share of every batch is drawn from the quarter of the
+    windows with the least motion in frames still_from..window (the frames to predict), so that
+    stopping and standing still weigh more; 0 = uniform, as the paper.
     """
 
-    def __init__(self, sequences, window, pose_columns, rng):
+    STILL_QUANTILE = 0.25
+
+    def __init__(self, sequences, window, pose_columns, rng, still_fraction=0.0, still_from=None):
         self.window = window
+        if not 0.0 <= still_fraction <= 1.0:
+            raise PVREDError(f"still fraction must be between 0 and 1, got {still_fraction}")
         usable = [s for s in sequences if len(s.frames) >= window]
         if not usable:
             raise PVREDError(f"no sequence has the {window} frames a training window needs")
@@ -200,9 +207,28 @@ class WindowSampler:
             offset += len(s.frames)
         self.starts = np.concatenate(starts)
         self.rng = rng
+        self.still_fraction = float(still_fraction)
+        self.still_starts = None
+        if self.still_fraction > 0:
+            self.still_starts = self._least_moving(max(int(still_from or 1), 1))
+
+    def _least_moving(self, first):
+        """Starts of the STILL_QUANTILE of windows with the smallest summed |frame-to-frame change|
+        into frames first..window-1 (the changes from frame first-1 on; none crosses a sequence
+        boundary, since first >= 1 and every window lies inside one sequence)."""
+        step = np.zeros(len(self.data))
+        step[1:] = np.abs(np.diff(self.data, axis=0)).sum(axis=1)
+        total = np.concatenate([[0.0], np.cumsum(step)])
+        # step[f] is the change from frame f-1 to frame f; total[k] sums step[:k]
+        motion = total[self.starts + self.window] - total[self.starts + first]
+        keep = motion <= np.quantile(motion, self.STILL_QUANTILE)
+        return self.starts[keep]
 
     def sample(self, batch_size):
-        idx = self.starts[self.rng.integers(0, len(self.starts), batch_size)]
+        n_still = int(round(self.still_fraction * batch_size))
+        idx = self.starts[self.rng.integers(0, len(self.starts), batch_size - n_still)]
+        if n_still:
+            idx = np.concatenate([idx, self.still_starts[self.rng.integers(0, len(self.still_starts), n_still)]])
         return self.data[idx[:, None] + np.arange(self.window)]
 
 

@@ -91,6 +91,25 @@ def test_window_sampler_is_uniform_over_windows(rng):
         data.WindowSampler(seqs[2:], 75, np.arange(3, 6), np.random.default_rng(0))
 
 
+def test_still_fraction_draws_from_the_least_moving_windows():
+    # sequence "a" stands still from frame 59 on, "b" moves at a constant speed throughout
+    a = np.concatenate([np.arange(60.0), np.full(60, 59.0)])[:, None].repeat(6, 1)
+    b = 1000 + np.arange(120.0)[:, None].repeat(6, 1)
+    seqs = [data.Sequence("a", "a", a), data.Sequence("b", "b", b)]
+    s = data.WindowSampler(seqs, 20, np.arange(3, 6), np.random.default_rng(0), still_fraction=0.5, still_from=10)
+    # 202 windows; those of "a" starting at 50..100 do not move from frame 9 (the last before
+    # still_from) on: 51 of them, a quarter, and exactly the still set
+    np.testing.assert_array_equal(s.still_starts, np.arange(50, 101))
+    batch = s.sample(1000)
+    assert np.all(np.diff(batch[:, :, 0], axis=1) >= 0)  # still contiguous windows of one sequence
+    standing = np.ptp(batch[:, 9:, 0], axis=1) == 0
+    # the last 500 come from the still set; the first 500 are uniform (a quarter of them standing)
+    assert standing[500:].all()
+    assert abs(standing[:500].mean() - 51 / 202) < 0.06
+    with pytest.raises(PVREDError, match="still fraction must be between 0 and 1"):
+        data.WindowSampler(seqs, 20, np.arange(3, 6), np.random.default_rng(0), still_fraction=1.5)
+
+
 def test_real_data_layout(shared_data):
     seqs = data.load_h36m(shared_data, [11], actions=["walking"], phases=(0, 1))
     assert seqs[0].frames.shape[1] == 99

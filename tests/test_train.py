@@ -187,6 +187,15 @@ def test_weight_decay_shrinks_the_weights(tiny_cmu, tmp_path):
     assert not (tmp_path / "m.npz").exists()
 
 
+def test_still_fraction_is_recorded_and_checked(tiny_cmu, tmp_path):
+    mf = run_train(tiny_cmu, tmp_path / "still.npz", "--still-fraction", "0.5")
+    assert mf.meta["training"]["config"]["still_fraction"] == 0.5
+    from pvred_blender.core.errors import PVREDError
+    with pytest.raises(PVREDError, match="--still-fraction must be between 0 and 1"):
+        run_train(tiny_cmu, tmp_path / "m.npz", "--still-fraction", "-0.1")
+    assert not (tmp_path / "m.npz").exists()
+
+
 def test_mixed_horizons(tiny_cmu, tmp_path):
     mf = run_train(tiny_cmu, tmp_path / "mix.npz", "--predicted-long", "40", "--long-every", "2", "--clip-grad", "1.0")
     assert mf.meta["training"]["config"]["predicted_long"] == 40
