@@ -1,12 +1,12 @@
 """Where zero-velocity beats a Human3.6M model on S11, window by window (a diagnosis, not the protocol).
 
-    .venv/bin/python scripts/zero_velocity_windows.py [--data-dir DIR] MODEL.npz ACTION [ACTION ...]
+    .venv/bin/python scripts/zero_velocity_windows.py [--data-dir DIR] [--predicted N] MODEL.npz ACTION [ACTION ...]
 
 For each action: the protocol's 8-window error of the model (as its file says about mirror
 averaging) and of zero-velocity at 80-1000 ms, the same with every Euler difference wrapped to
 (-pi, pi] (separates real misses from angles crossing +-pi), and each window's 320 / 400 ms errors
 with the size of the last observed frame-to-frame change (sum of |delta| over the joint columns,
-6 on: the root's position and rotation left out).
+6 on: the root's position and rotation left out). --predicted 100 adds the 4000 ms column.
 """
 import argparse
 import os
@@ -20,16 +20,18 @@ from model import protocol  # noqa: E402
 from pvred_blender.core.engine import Engine  # noqa: E402
 
 def fmt(curve):
-    return " ".join(f"{v:.3f}" for v in protocol.at_report_frames(curve))
+    values = protocol.at_report_frames(curve) + ([curve[-1]] if len(curve) > protocol.PREDICTED else [])
+    return " ".join(f"{v:.3f}" for v in values)
 
 
-def main(path, actions, data_dir):
+def main(path, actions, data_dir, n_predicted=protocol.PREDICTED):
     engine = Engine(path)
-    windows, _ = protocol.collect_windows("h36m", data_dir, subject=11, actions=actions)
+    windows, _ = protocol.collect_windows("h36m", data_dir, subject=11, actions=actions, n_predicted=n_predicted)
+    longest = f" {40 * n_predicted}" if n_predicted > protocol.PREDICTED else ""
     for action, w in windows.items():
-        pred = engine.predict_clip(w.observed, protocol.PREDICTED)
-        zero = protocol.baseline_predict("zero_velocity", w.observed, protocol.PREDICTED)
-        print(f"{action} (80 160 320 400 560 1000 ms)")
+        pred = engine.predict_clip(w.observed, n_predicted)
+        zero = protocol.baseline_predict("zero_velocity", w.observed, n_predicted)
+        print(f"{action} (80 160 320 400 560 1000{longest} ms)")
         for wrap in (False, True):
             label = "wrapped" if wrap else "protocol"
             print(f"  {label:<9} model {fmt(protocol.euler_error(pred, w.target, wrap=wrap))}"
@@ -45,7 +47,8 @@ def main(path, actions, data_dir):
 if __name__ == "__main__":
     p = argparse.ArgumentParser(usage=__doc__)
     p.add_argument("--data-dir", default="../shared/data")
+    p.add_argument("--predicted", type=int, default=protocol.PREDICTED, help="frames to predict (100 = 4 s)")
     p.add_argument("model")
     p.add_argument("actions", nargs="+")
     a = p.parse_args()
-    main(a.model, a.actions, a.data_dir)
+    main(a.model, a.actions, a.data_dir, a.predicted)
