@@ -182,6 +182,12 @@ def load_bvh(folder, units_to_meters=None):
     return skel, sequences(train), sequences(held_out or files)[:1], fps / step
 
 
+def check_still_fraction(value):
+    """The trainer calls this before reading any data; WindowSampler again for other callers."""
+    if not 0.0 <= value <= 1.0:
+        raise PVREDError(f"--still-fraction must be between 0 and 1, got {value}")
+
+
 class WindowSampler:
     """Uniformly sampled training windows: every valid start of every sequence equally likely.
 
@@ -193,10 +199,9 @@ class WindowSampler:
 
     STILL_QUANTILE = 0.25
 
-    def __init__(self, sequences, window, pose_columns, rng, still_fraction=0.0, still_from=None):
+    def __init__(self, sequences, window, pose_columns, rng, still_fraction=0.0, still_from=1):
         self.window = window
-        if not 0.0 <= still_fraction <= 1.0:
-            raise PVREDError(f"still fraction must be between 0 and 1, got {still_fraction}")
+        check_still_fraction(still_fraction)
         usable = [s for s in sequences if len(s.frames) >= window]
         if not usable:
             raise PVREDError(f"no sequence has the {window} frames a training window needs")
@@ -208,9 +213,7 @@ class WindowSampler:
         self.starts = np.concatenate(starts)
         self.rng = rng
         self.still_fraction = float(still_fraction)
-        self.still_starts = None
-        if self.still_fraction > 0:
-            self.still_starts = self._least_moving(max(int(still_from or 1), 1))
+        self.still_starts = self._least_moving(max(int(still_from), 1)) if self.still_fraction > 0 else None
 
     def _least_moving(self, first):
         """Starts of the STILL_QUANTILE of windows with the smallest summed |frame-to-frame change|

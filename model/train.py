@@ -75,8 +75,7 @@ def main(argv=None):
     cfg = config_mod.from_args(argv)
     if not (cfg.weight_decay >= 0 and math.isfinite(cfg.weight_decay)):  # before any data is read
         raise PVREDError(f"--weight-decay must be 0 or a positive number, got {cfg.weight_decay}")
-    if not 0.0 <= cfg.still_fraction <= 1.0:
-        raise PVREDError(f"--still-fraction must be between 0 and 1, got {cfg.still_fraction}")
+    data.check_still_fraction(cfg.still_fraction)
     world = int(os.environ.get("WORLD_SIZE", "1"))
     rank = int(os.environ.get("RANK", "0"))
     device = torch.device(cfg.device or ("cuda" if torch.cuda.is_available() else "cpu"))

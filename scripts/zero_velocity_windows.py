@@ -19,6 +19,7 @@ sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 from model import protocol  # noqa: E402
 from pvred_blender.core.engine import Engine  # noqa: E402
 
+
 def fmt(curve):
     values = protocol.at_report_frames(curve) + ([curve[-1]] if len(curve) > protocol.PREDICTED else [])
     return " ".join(f"{v:.3f}" for v in values)

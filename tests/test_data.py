@@ -106,7 +106,7 @@ def test_still_fraction_draws_from_the_least_moving_windows():
     # the last 500 come from the still set; the first 500 are uniform (a quarter of them standing)
     assert standing[500:].all()
     assert abs(standing[:500].mean() - 51 / 202) < 0.06
-    with pytest.raises(PVREDError, match="still fraction must be between 0 and 1"):
+    with pytest.raises(PVREDError, match="--still-fraction must be between 0 and 1"):
         data.WindowSampler(seqs, 20, np.arange(3, 6), np.random.default_rng(0), still_fraction=1.5)
 
 
