@@ -16,6 +16,8 @@ class TrainConfig:
     lr_final: float = None           # if set: cosine decay from lr to lr_final over `iterations`
     iterations: int = 100000
     observed: int = 50
+    observed_min: int = None         # if set: each batch observes a random length in [observed_min, observed]
+                                     # (short clips; not in the paper, which always observes 50)
     predicted: int = 25
     predicted_long: int = None       # if set: every `long_every`-th batch predicts this many frames
     long_every: int = 2              # (mixed horizons keep 1 s accuracy while 4 s rollouts stay stable)

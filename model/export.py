@@ -10,7 +10,8 @@ from pvred_blender.core.errors import PVREDError
 from .network import PVRED
 
 
-def export(module, path, skeleton, qt, observed, predicted, training, validation, float16=False, name=None, fps=25):
+def export(module, path, skeleton, qt, observed, predicted, training, validation, float16=False, name=None, fps=25,
+           observed_min=None):
     module = getattr(module, "module", module)  # unwrap DistributedDataParallel
     weights = {k: v.cpu().numpy() for k, v in module.paper_state_dict().items()}
     cols = skeleton.pose_columns.tolist()
@@ -30,6 +31,8 @@ def export(module, path, skeleton, qt, observed, predicted, training, validation
         "training": training,
         "validation": validation,
     }
+    if observed_min is not None:  # trained on observed lengths from observed_min to observed
+        meta["observed_min"] = int(observed_min)
     return modelfile.save_model(path, weights, meta, dtype="float16" if float16 else "float32")
 
 

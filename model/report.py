@@ -10,6 +10,7 @@ import os
 import numpy as np
 
 from pvred_blender.core.engine import Engine
+from pvred_blender.core.errors import PVREDError
 
 from . import protocol
 from .evaluate import MIRROR_AVERAGE, PRIMARY_EULER, model_label, run
@@ -38,6 +39,15 @@ def zero_velocity_wins(rows, zero_rows, ms):
             for i, m in enumerate(ms) if m <= ZV_CHECK_MS and r[i] > zero_rows[act][i]]
 
 
+def last_frames(predict, n_observed):
+    """predict seeing only the last n_observed frames of each window (all of them for None)."""
+    if n_observed is None:
+        return predict
+    if n_observed < 2:
+        raise PVREDError(f"--observed must be at least 2, got {n_observed}")
+    return lambda observed, n_future: predict(observed[..., -n_observed:, :], n_future)
+
+
 def table(rows, ms):
     head = "| action | " + " | ".join(f"{m}" for m in ms) + " |\n|---|" + "---|" * len(ms) + "\n"
     body = "".join(f"| {a} | " + " | ".join(f"{v:.3f}" for v in r) + " |\n" for a, r in rows.items())
@@ -57,6 +67,8 @@ def main(argv=None):
     p.add_argument("--only-curves", action="store_true", help="skip the evaluation, print/plot the stored curves")
     p.add_argument("--mirror-average", choices=("model", "on", "off", "both"), default="model",
                    help="models' mirror averaging: as each file says (default), on, off, or a row with and one without")
+    p.add_argument("--observed", type=int, default=None,
+                   help="give the models only the last N of the 50 observed frames (short clips; not the protocol)")
     p.add_argument("models", nargs="*")
     a = p.parse_args(argv)
     ms = [m for m in protocol.REPORT_MS if m <= 40 * a.predicted] + ([40 * a.predicted] if a.predicted > protocol.PREDICTED else [])
@@ -65,7 +77,8 @@ def main(argv=None):
     for path in a.models:
         for setting in settings:
             engine = Engine(path, mirror_average=setting)
-            predictors[model_label(path, engine)] = engine.predict_clip
+            label = model_label(path, engine) + (f", {a.observed} observed" if a.observed else "")
+            predictors[label] = last_frames(engine.predict_clip, a.observed)
     if not a.no_baselines:
         for b in protocol.BASELINES:
             predictors[b] = (lambda name: lambda o, n: protocol.baseline_predict(name, o, n))(b)

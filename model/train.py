@@ -31,6 +31,19 @@ def learning_rate(cfg, iteration):
     return cfg.lr_final + 0.5 * (cfg.lr - cfg.lr_final) * (1.0 + math.cos(math.pi * frac))
 
 
+def observed_length(cfg, rng):
+    """Frames this batch observes: the configured length, or one drawn uniformly from
+    [observed_min, observed] (the window's last observed frame stays where it is)."""
+    if cfg.observed_min is None:
+        return cfg.observed
+    return int(rng.integers(cfg.observed_min, cfg.observed + 1))
+
+
+def check_observed_min(cfg):
+    if cfg.observed_min is not None and not 2 <= cfg.observed_min <= cfg.observed:
+        raise PVREDError(f"--observed-min must be between 2 and --observed ({cfg.observed}), got {cfg.observed_min}")
+
+
 def load_training_data(cfg):
     """(training sequences, skeleton, fps, held-out sequences of a BVH folder or None)."""
     phases = (0, 1) if cfg.odd_frames else (0,)
@@ -76,6 +89,7 @@ def main(argv=None):
     if not (cfg.weight_decay >= 0 and math.isfinite(cfg.weight_decay)):  # before any data is read
         raise PVREDError(f"--weight-decay must be 0 or a positive number, got {cfg.weight_decay}")
     data.check_still_fraction(cfg.still_fraction)
+    check_observed_min(cfg)
     world = int(os.environ.get("WORLD_SIZE", "1"))
     rank = int(os.environ.get("RANK", "0"))
     device = torch.device(cfg.device or ("cuda" if torch.cuda.is_available() else "cpu"))
@@ -162,11 +176,12 @@ def main(argv=None):
         validation = {"set": validation_set(cfg, held_out), "euler": convention, "ms": list(protocol.REPORT_MS),
                       "windows": 80 if cfg.dataset == "cmu" else cfg.val_windows, "errors": table}
         name = skel.name if cfg.dataset == "bvh" else cfg.dataset
-        export(net, cfg.out, skel, cfg.qt, cfg.observed, cfg.predicted, training, validation, cfg.float16, name=name, fps=fps)
+        export(net, cfg.out, skel, cfg.qt, cfg.observed, cfg.predicted, training, validation, cfg.float16, name=name, fps=fps,
+               observed_min=cfg.observed_min)
         if cfg.keep_exports:
             stem = cfg.out[:-4] if cfg.out.endswith(".npz") else cfg.out
             export(net, f"{stem}_it{iteration}.npz", skel, cfg.qt, cfg.observed, cfg.predicted, training, validation,
-                   cfg.float16, name=name, fps=fps)
+                   cfg.float16, name=name, fps=fps, observed_min=cfg.observed_min)
 
     from tqdm import tqdm
     t0 = time.time() - elapsed_before
@@ -178,7 +193,8 @@ def main(argv=None):
             g["lr"] = learning_rate(cfg, it)
         n_pred = cfg.predicted_long if cfg.predicted_long and it % cfg.long_every == cfg.long_every - 1 else cfg.predicted
         batch = torch.from_numpy(sampler.sample(cfg.batch_size)).to(device)
-        pred = model(batch[:, :cfg.observed], n_pred)
+        n_obs = observed_length(cfg, rng)
+        pred = model(batch[:, cfg.observed - n_obs:cfg.observed], n_pred)
         loss = loss_fn(pred, batch[:, cfg.observed:cfg.observed + n_pred])
         optimizer.zero_grad(set_to_none=True)
         loss.backward()

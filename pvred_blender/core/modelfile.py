@@ -74,6 +74,10 @@ def _validate(meta, weights, where):
         skel = Skeleton.from_dict(meta["skeleton"])
     except (ValueError, KeyError, TypeError) as err:
         raise PVREDError(f"{where}: bad skeleton ({err})") from None
+    n_obs, n_min = meta["observed_length"], meta.get("observed_min", meta["observed_length"])
+    if not (isinstance(n_obs, int) and isinstance(n_min, int) and 2 <= n_min <= n_obs):
+        raise PVREDError(f"{where}: observed lengths must be whole numbers with 2 <= observed_min <= observed_length, "
+                         f"got {n_min!r} and {n_obs!r}")
     inference = meta.get("inference", {})
     if not isinstance(inference, dict) or any(k not in INFERENCE_KEYS or not isinstance(v, bool) for k, v in inference.items()):
         raise PVREDError(f"{where}: bad inference settings {inference!r} (known: {', '.join(INFERENCE_KEYS)}, true or false)")
