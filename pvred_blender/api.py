@@ -14,7 +14,7 @@ import bpy
 import numpy as np
 
 from . import anim, compat, rig
-from .core import fallback, rootmotion, rotations, timing
+from .core import extension, fallback, rootmotion, rotations, timing
 from .core import mapping as mapping_core
 from .core.engine import Engine
 from .core.errors import PVREDError
@@ -91,16 +91,38 @@ def _check_object(obj, need_action=True):
             raise PVREDError(f"action {ad.action.name} is linked from {where}: make it local first")
 
 
-def _read_window(obj, target, times):
-    """At scene-frame times: joint exp maps (T, J, 3) with joint 0 the absolute orientation, the
-    chain bones' own quaternions (T, N, 4), root positions and orientations, and the channel reader."""
+def _read_window(obj, target, times, step, future_times=None):
+    """An ObservedWindow at scene-frame times (joint 0 the absolute orientation) and the channel
+    reader. future_times: also sample the bones between mapped ones there (for unmapped="keep")."""
     reader = anim.ChannelReader(obj)
-    q = _sample_bones(reader, obj, target, target.chain, times)
-    e = target.to_model(q)
-    loc = anim.sample_location(reader, _root_bone(obj, target), times)
-    pos = target.root_position(loc)
-    G = rotations.expmap_to_rotmat(e[:, 0])
-    return e, q, pos, G, reader
+    bone_quaternions = _sample_bones(reader, obj, target, target.chain, times)
+    joint_expmaps = target.to_model(bone_quaternions)
+    location = anim.sample_location(reader, _root_bone(obj, target), times)
+    root_positions = target.root_position(location)
+    root_orientations = rotations.expmap_to_rotmat(joint_expmaps[:, 0])
+    clip = np.zeros((len(times), target.skeleton.n_columns))
+    clip[:, 3:] = joint_expmaps.reshape(len(times), -1)
+    initial = _root_before(obj, target, reader, times[0] - step)
+    clip[:, :6] = rootmotion.relative_root(root_positions, root_orientations, target.skeleton, initial)
+    between = None if future_times is None else _sample_bones(reader, obj, target, target.between, future_times)
+    window = extension.ObservedWindow(times, step, scene_fps(bpy.context.scene), clip, joint_expmaps,
+                                      bone_quaternions, root_positions, root_orientations, between)
+    return window, reader
+
+
+def _root_before(obj, target, reader, time):
+    """(position, orientation) of the root one model frame before the window, for skeletons that
+    store the root as increments, when the root is keyed there; else None (the origin)."""
+    if target.skeleton.root_rotation != "increment":
+        return None
+    root = _root_bone(obj, target)
+    keyed = reader.keyed_range(root, [("location", 3), anim.rotation_property(root)])
+    if keyed is None or time < keyed[0] - 1e-6:
+        return None
+    bone_quaternions = _sample_bones(reader, obj, target, target.chain, np.array([time]))
+    orientation = rotations.expmap_to_rotmat(target.to_model(bone_quaternions)[:, 0])
+    position = target.root_position(anim.sample_location(reader, root, np.array([time])))
+    return position[0], orientation[0]
 
 
 def _root_bone(obj, target):
@@ -123,24 +145,7 @@ def read_clip(obj, model, frame_start, frame_end, mapping=None):
     target = rig.retarget_for(obj, mf.skeleton, mapping)
     step = timing.model_step(scene_fps(bpy.context.scene), mf.meta["fps"])
     times = frame_start + step * np.arange(int(math.floor((frame_end - frame_start) / step + 1e-9)) + 1)
-    return _clip_from_times(obj, target, times, step)[0]
-
-
-def _clip_from_times(obj, target, times, step):
-    """_read_window's arrays with the dataset clip (T, columns) in front (the reader last)."""
-    skel = target.skeleton
-    e, q, pos, G, reader = _read_window(obj, target, times)
-    initial = None
-    if skel.root_rotation == "increment":
-        root = _root_bone(obj, target)
-        first = reader.keyed_range(root, [("location", 3), anim.rotation_property(root)])
-        if first is not None and times[0] - step >= first[0] - 1e-6:
-            _, _, p0, G0, _ = _read_window(obj, target, np.array([times[0] - step]))
-            initial = (p0[0], G0[0])
-    clip = np.zeros((len(times), skel.n_columns))
-    clip[:, 3:] = e.reshape(len(times), -1)
-    clip[:, :6] = rootmotion.relative_root(pos, G, skel, initial)
-    return clip, e, q, pos, G, reader
+    return _read_window(obj, target, times, step)[0].clip
 
 
 def keyframe_clip(obj, clip, model, start_frame=1, mapping=None):
@@ -158,16 +163,17 @@ def keyframe_clip(obj, clip, model, start_frame=1, mapping=None):
     target = rig.retarget_for(obj, skel, mapping)
     step = timing.model_step(scene_fps(bpy.context.scene), mf.meta["fps"])
     frames = start_frame + step * np.arange(len(clip))
-    pos, G = rootmotion.absolute_root(clip[:, :6], skel)
-    e = clip[:, 3:].reshape(len(clip), skel.n_joints, 3).copy()
-    e[:, 0] = rotations.rotmat_to_expmap(G)
-    q = target.from_model(e, _sample_bones(anim.ChannelReader(obj), obj, target, target.between, frames))
+    positions, orientations = rootmotion.absolute_root(clip[:, :6], skel)
+    joint_expmaps = clip[:, 3:].reshape(len(clip), skel.n_joints, 3).copy()
+    joint_expmaps[:, 0] = rotations.rotmat_to_expmap(orientations)
+    between = _sample_bones(anim.ChannelReader(obj), obj, target, target.between, frames)
+    bone_quaternions = target.from_model(joint_expmaps, between)
     compat.ensure_action(obj, f"{obj.name}Action")
-    mapped = target.mapped
-    for b in mapped:
+    for b in target.mapped:
         obj.pose.bones[target.rig.names[b]].rotation_mode = "QUATERNION"
-    q = rotations.quat_continuity(q[:, mapped], axis=0)
-    _write_quaternions(obj, target, frames, q, target.root_location(pos), replace_range=(frames[0], frames[-1]))
+    bone_quaternions = rotations.quat_continuity(bone_quaternions[:, target.mapped], axis=0)
+    _write_quaternions(obj, target, frames, bone_quaternions, target.root_location(positions),
+                       replace_range=(frames[0], frames[-1]))
     return float(frames[-1])
 
 
@@ -184,8 +190,40 @@ def extend_motion(obj, frames, model="h36m", observed=None, start="end", key_eve
     "hold" (keyed at their last value) or "damped" (damped constant velocity).
     Returns a summary dict; summary["report"] is the line the operator shows.
     """
-    report = progress or (lambda f: None)
+    notify_progress = progress or (lambda fraction: None)
+    # check: every argument, the model, the mapping and the observed window, before reading
     _check_object(obj)
+    frames, key_every = _check_arguments(frames, key_every, start, unmapped)
+    mf = get_model(model)
+    engine = get_engine(mf)
+    target = rig.retarget_for(obj, mf.skeleton, mapping)
+    step = timing.model_step(scene_fps(bpy.context.scene), mf.meta["fps"])
+    end, n_observed = _observation_end(obj, mf, observed, start, step)
+    notify_progress(0.05)
+    # read
+    clock = [time.perf_counter()]
+    n_model = extension.model_frames_needed(frames, step)
+    future = extension.source_times(end, step, n_model) if unmapped == "keep" else None
+    window, reader = _read_window(obj, target, timing.window_times(end, n_observed, step), step, future)
+    free_bones = _animated_free_bones(obj, target, reader)
+    notify_progress(0.2)
+    clock.append(time.perf_counter())
+    # plan (numpy, core/extension.py)
+    plan = extension.plan_extension(engine, target, window, frames, key_every, unmapped)
+    fallback_keys = [] if unmapped == "keep" else \
+        _fallback_keys(reader, free_bones, window.times[-2:], plan.key_times, window.scene_fps, unmapped)
+    notify_progress(0.7)
+    clock.append(time.perf_counter())
+    # write: everything is computed, now the file changes
+    converted = _write_plan(obj, target, reader, plan, fallback_keys, replace_after=end if start == "current" else None)
+    notify_progress(1.0)
+    clock.append(time.perf_counter())
+    timings = dict(zip(("read", "infer", "write"), np.diff(clock).tolist()))
+    return _summary(mf, target, plan, frames, n_observed, converted, free_bones, unmapped, timings)
+
+
+def _check_arguments(frames, key_every, start, unmapped):
+    """frames and key_every as whole numbers; PVREDError with one line for any bad argument."""
     try:
         frames = int(frames)
     except (TypeError, ValueError):
@@ -198,98 +236,69 @@ def extend_motion(obj, frames, model="h36m", observed=None, start="end", key_eve
         raise PVREDError(f"start must be 'end' or 'current', got {start!r}")
     if unmapped not in fallback.MODES:
         raise PVREDError(f"unmapped bones must be one of {', '.join(fallback.MODES)}, got {unmapped!r}")
-    mf = get_model(model)
-    engine = get_engine(mf)
-    skel = mf.skeleton
-    target = rig.retarget_for(obj, skel, mapping)
-    scene = bpy.context.scene
-    fps = scene_fps(scene)
-    step = timing.model_step(fps, mf.meta["fps"])
-    n_obs = int(observed or mf.meta["observed_length"])
-    if n_obs < 2:
-        raise PVREDError(f"observed frames must be at least 2, got {n_obs}")
-    action = obj.animation_data.action
-    first_key, last_key = action.curve_frame_range
-    end = float(last_key) if start == "end" else float(scene.frame_current)
-    needed = step * (n_obs - 1)
+    return frames, int(key_every)
+
+
+def _observation_end(obj, mf, observed, start, step):
+    """(the scene frame of the last observed frame, the number of observed model frames), checked
+    against the action's keyed range."""
+    n_observed = int(observed or mf.meta["observed_length"])
+    if n_observed < 2:
+        raise PVREDError(f"observed frames must be at least 2, got {n_observed}")
+    first_key, last_key = obj.animation_data.action.curve_frame_range
+    end = float(last_key) if start == "end" else float(bpy.context.scene.frame_current)
+    needed = step * (n_observed - 1)
     if end - needed < first_key - 1e-6:
-        raise PVREDError(f"{obj.name}: the model needs {n_obs} observed frames at {mf.meta['fps']} fps "
-                         f"({needed + 1:.0f} scene frames up to frame {end:g}), the action starts at frame {first_key:g}")
-    report(0.05)
-    t0 = time.perf_counter()
-    times = timing.window_times(end, n_obs, step)
-    clip, obs_e, obs_q, obs_pos, obs_G, reader = _clip_from_times(obj, target, times, step)
-    report(0.2)
-    t1 = time.perf_counter()
-    n_model = int(math.ceil(frames / step)) + 1
-    pred = engine.predict_clip(clip, n_model)
-    report(0.7)
-    t2 = time.perf_counter()
-    if skel.root_rotation == "increment":
-        _, pred_G = rootmotion.absolute_root(pred[:, :6], skel, (obs_pos[-1], obs_G[-1]))
-    else:
-        pred_G = rotations.expmap_to_rotmat(pred[:, 3:6])
-    pred_pos = rootmotion.continue_root(obs_pos, obs_G, pred_G, window=int(mf.meta["fps"]))
-    pred_e = pred[:, 3:].reshape(n_model, skel.n_joints, 3).copy()
-    pred_e[:, 0] = rotations.rotmat_to_expmap(pred_G)
-    # the model's time grid starts at the last observed frame
-    src_t = end + step * np.arange(n_model + 1)
-    all_e = np.concatenate([obs_e[-1:], pred_e])
-    # bones between mapped ones move as they will be keyed: their own curves, or their fallback
-    # (from the same last two observed frames as their keys)
-    if unmapped == "keep":
-        other = _sample_bones(reader, obj, target, target.between, src_t)
-    else:
-        other = np.tile([1.0, 0.0, 0.0, 0.0], (len(src_t), len(target.rig.names), 1))
-        for b in target.between:
-            other[:, b] = fallback.extrapolate(times[-2:] / fps, obs_q[-2:, b], src_t / fps, unmapped, unit_quaternion=True)
-    mapped = target.mapped
-    all_q = target.from_model(all_e, other)[:, mapped]
-    all_pos = np.concatenate([obs_pos[-1:], pred_pos])
-    first_new = math.floor(end) + 1
-    dst_t = np.arange(first_new, first_new + frames, int(key_every), dtype=np.float64)
-    q_new = timing.resample_quaternions(src_t, all_q, dst_t)
-    pos_new = timing.resample_linear(src_t, all_pos, dst_t)
-    # the new keys continue in the hemisphere of each bone's own last observed quaternion
-    flip = np.sum(q_new[0] * obs_q[-1, mapped], axis=-1) < 0
-    q_keys = np.where(flip[None, :, None], -q_new, q_new)
-    names = target.rig.names
-    mapped_names = {names[b] for b in mapped}
-    free = [pb for pb in obj.pose.bones if pb.name not in mapped_names]
-    animated_free = [pb for pb in free if any(reader.is_animated(pb, prop, size) for prop, size in _channels(pb))]
-    fallback_keys = _fallback_keys(reader, animated_free, times[-2:], dst_t, fps, unmapped) if unmapped != "keep" else []
-    # everything is computed: now change the file
+        raise PVREDError(f"{obj.name}: the model needs {n_observed} observed frames at {mf.meta['fps']} fps "
+                         f"({needed + 1:.0f} scene frames up to frame {end:g}), "
+                         f"the action starts at frame {first_key:g}")
+    return end, n_observed
+
+
+def _animated_free_bones(obj, target, reader):
+    """Pose bones outside the mapping that have curves of their own."""
+    mapped_names = {target.rig.names[b] for b in target.mapped}
+    return [pb for pb in obj.pose.bones if pb.name not in mapped_names
+            and any(reader.is_animated(pb, prop, size) for prop, size in _channels(pb))]
+
+
+def _write_plan(obj, target, reader, plan, fallback_keys, replace_after=None):
+    """Key the plan (mapped bones converted to quaternions first); returns the converted bone names."""
     converted = []
-    for b in mapped:
-        pb = obj.pose.bones[names[b]]
-        if anim.convert_to_quaternion(obj, reader, pb):
-            converted.append(pb.name)
-    replace_after = end if start == "current" else None
-    _write_quaternions(obj, target, dst_t, q_keys, target.root_location(pos_new), replace_after=replace_after)
+    for b in target.mapped:
+        pose_bone = obj.pose.bones[target.rig.names[b]]
+        if anim.convert_to_quaternion(obj, reader, pose_bone):
+            converted.append(pose_bone.name)
+    _write_quaternions(obj, target, plan.key_times, plan.bone_quaternions, plan.root_location,
+                       replace_after=replace_after)
     curves = anim.curve_index(obj)
-    for pb, prop, values in fallback_keys:
-        anim.write_keys(obj, pb, prop, dst_t, values, replace_after, None, curves)
-    report(1.0)
-    t3 = time.perf_counter()
-    seconds = frames / fps
-    n_bones = len(mapped)
+    for pose_bone, prop, values in fallback_keys:
+        anim.write_keys(obj, pose_bone, prop, plan.key_times, values, replace_after, None, curves)
+    return converted
+
+
+def _summary(mf, target, plan, frames, n_observed, converted, free_bones, unmapped, timings):
+    """The dict extend_motion returns, with the operator's one-line report."""
+    skel, names = target.skeleton, target.rig.names
+    seconds = frames / scene_fps(bpy.context.scene)
+    n_bones = len(target.mapped)
     missing = [skel.joint_names[j] for j, b in enumerate(target.joint_bones) if b is None]
-    summary = {
-        "bones": n_bones, "frames": frames, "seconds": seconds, "model": mf.name,
-        "first_frame": float(dst_t[0]), "last_frame": float(dst_t[-1]), "keyed_frames": len(dst_t),
-        "observed": n_obs, "unmapped_joints": missing, "converted_to_quaternion": converted,
-        "mapping": {skel.joint_names[j]: names[b] for j, b in enumerate(target.joint_bones) if b is not None},
-        "mapping_source": target.source, "unmapped_bones": [pb.name for pb in animated_free],
-        "unmapped_mode": unmapped, "timings": {"read": t1 - t0, "infer": t2 - t1, "write": t3 - t2},
-        "report": f"Extended {n_bones} bones by {frames} frames ({seconds:.1f} s) with PVRED {mf.name} ({target.source})",
-    }
+    report = f"Extended {n_bones} bones by {frames} frames ({seconds:.1f} s) with PVRED {mf.name} ({target.source})"
     if missing:
-        summary["report"] += f"; {len(missing)} model joints have no bone"
-    if animated_free:
+        report += f"; {len(missing)} model joints have no bone"
+    if free_bones:
         what = {"keep": "left alone", "hold": "held", "damped": "continued (damped)"}[unmapped]
-        shown = ", ".join(pb.name for pb in animated_free[:4]) + (", ..." if len(animated_free) > 4 else "")
-        summary["report"] += f"; {len(animated_free)} animated bones outside the mapping {what}: {shown}"
-    return summary
+        shown = ", ".join(pb.name for pb in free_bones[:4]) + (", ..." if len(free_bones) > 4 else "")
+        report += f"; {len(free_bones)} animated bones outside the mapping {what}: {shown}"
+    return {
+        "bones": n_bones, "frames": frames, "seconds": seconds, "model": mf.name,
+        "first_frame": float(plan.key_times[0]), "last_frame": float(plan.key_times[-1]),
+        "keyed_frames": len(plan.key_times), "observed": n_observed, "unmapped_joints": missing,
+        "converted_to_quaternion": converted,
+        "mapping": {skel.joint_names[j]: names[b] for j, b in enumerate(target.joint_bones) if b is not None},
+        "mapping_source": target.source, "unmapped_bones": [pb.name for pb in free_bones],
+        "unmapped_mode": unmapped, "timings": timings, "report": report,
+    }
 
 
 def _fallback_keys(reader, pose_bones, observed_times, new_times, fps, mode):

@@ -1,0 +1,116 @@
+"""What Extend Motion will key, computed in numpy from what it read (no bpy, tested without Blender).
+
+The Blender layer (api.extend_motion) checks its arguments, reads an ObservedWindow from the
+armature's curves, calls plan_extension, and only then writes the plan's keys. Everything between
+reading and writing lives here: inference, root motion, the fallback of bones between mapped
+ones, resampling to scene frames and quaternion hemisphere continuity.
+"""
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from . import fallback, rootmotion, rotations, timing
+
+
+@dataclass
+class ObservedWindow:
+    """The observed motion at the model's frame rate, read from the armature.
+
+    times: scene-frame times of the model frames (T,), the last is `end`.
+    clip: the dataset-layout clip (T, columns) the network sees.
+    joint_expmaps: (T, J, 3) model-joint exp maps, joint 0 the absolute root orientation.
+    bone_quaternions: (T, N, 4) the rig bones' own pose quaternions (identity where not read).
+    root_positions, root_orientations: (T, 3) and (T, 3, 3) in dataset axes (rootmotion's convention).
+    between_future: (len(future_times), N, 4) the bones between mapped ones at the plan's source
+        times (their own curves), or None when they continue by a fallback instead.
+    """
+    times: np.ndarray
+    step: float
+    scene_fps: float
+    clip: np.ndarray
+    joint_expmaps: np.ndarray
+    bone_quaternions: np.ndarray
+    root_positions: np.ndarray
+    root_orientations: np.ndarray
+    between_future: np.ndarray = None
+
+    @property
+    def end(self):
+        return float(self.times[-1])
+
+
+@dataclass
+class ExtensionPlan:
+    """Keys to write: at key_times (scene frames), the mapped bones' quaternions (F, mapped, 4)
+    in the hemisphere of each bone's last observed quaternion, and the root bone's location (F, 3)."""
+    key_times: np.ndarray
+    bone_quaternions: np.ndarray
+    root_location: np.ndarray
+
+
+def model_frames_needed(n_scene_frames, step):
+    """Model frames to predict so that the last scene frame is covered (+1: the grid starts at the
+    last observed frame)."""
+    return int(math.ceil(n_scene_frames / step)) + 1
+
+
+def source_times(end, step, n_model):
+    """Scene-frame times of the last observed model frame and of the n_model predicted ones."""
+    return end + step * np.arange(n_model + 1)
+
+
+def key_times(end, n_scene_frames, key_every):
+    """The whole scene frames after `end` that get keys, every key_every-th."""
+    first_new = math.floor(end) + 1
+    return np.arange(first_new, first_new + n_scene_frames, int(key_every), dtype=np.float64)
+
+
+def predicted_root_and_joints(prediction, skeleton, window, model_fps):
+    """Network output (n, columns) -> root positions (n, 3) continued from the observed root
+    velocity, and joint exp maps (n, J, 3) with joint 0 the absolute orientation."""
+    n_model = len(prediction)
+    if skeleton.root_rotation == "increment":
+        start = (window.root_positions[-1], window.root_orientations[-1])
+        _, orientations = rootmotion.absolute_root(prediction[:, :6], skeleton, start)
+    else:
+        orientations = rotations.expmap_to_rotmat(prediction[:, 3:6])
+    positions = rootmotion.continue_root(window.root_positions, window.root_orientations, orientations,
+                                         window=int(model_fps))
+    expmaps = prediction[:, 3:].reshape(n_model, skeleton.n_joints, 3).copy()
+    expmaps[:, 0] = rotations.rotmat_to_expmap(orientations)
+    return positions, expmaps
+
+
+def between_bones_future(target, window, times, unmapped):
+    """Quaternions (len(times), N, 4) of the bones between mapped ones at the source times: their
+    own curves ("keep"), or the fallback from the same last two observed frames as their keys."""
+    if unmapped == "keep":
+        return window.between_future
+    out = np.tile([1.0, 0.0, 0.0, 0.0], (len(times), len(target.rig.names), 1))
+    fps = window.scene_fps
+    for bone in target.between:
+        out[:, bone] = fallback.extrapolate(window.times[-2:] / fps, window.bone_quaternions[-2:, bone],
+                                            times / fps, unmapped, unit_quaternion=True)
+    return out
+
+
+def plan_extension(engine, target, window, n_scene_frames, key_every=1, unmapped="keep"):
+    """The keys Extend Motion writes (an ExtensionPlan), from an ObservedWindow."""
+    skeleton = target.skeleton
+    n_model = model_frames_needed(n_scene_frames, window.step)
+    prediction = engine.predict_clip(window.clip, n_model)
+    positions, expmaps = predicted_root_and_joints(prediction, skeleton, window, engine.model.meta["fps"])
+    times = source_times(window.end, window.step, n_model)
+    between = between_bones_future(target, window, times, unmapped)
+    mapped = target.mapped
+    all_expmaps = np.concatenate([window.joint_expmaps[-1:], expmaps])
+    all_quaternions = target.from_model(all_expmaps, between)[:, mapped]
+    all_positions = np.concatenate([window.root_positions[-1:], positions])
+    keys_at = key_times(window.end, n_scene_frames, key_every)
+    new_quaternions = timing.resample_quaternions(times, all_quaternions, keys_at)
+    new_positions = timing.resample_linear(times, all_positions, keys_at)
+    # continue in the hemisphere of each bone's own last observed quaternion (no flip at the seam)
+    flip = np.sum(new_quaternions[0] * window.bone_quaternions[-1, mapped], axis=-1) < 0
+    new_quaternions = np.where(flip[None, :, None], -new_quaternions, new_quaternions)
+    return ExtensionPlan(keys_at, new_quaternions, target.root_location(new_positions))
