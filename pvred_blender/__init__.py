@@ -20,13 +20,31 @@ def _modules():
     return (operators, ui)
 
 
-def register():
-    import sys
+def _load_api_package():
+    """Make `import pvred_blender` find this folder when no copy is imported by that name yet.
 
+    Installed as an extension, this package is bl_ext.<repo>.pvred_blender, while the documented
+    batch API is `import pvred_blender.api`. The folder is loaded once more under the plain name
+    (only this small __init__ runs twice); the operators import the API by the plain name
+    (operators.py), so the API and the core exist once, whichever copy was imported first (a
+    repository on PYTHONPATH, say). Aliasing this very module object instead would split:
+    `from . import anim` inside the API would then resolve to bl_ext.<repo>.pvred_blender.anim.
+    """
+    import importlib.util
+    import os
+    import sys
+    if __name__ == "pvred_blender" or "pvred_blender" in sys.modules:
+        return
+    spec = importlib.util.spec_from_file_location("pvred_blender", __file__,
+                                                  submodule_search_locations=[os.path.dirname(__file__)])
+    module = importlib.util.module_from_spec(spec)
+    sys.modules["pvred_blender"] = module
+    spec.loader.exec_module(module)
+
+
+def register():
     import bpy
-    # Installed as an extension the package is bl_ext.<repo>.pvred_blender; the documented batch
-    # API is `import pvred_blender.api`, so make that name find this package.
-    sys.modules.setdefault("pvred_blender", sys.modules[__name__])
+    _load_api_package()
     for module in _modules():
         for cls in module.classes:
             bpy.utils.register_class(cls)

@@ -2,8 +2,12 @@
 import bpy
 from bpy.props import EnumProperty, IntProperty, StringProperty
 
-from . import api
-from .core.errors import PVREDError
+# By the absolute name, not `from . import api`: batch mode imports `pvred_blender.api`, and
+# register() makes that name find this package unless another copy (a repository on PYTHONPATH)
+# was imported first. Either way the operators and batch mode share one package: one PVREDError
+# class, one model cache. A relative import would load a second copy under bl_ext.<repo>.
+import pvred_blender.api as api
+from pvred_blender.core.errors import PVREDError
 
 MODEL_ITEMS = (
     ("h36m", "Human3.6M (bundled)", "PVRED trained on Human3.6M, 32-joint skeleton"),

@@ -128,6 +128,26 @@ def test_install_zip_and_run(build, built_zip, blender_inputs, tmp_path):
     assert out.is_file(), r.stdout[-2000:] + r.stderr[-2000:]
     res = json.loads(out.read_text())
     assert res["ok"], res.get("error")
+    assert res["api_error"] == "no active object: select an armature"
+
+
+@pytest.mark.parametrize("early", ["", "early"], ids=["imported-after-install", "imported-before-install"])
+@pytest.mark.parametrize("build", ["blender-3.4", "bpy-5.0"])
+def test_installed_extension_and_repository_on_pythonpath_are_one_package(build, early, built_zip, blender_inputs,
+                                                                         tmp_path):
+    """With the repository on PYTHONPATH and the zip installed, the operators and
+    `import pvred_blender.api` use one copy of the package (one PVREDError class, one model cache)."""
+    cmd = [c if c != SUITE else INSTALL for c in BUILDS[build]]
+    out = tmp_path / "install.json"
+    env = blender_env(str(tmp_path)) | {"PYTHONPATH": ROOT}
+    r = subprocess.run(cmd + [built_zip, blender_inputs["PVRED_TEST_CMU_MODEL"], str(out), early], env=env,
+                       capture_output=True, text=True, timeout=300, cwd=str(tmp_path))
+    assert out.is_file(), r.stdout[-2000:] + r.stderr[-2000:]
+    res = json.loads(out.read_text())
+    assert res["ok"], res.get("error")
+    from_repository = os.path.dirname(os.path.dirname(res["api_file"])) == ROOT
+    if build != "blender-3.4":  # 3.4's legacy add-on is itself `pvred_blender`: sys.path order picks the copy
+        assert from_repository == bool(early), res["api_file"]  # the copy imported first is the one
 
 
 def _python_expr_cmd(build, blend, expr):

@@ -1,7 +1,10 @@
 """Install the built zip the way a user does and run the operator from the installed copy.
 
-blender -b --factory-startup --python install_check.py -- ZIP MODEL OUT.json   (3.4: legacy add-on)
-python install_check.py ZIP MODEL OUT.json                                     (bpy 4.5 / 5.0: extension)
+blender -b --factory-startup --python install_check.py -- ZIP MODEL OUT.json [early]  (3.4: legacy add-on)
+python install_check.py ZIP MODEL OUT.json [early]                                     (bpy 4.5 / 5.0: extension)
+
+early: import pvred_blender.api before installing (with a repository copy on PYTHONPATH, that
+copy is then the one imported first). Either way the operators and the API must be one package.
 """
 import json
 import os
@@ -11,9 +14,25 @@ import traceback
 import bpy
 
 
-def main(zip_path, model, out):
+def one_package(module):
+    """The operators call the very API module batch mode imports: one copy of the package."""
+    import pvred_blender.api as api
+    operators = sys.modules[module + ".operators"]
+    assert operators.api is api, (operators.api.__file__, api.__file__)
+    copies = sorted(name for name in sys.modules if name.endswith("pvred_blender.core.errors"))
+    assert len(copies) == 1, copies
+    try:
+        api.extend_motion(None, 5)
+    except operators.PVREDError as err:  # the class the operator catches
+        return {"api_file": api.__file__, "api_error": str(err)}
+    raise AssertionError("extend_motion(None) did not raise the operators' PVREDError")
+
+
+def main(zip_path, model, out, early=""):
     result = {"version": bpy.app.version_string}
     try:
+        if early:
+            import pvred_blender.api  # noqa: F401  (the point: imported before the add-on exists)
         if bpy.app.version >= (4, 2, 0):
             r = bpy.ops.extensions.package_install_files(filepath=zip_path, repo="user_default", enable_on_install=True)
             module = "bl_ext.user_default.pvred_blender"
@@ -33,6 +52,7 @@ def main(zip_path, model, out):
         api.keyframe_clip(obj, clips.read_clip(os.path.join(os.path.dirname(installed.__file__), "samples", "cmu_walking_5.txt.gz"), 117)[::2][:60], model)
         r = bpy.ops.pvred.extend_motion(model="FILE", model_path=model, frames=5)
         assert r == {"FINISHED"}, r
+        result.update(one_package(module))
         result["module"] = module
         result["ok"] = True
     except Exception:
