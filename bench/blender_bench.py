@@ -17,7 +17,7 @@ sys.path.insert(0, ROOT)
 import bpy  # noqa: E402
 import numpy as np  # noqa: E402
 
-from pvred_blender import api, compat  # noqa: E402
+from pvred_blender import api  # noqa: E402
 from pvred_blender.core import clips  # noqa: E402
 
 RUNS = 5
@@ -38,7 +38,8 @@ def keyframe_insert_write(obj, frames, quats):
     for j, pb in enumerate(obj.pose.bones):
         for f, q in zip(frames, quats[:, j]):
             pb.rotation_quaternion = q.tolist()
-            compat.keyframe_insert(pb, "rotation_quaternion", float(f), pb.name)
+            # keywords: 5.0 takes keyframe_insert's arguments by keyword only
+            pb.keyframe_insert("rotation_quaternion", frame=float(f), group=pb.name)
 
 
 def main():

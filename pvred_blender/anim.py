@@ -2,7 +2,9 @@
 
 Reads evaluate F-curves at (fractional) frames, never `frame_set`: it does not touch the scene
 and does not depend on the rest of the depsgraph. Writes use `keyframe_points.add` +
-`foreach_set`, about 20x faster than `keyframe_insert` (blender-api.md section 2).
+`foreach_set`, about 20x faster than one `keyframe_insert` per key (bench/blender_bench.py
+measures the ratio). `foreach_set` needs the full 2N-long array, and the new points sit at (0, 0)
+until `fc.update()` recomputes them: write_keys reads every point, fills the tail, writes all.
 """
 import math
 
@@ -120,7 +122,7 @@ def write_keys(obj, pose_bone, prop, frames, values, replace_after=None, replace
         co[2 * n_old::2] = frames
         co[2 * n_old + 1::2] = values[:, i]
         kp.foreach_set("co", co)
-        compat.recalc_handles(fc)
+        fc.update()  # recompute the new keys' auto handles (every version has it)
 
 
 def remove_channel(obj, pose_bone, prop, size):
@@ -150,14 +152,3 @@ def convert_to_quaternion(obj, reader, pose_bone):
     pose_bone.rotation_mode = "QUATERNION"
     write_keys(obj, pose_bone, "rotation_quaternion", frames, q)
     return True
-
-
-def snapshot(obj):
-    """Every F-curve of the object's action as {(path, index): keyframe array} (tests, checks)."""
-    out = {}
-    for fc in compat.action_fcurves(obj):
-        n = len(fc.keyframe_points)
-        co = np.empty(2 * n, dtype=np.float32)
-        fc.keyframe_points.foreach_get("co", co)
-        out[(fc.data_path, fc.array_index)] = co
-    return out

@@ -4,9 +4,7 @@
   5.0 removed `action.fcurves` (4.4/4.5 keep it as a shim for the first slot).
 - Creating a grouped F-curve: `action.fcurves.new(..., action_group=)` up to 4.x,
   `fcurve_ensure_for_datablock(..., group_name=)` in 5.0.
-- `keyframe_insert` takes keyword-only arguments in 5.0.
-- `keyframe_points.handles_recalc()` exists from 3.6; `fc.update()` everywhere.
-See ../shared/docs/blender-api.md (measured in 3.4.1 and 5.0.1).
+Measured in Blender 3.4.1, bpy 4.5.15 and bpy 5.0.1; tests/blender/suite.py runs in all three.
 """
 import bpy
 
@@ -80,15 +78,6 @@ def ensure_action(obj, name):
     if obj.animation_data.action is None:
         obj.animation_data.action = bpy.data.actions.new(name)
     return obj.animation_data.action
-
-
-def recalc_handles(fc):
-    fc.update()
-
-
-def keyframe_insert(pose_bone, data_path, frame, group):
-    """One key the slow way (the benchmark's reference); keywords work in every version."""
-    pose_bone.keyframe_insert(data_path, frame=frame, group=group)
 
 
 def is_editable(action):

@@ -31,25 +31,32 @@ START_ITEMS = (
 )
 
 
-def settings_properties():
+def settings_properties(options=frozenset()):
     """The Extend Motion settings, shared by the operator and the sidebar's property group."""
+    opts = {"options": set(options)}
     return {
-        "model": EnumProperty(name="Model", items=MODEL_ITEMS, default="h36m"),
-        "model_path": StringProperty(name="Model File", subtype="FILE_PATH"),
-        "frames": IntProperty(name="Frames", description="Scene frames to predict", default=25, min=1, soft_max=500),
-        "observed": IntProperty(name="Observed", description="Model frames (25 fps) of context", default=50, min=2, soft_max=200),
-        "start": EnumProperty(name="Start", items=START_ITEMS, default="end"),
-        "key_every": IntProperty(name="Key Every", description="Key every Nth frame", default=1, min=1, soft_max=10),
+        "model": EnumProperty(name="Model", items=MODEL_ITEMS, default="h36m", **opts),
+        "model_path": StringProperty(name="Model File", subtype="FILE_PATH", **opts),
+        "frames": IntProperty(name="Frames", description="Scene frames to predict", default=25, min=1, soft_max=500,
+                              **opts),
+        "observed": IntProperty(name="Observed", description="Model frames (25 fps) of context", default=50, min=2,
+                                soft_max=200, **opts),
+        "start": EnumProperty(name="Start", items=START_ITEMS, default="end", **opts),
+        "key_every": IntProperty(name="Key Every", description="Key every Nth frame", default=1, min=1, soft_max=10,
+                                 **opts),
         "unmapped": EnumProperty(name="Other Bones", items=UNMAPPED_ITEMS, default="keep",
-                                 description="What animated bones outside the bone mapping do"),
+                                 description="What animated bones outside the bone mapping do", **opts),
     }
 
 
 SETTINGS = tuple(settings_properties())
+# An operator does not remember its last call's settings (SKIP_SAVE): what the caller does not
+# give comes from the sidebar, every time, in _settings_from_sidebar (the one place that copies).
+OPERATOR_OPTIONS = {"SKIP_SAVE"}
 
 
 def _settings_from_sidebar(op, context, names):
-    """Settings the caller did not give come from the sidebar's (menus pass none)."""
+    """Settings the caller did not give come from the sidebar's (the menus and the panel pass none)."""
     settings = getattr(context.scene, "pvred", None)
     if settings is not None:
         for name in names:
@@ -77,7 +84,7 @@ class PVRED_OT_extend_motion(bpy.types.Operator):
     bl_idname = "pvred.extend_motion"
     bl_label = "Extend Motion"
     bl_options = {"REGISTER", "UNDO"}
-    __annotations__ = settings_properties()
+    __annotations__ = settings_properties(OPERATOR_OPTIONS)
 
     # no poll: execute checks the context itself, so a wrong selection gets a clear message
 
@@ -100,10 +107,11 @@ class PVRED_OT_create_armature(bpy.types.Operator):
     bl_label = "Add Model Armature"
     bl_options = {"REGISTER", "UNDO"}
 
-    model: EnumProperty(name="Model", items=MODEL_ITEMS, default="h36m")
-    model_path: StringProperty(name="Model File", subtype="FILE_PATH")
+    model: EnumProperty(name="Model", items=MODEL_ITEMS, default="h36m", options=OPERATOR_OPTIONS)
+    model_path: StringProperty(name="Model File", subtype="FILE_PATH", options=OPERATOR_OPTIONS)
 
     def execute(self, context):
+        _settings_from_sidebar(self, context, ("model", "model_path"))
         return _reported(self, lambda: api.create_armature(_model_arg(self.model, self.model_path)),
                          lambda obj: f"Added armature {obj.name} ({len(obj.data.bones)} bones)")
 
@@ -115,8 +123,8 @@ class PVRED_OT_detect_mapping(bpy.types.Operator):
     bl_options = {"REGISTER", "UNDO"}
 
     preset: EnumProperty(name="Preset", items=PRESET_ITEMS, default="AUTO")
-    model: EnumProperty(name="Model", items=MODEL_ITEMS, default="h36m")
-    model_path: StringProperty(name="Model File", subtype="FILE_PATH")
+    model: EnumProperty(name="Model", items=MODEL_ITEMS, default="h36m", options=OPERATOR_OPTIONS)
+    model_path: StringProperty(name="Model File", subtype="FILE_PATH", options=OPERATOR_OPTIONS)
 
     def execute(self, context):
         _settings_from_sidebar(self, context, ("model", "model_path"))

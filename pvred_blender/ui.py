@@ -2,7 +2,7 @@
 import bpy
 from bpy.props import CollectionProperty, IntProperty, PointerProperty, StringProperty
 
-from .operators import (SETTINGS, PVRED_OT_clear_mapping, PVRED_OT_create_armature, PVRED_OT_detect_mapping,
+from .operators import (PVRED_OT_clear_mapping, PVRED_OT_create_armature, PVRED_OT_detect_mapping,
                         PVRED_OT_extend_motion, settings_properties)
 
 
@@ -48,11 +48,9 @@ def _draw_panel(self, context):
     layout.prop(s, "start")
     layout.prop(s, "key_every")
     layout.prop(s, "unmapped")
-    op = layout.operator(PVRED_OT_extend_motion.bl_idname, icon="ANIM")
-    for name in SETTINGS:
-        setattr(op, name, getattr(s, name))
-    op = layout.operator(PVRED_OT_create_armature.bl_idname, icon="ARMATURE_DATA")
-    op.model, op.model_path = s.model, s.model_path
+    # the operators take every setting they are not given from these (operators._settings_from_sidebar)
+    layout.operator(PVRED_OT_extend_motion.bl_idname, icon="ANIM")
+    layout.operator(PVRED_OT_create_armature.bl_idname, icon="ARMATURE_DATA")
     obj = context.active_object
     if obj is None or obj.type != "ARMATURE":
         return

@@ -4,7 +4,8 @@ A dataset exp map e_j is, in column-vector terms, the local rotation Rodrigues(-
 about axes parallel to the dataset's world axes (skeletons.py). With C the dataset -> Blender
 axis turn, the same rotation about armature axes is L_j = C Rodrigues(-e_j) C^-1. A pose bone's
 `rotation_quaternion` q_b acts in its rest frame B_b (`bone.matrix_local`), so on an armature
-whose rest pose is the model's own, q_b = B_b^-1 L_j B_b (blender-api.md section 7); retarget.py
+whose rest pose is the model's own, q_b = B_b^-1 L_j B_b (from Blender's pose rule, retarget.py's
+docstring); retarget.py
 does this for any rest pose. Quaternions are (w, x, y, z).
 """
 import numpy as np

@@ -2,7 +2,8 @@
 
 Rotations are quaternions (w, x, y, z) in armature space. For a bone b with rest rotation B_b
 (`bone.matrix_local`) and pose quaternion q_b, its armature-space rotation relative to rest is
-the "delta" D_b = D_parent(b) B_b q_b B_b^-1 (blender-api.md section 7). The model's joints get
+the "delta" D_b = D_parent(b) B_b q_b B_b^-1 (Blender's pose rule: pose_bone.matrix =
+parent.matrix parent.bone.matrix_local^-1 bone.matrix_local matrix_basis). The model's joints get
 deltas the same way from its dataset rotations (Rodrigues(-e) about dataset axes turned by C into
 Blender axes: bonespace.py), on the model's own rest pose (all exp maps zero).
 

@@ -145,7 +145,7 @@ def quat_to_euler_zyx(q, eps=1e-6):
     """QuaterNet's qeuler(order='zyx') (asin argument clamped to +-(1-eps)), returns (x, y, z).
 
     This is the Euler convention of the official PVRNN evaluator, which reproduces the paper's
-    CMU tables (protocol.md section 5).
+    CMU tables.
     """
     q = np.asarray(q, dtype=np.float64)
     w, x, y, z = np.moveaxis(q, -1, 0)

@@ -1,7 +1,8 @@
 """Skeletons of the two datasets: joint names, kinematic tree, bone offsets, column layout.
 
-Facts from ../shared/docs/protocol.md (kinematic trees), checked against the data there. A data
-frame is a row of 3 * (J + 1) numbers: one triplet of root position, then one exponential map per
+The trees are those of the published Human3.6M (Martinez et al.) and CMU (Li et al.) data tools;
+the Blender checks compare this forward kinematics with the bone heads of armatures made from it.
+A data frame is a row of 3 * (J + 1) numbers: one triplet of root position, then one exponential map per
 joint (joint 0 = the root's global rotation). The network's pose vector is the exp maps of all
 joints (the columns after the root position); the root position is never predicted.
 

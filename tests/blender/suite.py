@@ -25,6 +25,7 @@ from pvred_blender.core import bonespace, clips, fallback, rootmotion, rotations
 from pvred_blender.core.engine import Engine  # noqa: E402
 from pvred_blender.core.errors import PVREDError  # noqa: E402
 from tests import rigs  # noqa: E402
+from tests.blender.curves import snapshot  # noqa: E402
 
 CMU_MODEL = os.environ.get("PVRED_TEST_CMU_MODEL")
 H36M_MODEL = os.environ.get("PVRED_TEST_H36M_MODEL")
@@ -61,7 +62,7 @@ def cmu_rig(n=80, fps=25):
 def all_curves():
     out = {}
     for ob in bpy.data.objects:
-        for k, v in anim.snapshot(ob).items():
+        for k, v in snapshot(ob).items():
             out[(ob.name,) + k] = v
     return out
 
@@ -510,9 +511,9 @@ def check_unmapped_bones_damped_or_left_alone():
     _key_free_bones(obj, ["mixamorig:Prop"], [60, 70, 80])
     prop = obj.pose.bones["mixamorig:Prop"]
     path = prop.path_from_id("rotation_euler")
-    before = {k: v for k, v in anim.snapshot(obj).items() if k[0] == path}
+    before = {k: v for k, v in snapshot(obj).items() if k[0] == path}
     s = api.extend_motion(obj, 25, CMU_MODEL, unmapped="keep")
-    assert {k: v.tolist() for k, v in anim.snapshot(obj).items() if k[0] == path} == {k: v.tolist() for k, v in before.items()}
+    assert {k: v.tolist() for k, v in snapshot(obj).items() if k[0] == path} == {k: v.tolist() for k, v in before.items()}
     assert "left alone" in s["report"], s["report"]
     obj2 = build_rig(spec, "Rig2")
     api.keyframe_clip(obj2, cmu_clip()[:80], CMU_MODEL)

@@ -26,6 +26,7 @@ def run():
         import pvred_blender
         from pvred_blender import anim, api
         from pvred_blender.core import clips
+        from tests.blender.curves import snapshot
         pvred_blender.register()
         bpy.context.scene.render.fps = 25
         obj = api.create_armature(model, name="Rig")
@@ -33,16 +34,16 @@ def run():
         api.keyframe_clip(obj, clips.read_clip(sample, 117)[::2][:60], model)
         bpy.context.view_layer.objects.active = obj
         bpy.ops.ed.undo_push(message="keyed")
-        before = anim.snapshot(obj)
+        before = snapshot(obj)
         win = bpy.context.window_manager.windows[0]
         with bpy.context.temp_override(window=win):
             r = bpy.ops.pvred.extend_motion("EXEC_DEFAULT", True, model="FILE", model_path=model, frames=10)
-        after = anim.snapshot(bpy.data.objects["Rig"])
+        after = snapshot(bpy.data.objects["Rig"])
         result["finished"] = r == {"FINISHED"}
         result["changed"] = any(len(after[k]) != len(before[k]) for k in before)
         with bpy.context.temp_override(window=win):
             bpy.ops.ed.undo()
-        undone = anim.snapshot(bpy.data.objects["Rig"])
+        undone = snapshot(bpy.data.objects["Rig"])
         result["restored"] = undone.keys() == before.keys() and all(np.array_equal(undone[k], before[k]) for k in before)
     except Exception:
         result["error"] = traceback.format_exc()
