@@ -157,7 +157,8 @@ def keyframe_clip(obj, clip, model, start_frame=1, mapping=None):
     skel = mf.skeleton
     clip = np.asarray(clip, dtype=np.float64)
     if clip.ndim != 2 or clip.shape[1] != skel.n_columns:
-        raise PVREDError(f"clip has shape {clip.shape}, expected (frames, {skel.n_columns}) for the {skel.name} skeleton")
+        raise PVREDError(f"clip has shape {clip.shape}, expected (frames, {skel.n_columns}) "
+                         f"for the {skel.name} skeleton")
     if not np.all(np.isfinite(clip)):
         raise PVREDError("clip contains NaN or infinite values")
     target = rig.retarget_for(obj, skel, mapping)
@@ -327,4 +328,5 @@ def _write_quaternions(obj, target, frames, q, root_location, replace_after=None
     for i, b in enumerate(target.mapped):
         pb = obj.pose.bones[target.rig.names[b]]
         anim.write_keys(obj, pb, "rotation_quaternion", frames, q[:, i], replace_after, replace_range, curves)
-    anim.write_keys(obj, _root_bone(obj, target), "location", frames, root_location, replace_after, replace_range, curves)
+    anim.write_keys(obj, _root_bone(obj, target), "location", frames, root_location, replace_after, replace_range,
+                    curves)

@@ -21,7 +21,8 @@ UNMAPPED_ITEMS = (
 )
 PRESET_ITEMS = (
     ("AUTO", "Detect", "The preset that matches most bone names"),
-    ("dataset", "Model Joint Names", "Bones named like the model's joints (armatures made here, or the model's BVH files)"),
+    ("dataset", "Model Joint Names",
+     "Bones named like the model's joints (armatures made here, or the model's BVH files)"),
     ("cmu_bvh", "CMU BVH", "The CMU database's BVH conversions (Hips, LHipJoint, LeftUpLeg, ...)"),
     ("mixamo", "Mixamo", "Mixamo rigs (mixamorig:Hips, ...)"),
 )
@@ -128,8 +129,9 @@ class PVRED_OT_detect_mapping(bpy.types.Operator):
 
     def execute(self, context):
         _settings_from_sidebar(self, context, ("model", "model_path"))
-        return _reported(self, lambda: api.detect_mapping(context.active_object, _model_arg(self.model, self.model_path),
-                                                          None if self.preset == "AUTO" else self.preset),
+        model = _model_arg(self.model, self.model_path)
+        preset = None if self.preset == "AUTO" else self.preset
+        return _reported(self, lambda: api.detect_mapping(context.active_object, model, preset),
                          lambda summary: summary["report"])
 
 

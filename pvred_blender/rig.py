@@ -2,8 +2,8 @@
 import bpy
 import numpy as np
 
-from .core import retarget
 from .core import mapping as mapping_core
+from .core import retarget
 from .core.errors import PVREDError
 
 MIN_BONE_LENGTH = 0.02  # metres; Blender deletes zero-length bones

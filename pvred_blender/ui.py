@@ -2,8 +2,13 @@
 import bpy
 from bpy.props import CollectionProperty, IntProperty, PointerProperty, StringProperty
 
-from .operators import (PVRED_OT_clear_mapping, PVRED_OT_create_armature, PVRED_OT_detect_mapping,
-                        PVRED_OT_extend_motion, settings_properties)
+from .operators import (
+    PVRED_OT_clear_mapping,
+    PVRED_OT_create_armature,
+    PVRED_OT_detect_mapping,
+    PVRED_OT_extend_motion,
+    settings_properties,
+)
 
 
 class PVREDSettings(bpy.types.PropertyGroup):

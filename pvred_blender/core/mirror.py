@@ -36,9 +36,11 @@ def mirror_permutation(skeleton, tolerance_degrees=TOLERANCE_DEGREES):
     lengths = np.linalg.norm(offsets, axis=1)
     for j, k in enumerate(perm):
         if skeleton.parents[k] != (-1 if skeleton.parents[j] < 0 else perm[skeleton.parents[j]]):
-            raise PVREDError(f"skeleton {skeleton.name}: {names[j]} and {names[k]} have unmatched parents; it cannot be mirrored")
+            raise PVREDError(f"skeleton {skeleton.name}: {names[j]} and {names[k]} have unmatched parents; "
+                             "it cannot be mirrored")
         if (lengths[j] == 0) != (lengths[k] == 0):
-            raise PVREDError(f"skeleton {skeleton.name}: one of {names[j]} and {names[k]} has no offset; it cannot be mirrored")
+            raise PVREDError(f"skeleton {skeleton.name}: one of {names[j]} and {names[k]} has no offset; "
+                             "it cannot be mirrored")
         if lengths[j] > 0:
             cos = np.dot(offsets[k], offsets[j] * LATERAL) / (lengths[j] * lengths[k])
             if np.degrees(np.arccos(np.clip(cos, -1.0, 1.0))) > tolerance_degrees:

@@ -144,7 +144,8 @@ class Retarget:
         self._chain_levels = depth_levels(rig.parents, self.chain)
         self._joint_levels = depth_levels(skeleton.parents, range(skeleton.n_joints))
         # per model joint: the nearest joint at or above it that has a bone (its delta's source)
-        self._delta_source = [j if b is not None else self._nearest_mapped_ancestor(j) for j, b in enumerate(self.joint_bones)]
+        self._delta_source = [j if b is not None else self._nearest_mapped_ancestor(j)
+                              for j, b in enumerate(self.joint_bones)]
         self._mapped_joints = [j for j, b in enumerate(self.joint_bones) if b is not None]
         self._write_levels = [self._split_level(idx) for idx, _ in self._chain_levels]
 

@@ -15,12 +15,19 @@ from . import rotations
 STEPS_PER_FRAME = 2  # 50 fps increments sampled at 25 fps
 
 
+def _initial_state(initial):
+    """(position, orientation) before a clip's first frame: the origin and identity unless given."""
+    if initial is None:
+        return np.zeros(3), np.eye(3)
+    return np.asarray(initial[0], float), np.asarray(initial[1], float)
+
+
 def absolute_root(root_columns, skeleton, initial=None):
     """Clip columns 0:6 (T, 6) -> (positions (T, 3), orientations G (T, 3, 3))."""
     root_columns = np.asarray(root_columns, dtype=np.float64)
     if skeleton.root_rotation == "absolute":
         return root_columns[:, :3].copy(), rotations.expmap_to_rotmat(root_columns[:, 3:6])
-    p_prev, G_prev = (np.zeros(3), np.eye(3)) if initial is None else (np.asarray(initial[0], float), np.asarray(initial[1], float))
+    p_prev, G_prev = _initial_state(initial)
     T = len(root_columns)
     pos, rot = np.empty((T, 3)), np.empty((T, 3, 3))
     D = rotations.expmap_to_rotmat(STEPS_PER_FRAME * root_columns[:, 3:6])  # same axis: D^2 = exp(2 e)
@@ -37,7 +44,7 @@ def relative_root(positions, orientations, skeleton, initial=None):
     orientations = np.asarray(orientations, dtype=np.float64)
     if skeleton.root_rotation == "absolute":
         return np.concatenate([positions, rotations.rotmat_to_expmap(orientations)], axis=1)
-    p0, G0 = (np.zeros(3), np.eye(3)) if initial is None else (np.asarray(initial[0], float), np.asarray(initial[1], float))
+    p0, G0 = _initial_state(initial)
     p_prev = np.concatenate([p0[None], positions[:-1]])
     G_prev = np.concatenate([G0[None], orientations[:-1]])
     out = np.empty((len(positions), 6))

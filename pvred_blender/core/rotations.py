@@ -84,7 +84,9 @@ def rotmat_to_quat(R):
     candidates = np.stack([trace, m00, m11, m22], axis=-1)
     pivot = np.argmax(candidates, axis=-1)
     out = np.empty(R.shape[:-2] + (4,))
-    r = lambda i, j: R[..., i, j]  # noqa: E731
+
+    def r(i, j):
+        return R[..., i, j]
     # One formula per pivot, all evaluated, then selected (vectorised; the unused ones may be NaN).
     with np.errstate(invalid="ignore", divide="ignore"):
         s0 = np.sqrt(np.maximum(1.0 + trace, 0.0)) * 2

@@ -170,10 +170,12 @@ class Skeleton:
         if len(set(self.joint_names)) != n:
             raise ValueError("skeleton joint names are not unique")
         if len(self.parents) != n or self.offsets.shape != (n, 3):
-            raise ValueError(f"skeleton has {n} joints but {len(self.parents)} parents and offsets of shape {self.offsets.shape}")
+            raise ValueError(f"skeleton has {n} joints but {len(self.parents)} parents "
+                             f"and offsets of shape {self.offsets.shape}")
         for j, p in enumerate(self.parents):
             if not (p == -1 and j == 0) and not (0 <= p < j):
-                raise ValueError(f"skeleton joint {j} ({self.joint_names[j]}) has parent {p}: parents must precede children, root first")
+                raise ValueError(f"skeleton joint {j} ({self.joint_names[j]}) has parent {p}: "
+                                 "parents must precede children, root first")
         if not np.all(np.isfinite(self.offsets)):
             raise ValueError("skeleton offsets are not finite")
         if self.root_rotation not in ROOT_ROTATIONS or self.up_axis != "y":
