@@ -14,11 +14,11 @@ import time
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 sys.path.insert(0, ROOT)
 
-import bpy  # noqa: E402
-import numpy as np  # noqa: E402
+import bpy
+import numpy as np
 
-from pvred_blender import api  # noqa: E402
-from pvred_blender.core import clips  # noqa: E402
+from pvred_blender import api
+from pvred_blender.core import clips
 
 RUNS = 5
 
@@ -28,7 +28,8 @@ def scene():
     bpy.context.scene.render.fps, bpy.context.scene.render.fps_base = 25, 1.0
     obj = api.create_armature("h36m")
     clip = np.zeros((50, 99))
-    clip[:, 3:] = clips.read_clip(os.path.join(ROOT, "pvred_blender", "samples", "cmu_walking_5.txt.gz"), 117)[::2][:50, 3:99] * 0.5
+    sample = clips.read_clip(os.path.join(ROOT, "pvred_blender", "samples", "cmu_walking_5.txt.gz"), 117)
+    clip[:, 3:] = sample[::2][:50, 3:99] * 0.5
     api.keyframe_clip(obj, clip, "h36m", start_frame=1)
     bpy.context.view_layer.objects.active = obj
     return obj
@@ -57,11 +58,13 @@ def main():
         keyframe_insert_write(obj, np.arange(51, 151), quats)
         rows["keyframe_insert write"].append(time.perf_counter() - t)
     med = {k: statistics.median(v) for k, v in rows.items()}
-    print(f"Blender {bpy.app.version_string}: extend a 32-bone armature by 100 frames from 50 observed, median of {RUNS}")
+    print(f"Blender {bpy.app.version_string}: extend a 32-bone armature by 100 frames from 50 observed, "
+          f"median of {RUNS}")
     for k, v in med.items():
         print(f"  {k:<24}{v * 1e3:9.1f} ms")
     print(f"  read + write / infer    {(med['read'] + med['write']) / med['infer']:9.2f}")
-    print(f"  keyframe_insert / bulk  {med['keyframe_insert write'] / med['write']:9.2f}  (writing the same 3200 poses)")
+    print(f"  keyframe_insert / bulk  {med['keyframe_insert write'] / med['write']:9.2f}"
+          "  (writing the same 3200 poses)")
 
 
 if __name__ == "__main__":

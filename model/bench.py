@@ -42,10 +42,12 @@ def bench_inference(hidden, repeats, tmp):
     obs_t = torch.from_numpy(obs[None])
     rows = []
     for n in (25, 100):
-        def run_torch():
+        def run_torch(n_future=n):  # bound now: each timing predicts this loop's n frames
             with torch.no_grad():
-                net(obs_t, n)
-        run_numpy = lambda: eng.predict(obs, n)  # noqa: E731
+                net(obs_t, n_future)
+
+        def run_numpy(n_future=n):
+            return eng.predict(obs, n_future)
         run_torch(), run_numpy()  # warm up
         t_np, t_pt = [], []
         for _ in range(repeats):  # interleaved, so both see the same machine load
@@ -97,7 +99,7 @@ def main(argv=None):
         for h in a.hidden:
             for hidden, n, t_np, t_pt, ratio in bench_inference(h, a.repeats, tmp):
                 print(f"{hidden:>6} {n:>6} {t_np:9.2f} {t_pt:9.2f} {ratio:11.2f}")
-    print(f"\ntraining, batch 128, 50 observed + 25 predicted, QT loss, Adam")
+    print("\ntraining, batch 128, 50 observed + 25 predicted, QT loss, Adam")
     print(f"{'hidden':>6} {'it/s':>7} {'s/it':>7}")
     for h in a.hidden:
         ips, sec = bench_training(h, a.train_iterations)

@@ -16,6 +16,7 @@ import warnings
 import numpy as np
 
 from pvred_blender.core import rotations, skeletons
+from pvred_blender.core.atomic import write_text
 from pvred_blender.core.errors import PVREDError
 
 
@@ -87,7 +88,8 @@ def write_bvh(path, skeleton, clip, fps, names=None, order="ZYX", end_sites=True
     if clip.ndim != 2 or clip.shape[1] != skeleton.n_columns:
         raise PVREDError(f"clip has shape {clip.shape}, expected (frames, {skeleton.n_columns})")
     if skeleton.root_rotation != "absolute":
-        raise PVREDError(f"the {skeleton.name} clips store root increments: convert them with rootmotion.absolute_root first")
+        raise PVREDError(f"the {skeleton.name} clips store root increments: "
+                         "convert them with rootmotion.absolute_root first")
     names = names or {}
     leaf_end = {j for j in range(skeleton.n_joints) if not skeleton.children(j) and j > 0
                 and skeleton.joint_names[j] not in names and end_sites}
@@ -119,10 +121,7 @@ def write_bvh(path, skeleton, clip, fps, names=None, order="ZYX", end_sites=True
     for t in range(len(clip)):
         row = [clip[t, :3]] + [angles[t, j] for j in motion_joints]
         lines.append(" ".join(f"{v:.6f}" for v in np.concatenate(row)))
-    tmp = os.fspath(path) + ".tmp"
-    with open(tmp, "w") as f:
-        f.write("\n".join(lines) + "\n")
-    os.replace(tmp, path)
+    write_text(path, "\n".join(lines) + "\n")
 
 
 def load_bvh_dir(folder, units_to_meters=None):

@@ -2,6 +2,8 @@
 import argparse
 from dataclasses import asdict, dataclass, fields
 
+from . import data
+
 
 @dataclass
 class TrainConfig:
@@ -33,8 +35,8 @@ class TrainConfig:
     odd_frames: bool = True          # also train on the odd 25 fps phase (as the official code)
     still_fraction: float = 0.0      # share of each batch from the least-moving quarter of windows (not in the paper)
     mirror: bool = False             # also train on every sequence mirrored left to right (not in the paper)
-    train_subjects: str = "1,6,7,8,9"
-    val_subject: int = 11
+    train_subjects: str = ",".join(str(s) for s in data.H36M_TRAIN_SUBJECTS)  # "1,6,7,8,9"
+    val_subject: int = data.H36M_VALIDATION_SUBJECT
     val_every: int = 500
     val_windows: int = 8
     checkpoint: str = None           # optimizer + RNG state, for --resume (never commit it)
@@ -54,13 +56,15 @@ class TrainConfig:
 
 
 def parser():
-    p = argparse.ArgumentParser(prog="python -m model.train", description="Train PVRED on Human3.6M or CMU exp-map data.")
+    p = argparse.ArgumentParser(prog="python -m model.train",
+                                description="Train PVRED on Human3.6M or CMU exp-map data.")
     for f in fields(TrainConfig):
         flag = "--" + f.name.replace("_", "-")
         if f.type is bool or f.type == "bool":
             p.add_argument(flag, dest=f.name, action=argparse.BooleanOptionalAction, default=f.default)
         else:
-            typ = {"int": int, "float": float, "str": str}.get(f.type if isinstance(f.type, str) else f.type.__name__, str)
+            type_name = f.type if isinstance(f.type, str) else f.type.__name__
+            typ = {"int": int, "float": float, "str": str}.get(type_name, str)
             p.add_argument(flag, dest=f.name, type=typ, default=f.default)
     return p
 

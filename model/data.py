@@ -1,8 +1,10 @@
 """Human3.6M and CMU data sets: file discovery, 25 fps sequences, training windows.
 
-Layouts (../shared/data/README.md): h3.6m/dataset/S{n}/{action}_{subact}.txt[.gz] (99 columns,
-50 fps) and cmu_mocap/{train,test}/{action}/{action}_{n}.txt[.gz] (117 columns). Missing files are
-skipped with a warning, as the public copies lack some.
+Layouts: h3.6m/dataset/S{n}/{action}_{subact}.txt[.gz] (Human3.6M, 15 actions, subactions 1 and 2,
+50 fps, 99 columns: root translation, then the exp maps of 32 joints) and
+cmu_mocap/{train,test}/{action}/{action}_{n}.txt[.gz] (CMU, 8 actions, 117 columns: root position,
+then the exp maps of 38 joints); both keep every second frame for 25 fps. Missing files are skipped
+with a warning, as the public copies lack some.
 """
 import hashlib
 import os
@@ -12,13 +14,14 @@ from dataclasses import dataclass
 import numpy as np
 
 from pvred_blender.core import clips, skeletons
+from pvred_blender.core.atomic import atomic_path
 from pvred_blender.core.errors import PVREDError
 
 H36M_ACTIONS = ("walking", "eating", "smoking", "discussion", "directions", "greeting", "phoning",
                 "posing", "purchases", "sitting", "sittingdown", "takingphoto", "waiting",
                 "walkingdog", "walkingtogether")
 H36M_TRAIN_SUBJECTS = (1, 6, 7, 8, 9)   # the standard list adds 11; here S11 is the validation subject
-H36M_VALIDATION_SUBJECT = 11
+H36M_VALIDATION_SUBJECT = 11            # the test subject S5 is not in the training data folder
 H36M_TEST_SUBJECT = 5
 CMU_ACTIONS = ("basketball", "basketball_signal", "directing_traffic", "jumping", "running",
                "soccer", "walking", "washwindow")
@@ -44,7 +47,8 @@ def h36m_root(data_dir):
     for cand in (data_dir, os.path.join(data_dir, "dataset"), os.path.join(data_dir, "h3.6m", "dataset")):
         if os.path.isdir(cand) and any(n.startswith("S") and n[1:].isdigit() for n in os.listdir(cand)):
             return cand
-    raise PVREDError(f"{data_dir}: no Human3.6M data folder (expected S1, S5, ... subject folders, or dataset/ or h3.6m/dataset/ holding them)")
+    raise PVREDError(f"{data_dir}: no Human3.6M data folder (expected S1, S5, ... subject folders, "
+                     "or dataset/ or h3.6m/dataset/ holding them)")
 
 
 def cmu_root(data_dir):
@@ -89,9 +93,9 @@ def load_clip_cached(path, n_columns):
     data = clips.read_clip(path, n_columns)
     try:
         os.makedirs(cache_dir(), exist_ok=True)
-        tmp = cached + f".{os.getpid()}.tmp.npy"
-        np.save(tmp, data)
-        os.replace(tmp, cached)
+        # the process id keeps concurrent writers (torchrun ranks) apart; .npy stops np.save appending it
+        with atomic_path(cached, suffix=f".{os.getpid()}.tmp.npy") as temporary:
+            np.save(temporary, data)
     except OSError:
         pass  # a read-only home only costs speed
     return data
@@ -167,7 +171,8 @@ def load_bvh(folder, units_to_meters=None):
     skel, files = bvh.load_bvh_dir(folder, units_to_meters)
     rates = {round(fps, 3) for _, _, fps in files}
     if len(rates) != 1:
-        raise PVREDError(f"{folder}: the BVH files have different frame rates ({', '.join(map(str, sorted(rates)))} fps)")
+        listed = ", ".join(map(str, sorted(rates)))
+        raise PVREDError(f"{folder}: the BVH files have different frame rates ({listed} fps)")
     fps = files[0][2]
     step = bvh_step(fps)
 
@@ -237,6 +242,7 @@ class WindowSampler:
 
 def active_columns(sequences, pose_columns, threshold=1e-4):
     """Pose dimensions whose std over all training frames is >= threshold; the rest are always
-    zero in the data and must stay exactly zero in predictions (training-notes.md)."""
+    zero in the data (45 of the 96 Human3.6M pose columns) and must stay exactly zero in
+    predictions: small non-zero values would change the Euler angles of the joint's other axes."""
     frames = np.concatenate([s.frames[:, pose_columns] for s in sequences])
     return frames.std(axis=0) >= threshold

@@ -15,6 +15,17 @@ from pvred_blender.core.errors import PVREDError
 
 from . import protocol
 from .plots import filmstrip
+from .tables import render_table
+
+
+def error_rows(model, predicted, real_future, observed):
+    """{row label: errors at the report columns} of the keyed prediction and of each baseline."""
+    n_future = len(real_future)
+    predictions = {"PVRED " + model: predicted}
+    for name in protocol.BASELINES:
+        predictions[name] = protocol.baseline_predictor(name)(observed[None], n_future)[0]
+    return {name: protocol.at_report_frames(protocol.euler_error(p[None], real_future[None], "srnn"))
+            for name, p in predictions.items()}
 
 
 def main(argv=None):
@@ -25,23 +36,19 @@ def main(argv=None):
     if not os.path.isfile(path):
         raise PVREDError(f"{path}: not found; run scripts/sample_scene.py in Blender first")
     with np.load(path, allow_pickle=False) as z:
-        keyed, real, first, model, blender = z["keyed"], z["real"], int(z["first_predicted"]), str(z["model"]), str(z["blender"])
+        keyed, real, first = z["keyed"], z["real"], int(z["first_predicted"])
+        model, blender = str(z["model"]), str(z["blender"])
     n = len(real) - first
-    pred, gt, obs = keyed[first:first + n], real[first:], real[:first]
     print(f"Blender {blender}: sample clip extended by {n} frames ({n / 25:.1f} s) with PVRED {model}")
     print("error against the real continuation (SRNN Euler, radians)")
-    print(f"{'':<22}" + "".join(f"{ms:>7}" for ms in protocol.REPORT_MS if ms <= 40 * n))
-    rows = {"PVRED " + model: pred}
-    for b in protocol.BASELINES:
-        rows[b] = protocol.baseline_predict(b, obs[None], n)[0]
-    for name, r in rows.items():
-        curve = protocol.euler_error(r[None], gt[None], "srnn")
-        print(f"{name:<22}" + "".join(f"{v:7.3f}" for v in protocol.at_report_frames(curve)))
+    rows = error_rows(model, keyed[first:first + n], real[first:], real[:first])
+    print(render_table(rows, protocol.report_columns(n, horizon=False)[0], corner="", label_width=22))
     lead = 16
     png = os.path.join(a.out, "sample_filmstrip.png")
-    filmstrip(png, skeletons.CMU, [("real", real[first - lead:], "black"), ("extended (red: predicted)", keyed[first - lead:first + n], "tab:red")],
-              every=4, title=f"PVRED {model} in Blender {blender}: the last 0.6 s observed, then {n / 25:.1f} s predicted",
-              first_predicted=lead)
+    strip = [("real", real[first - lead:], "black"),
+             ("extended (red: predicted)", keyed[first - lead:first + n], "tab:red")]
+    filmstrip(png, skeletons.CMU, strip, every=4, first_predicted=lead,
+              title=f"PVRED {model} in Blender {blender}: the last 0.6 s observed, then {n / 25:.1f} s predicted")
     print(f"wrote {png}")
     return 0
 

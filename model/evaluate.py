@@ -12,10 +12,13 @@ import os
 
 import numpy as np
 
+from pvred_blender.core import skeletons
+from pvred_blender.core.atomic import atomic_path, write_text
 from pvred_blender.core.engine import Engine
 from pvred_blender.core.errors import PVREDError
 
-from . import protocol
+from . import data, protocol
+from .tables import render_table
 
 PRIMARY_EULER = {"h36m": "srnn", "cmu": "zyx"}
 
@@ -34,8 +37,10 @@ def parse_subject(text):
     return int(t)
 
 
-def run(dataset, data_dir, predictor, subject=None, split=None, windows=None, n_predicted=protocol.PREDICTED, conventions=None):
-    wins, skipped = protocol.collect_windows(dataset, data_dir, subject=subject, split=split, n_windows=windows, n_predicted=n_predicted)
+def run(dataset, data_dir, predictor, subject=None, split=None, windows=None, n_predicted=protocol.PREDICTED,
+        conventions=None):
+    wins, skipped = protocol.collect_windows(dataset, data_dir, subject=subject, split=split, n_windows=windows,
+                                             n_predicted=n_predicted)
     if not wins:
         raise PVREDError(f"{data_dir}: no {dataset} evaluation data (every action skipped)")
     results = {}
@@ -46,78 +51,98 @@ def run(dataset, data_dir, predictor, subject=None, split=None, windows=None, n_
     return wins, results, preds, skipped
 
 
-def table_text(title, curves, ms=protocol.REPORT_MS):
-    """Paper Table I layout: one row per action, milliseconds across."""
-    frames = [int(round(m / 40.0)) - 1 for m in ms]
-    lines = [title, f"{'milliseconds':<18}" + "".join(f"{m:>7}" for m in ms)]
-    rows = {a: [c[f] for f in frames] for a, c in curves.items()}
-    for a, r in rows.items():
-        lines.append(f"{a:<18}" + "".join(f"{v:7.3f}" for v in r))
-    lines.append(f"{'average':<18}" + "".join(f"{v:7.3f}" for v in np.mean(list(rows.values()), axis=0)))
-    return "\n".join(lines)
+def rows_at(curves, frames):
+    """{action: errors at the reported frames} of {action: per-frame error curve}."""
+    return {action: protocol.at_report_frames(curve, frames) for action, curve in curves.items()}
 
 
-def main(argv=None):
+def table_text(title, rows, ms=protocol.REPORT_MS):
+    """Paper Table I layout: one row per action, milliseconds across, and the average."""
+    return title + "\n" + render_table(rows, ms, corner="milliseconds", label_width=18, average=True)
+
+
+def build_parser():
     p = argparse.ArgumentParser(prog="python -m model.evaluate", description=__doc__.splitlines()[0])
     p.add_argument("--dataset", choices=("h36m", "cmu"), required=True)
     p.add_argument("--data-dir", required=True)
-    p.add_argument("--subject", default=None, help="Human3.6M subject (default S5, the test subject)")
+    p.add_argument("--subject", default=None,
+                   help=f"Human3.6M subject (default S{data.H36M_TEST_SUBJECT}, the test subject)")
     p.add_argument("--split", default=None, help="CMU split: test (default), validation, train")
     g = p.add_mutually_exclusive_group(required=True)
     g.add_argument("--model", help="a pvred_blender model file (.npz)")
     g.add_argument("--baseline", choices=protocol.BASELINES)
-    p.add_argument("--windows", type=int, default=None, help="windows per action (H3.6M 8 or 256, CMU 80)")
+    p.add_argument("--windows", type=int, default=None,
+                   help=f"windows per action (H3.6M {protocol.H36M_WINDOWS} or 256, CMU {protocol.CMU_WINDOWS})")
     p.add_argument("--predicted", type=int, default=protocol.PREDICTED, help="frames to predict (25 = 1 s; 100 = 4 s)")
     p.add_argument("--json", help="write the results as JSON")
     p.add_argument("--dump", help="write predictions and ground truth (npz: ACTION/pred, ACTION/gt)")
     p.add_argument("--plot", help="PNG of error against milliseconds, with the baselines")
     p.add_argument("--filmstrip", help="PNG of predicted and real poses of the first window of a few actions")
     p.add_argument("--mirror-average", choices=("model", "on", "off"), default="model",
-                   help="average with the mirrored prediction of the mirrored clip: as the model file says (default), on, off")
-    a = p.parse_args(argv)
+                   help="average with the mirrored prediction of the mirrored clip: as the model file says "
+                        "(default), on, off")
+    return p
 
-    subject = parse_subject(a.subject) if a.subject else None
-    if a.dataset == "cmu" and subject is not None:
-        raise PVREDError("--subject is for Human3.6M; CMU uses --split")
-    if a.model:
-        engine = Engine(a.model, mirror_average=MIRROR_AVERAGE[a.mirror_average])
-        if engine.model.skeleton.name != a.dataset:
-            raise PVREDError(f"{a.model}: a model of the {engine.model.skeleton.name} skeleton cannot be evaluated on {a.dataset}")
-        predictor, label = engine.predict_clip, model_label(a.model, engine)
-    else:
-        predictor, label = (lambda o, n: protocol.baseline_predict(a.baseline, o, n)), a.baseline
-    conventions = ["zyx", "srnn"] if a.dataset == "cmu" else ["srnn"]
-    wins, results, preds, skipped = run(a.dataset, a.data_dir, predictor, subject, a.split, a.windows, a.predicted, conventions)
-    n_win = len(next(iter(wins.values())).observed)
-    where = f"S{subject or 5}" if a.dataset == "h36m" else f"CMU {a.split or 'test'}"
-    ms = [m for m in protocol.REPORT_MS if m <= 40 * a.predicted]
-    if a.predicted > protocol.PREDICTED:
-        ms = ms + [40 * a.predicted]
-    for conv in conventions:
-        name = {"srnn": "SRNN Euler", "zyx": "official-code quaternion 'zyx' Euler"}[conv]
-        print(table_text(f"{label} on {where}, {n_win} windows per action, {name} error (radians)", results[conv], ms))
-        print()
-    if skipped:
-        print("skipped (data missing, or too short for the horizon): " + ", ".join(skipped))
-    primary = results[conventions[0]]
-    frames = [int(round(m / 40.0)) - 1 for m in ms]
-    actions = {act: [float(c[f]) for f in frames] for act, c in primary.items()}
+
+def make_predictor(a):
+    """(predict(observed, n_future), label) of --model (the numpy engine) or --baseline."""
+    if not a.model:
+        return protocol.baseline_predictor(a.baseline), a.baseline
+    engine = Engine(a.model, mirror_average=MIRROR_AVERAGE[a.mirror_average])
+    if engine.model.skeleton.name != a.dataset:
+        raise PVREDError(f"{a.model}: a model of the {engine.model.skeleton.name} skeleton cannot be evaluated "
+                         f"on {a.dataset}")
+    return engine.predict_clip, model_label(a.model, engine)
+
+
+def results_json(a, label, where, n_win, ms, rows, skipped):
+    """The --json record; rows {Euler convention: {action: errors at ms}}, the primary one first."""
+    conventions = list(rows)
+    actions = rows[conventions[0]]
     out = {"dataset": a.dataset, "subject": where, "windows": n_win, "ms": ms, "actions": actions,
            "average": np.mean(list(actions.values()), axis=0).tolist(), "skipped": skipped,
            "euler": conventions[0], "model": label}
     if len(conventions) > 1:
-        alt = {act: [float(c[f]) for f in frames] for act, c in results[conventions[1]].items()}
-        out["alternate"] = {"euler": conventions[1], "actions": alt, "average": np.mean(list(alt.values()), axis=0).tolist()}
+        alt = rows[conventions[1]]
+        out["alternate"] = {"euler": conventions[1], "actions": alt,
+                            "average": np.mean(list(alt.values()), axis=0).tolist()}
+    return out
+
+
+def write_dump(path, wins, preds):
+    arrays = {}
+    for act, w in wins.items():
+        arrays[f"{act}/pred"] = preds[act]
+        arrays[f"{act}/gt"] = w.target
+    with atomic_path(path, suffix=".tmp.npz") as temporary:  # np.savez appends .npz to other names
+        np.savez(temporary, **arrays)
+
+
+def main(argv=None):
+    a = build_parser().parse_args(argv)
+    subject = parse_subject(a.subject) if a.subject else None
+    if a.dataset == "cmu" and subject is not None:
+        raise PVREDError("--subject is for Human3.6M; CMU uses --split")
+    predictor, label = make_predictor(a)
+    conventions = ["zyx", "srnn"] if a.dataset == "cmu" else ["srnn"]
+    wins, results, preds, skipped = run(a.dataset, a.data_dir, predictor, subject, a.split, a.windows, a.predicted,
+                                        conventions)
+    n_win = len(next(iter(wins.values())).observed)
+    where = f"S{subject or data.H36M_TEST_SUBJECT}" if a.dataset == "h36m" else f"CMU {a.split or 'test'}"
+    ms, frames = protocol.report_columns(a.predicted)
+    rows = {conv: rows_at(results[conv], frames) for conv in conventions}
+    for conv in conventions:
+        name = {"srnn": "SRNN Euler", "zyx": "official-code quaternion 'zyx' Euler"}[conv]
+        print(table_text(f"{label} on {where}, {n_win} windows per action, {name} error (radians)", rows[conv], ms))
+        print()
+    if skipped:
+        print("skipped (data missing, or too short for the horizon): " + ", ".join(skipped))
     if a.json:
-        _atomic_write(a.json, lambda f: f.write(json.dumps(out, indent=1).encode()))
+        write_text(a.json, json.dumps(results_json(a, label, where, n_win, ms, rows, skipped), indent=1))
     if a.dump:
-        arrays = {}
-        for act, w in wins.items():
-            arrays[f"{act}/pred"] = preds[act]
-            arrays[f"{act}/gt"] = w.target
-        _atomic_write(a.dump, lambda f: np.savez(f, **arrays))
+        write_dump(a.dump, wins, preds)
     if a.plot:
-        plot(a, predictor, label, primary, wins, conventions[0], a.plot)
+        plot(a, label, results[conventions[0]], wins, conventions[0], a.plot)
     if a.filmstrip:
         draw_filmstrip(a, label, wins, preds, a.filmstrip)
     return 0
@@ -125,7 +150,6 @@ def main(argv=None):
 
 def draw_filmstrip(a, label, wins, preds, path):
     """Real (black) and predicted (red) poses, the first window of up to three actions."""
-    from pvred_blender.core import skeletons
     from .plots import filmstrip
     skel = skeletons.SKELETONS[a.dataset]
     rows = []
@@ -135,26 +159,21 @@ def draw_filmstrip(a, label, wins, preds, path):
         rows.append((f"{act} real", np.concatenate([last, wins[act].target[0]]), "black"))
         rows.append((f"{act} {label}", np.concatenate([last, preds[act][0]]), "tab:red"))
     every = max(1, a.predicted // 10)
-    filmstrip(path, skel, rows, every=every, title=f"{label}: {a.predicted * 40} ms predicted from 50 observed frames (first window)")
+    title = (f"{label}: {a.predicted * protocol.FRAME_MS} ms predicted from {protocol.OBSERVED} observed frames"
+             " (first window)")
+    filmstrip(path, skel, rows, every=every, title=title)
 
 
-def _atomic_write(path, write):
-    tmp = path + ".tmp"
-    with open(tmp, "wb") as f:
-        write(f)
-    os.replace(tmp, path)
-
-
-def plot(a, predictor, label, curves, wins, convention, path):
+def plot(a, label, curves, wins, convention, path):
     import matplotlib
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
-    ms = 40 * (np.arange(a.predicted) + 1)
+    ms = protocol.FRAME_MS * (np.arange(a.predicted) + 1)
     fig, ax = plt.subplots(figsize=(7, 4.5))
     series = {label: curves}
     for b in protocol.BASELINES:
         if b != label:
-            series[b] = protocol.evaluate_predictor(lambda o, n: protocol.baseline_predict(b, o, n), wins, convention, a.predicted)[0]
+            series[b], _ = protocol.evaluate_predictor(protocol.baseline_predictor(b), wins, convention, a.predicted)
     for name, c in series.items():
         ax.plot(ms, np.mean(list(c.values()), axis=0), label=name, lw=2 if name == label else 1.2)
     ax.set_xlabel("milliseconds after the last observed frame")

@@ -5,6 +5,7 @@ import numpy as np
 import torch
 
 from pvred_blender.core import modelfile
+from pvred_blender.core.engine import fill_predicted_columns
 from pvred_blender.core.errors import PVREDError
 
 from .network import PVRED
@@ -59,9 +60,7 @@ def torch_predictor(net, columns, device="cpu"):
             x = torch.as_tensor(observed[:, :, columns], dtype=torch.float32, device=device)
             pred = net(x, n_future).cpu().numpy().astype(np.float64)
         net.train(was_training)
-        out = np.repeat(observed[:, -1:], n_future, axis=1).astype(np.float64)
-        out[:, :, columns] = pred
-        return out
+        return fill_predicted_columns(observed, pred, columns)
     return predict
 
 

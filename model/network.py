@@ -57,7 +57,10 @@ class PVRED(nn.Module):
         self.cell = PaperGRUCell(input_size, hidden_size)
         self.velocity_out = nn.Linear(hidden_size, pose_dim)  # W, b of Eq. 9
         self.dropout = nn.Dropout(dropout)
-        mask = torch.ones(pose_dim) if active_mask is None else torch.as_tensor(np.asarray(active_mask), dtype=torch.float32)
+        if active_mask is None:
+            mask = torch.ones(pose_dim)
+        else:
+            mask = torch.as_tensor(np.asarray(active_mask), dtype=torch.float32)
         self.register_buffer("active_mask", mask)
         # Training-time reparametrisation, folded into the weights on export (paper_state_dict), so
         # the model file holds Eq. 8-9 exactly: U_v = s_in * U_v' and [W, b] = s_out * [W', b'].
@@ -126,7 +129,7 @@ class PVRED(nn.Module):
         # Decoder, t = n .. n+m-1 (lines 7-12): starts from the last observed frame x_n.
         x, v = observed[:, -1], velocity[:, -1]
         outputs = []
-        for k, p in enumerate(pos[n - 1:n - 1 + n_future].unbind(0)):
+        for p in pos[n - 1:n - 1 + n_future].unbind(0):
             h = self.cell(self._step_inputs(x, v, p), h)
             v = self.velocity_out(self.dropout(h)) * (self.velocity_output_scale * self.active_mask)  # Eq. 9
             x = x + v

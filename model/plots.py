@@ -1,9 +1,8 @@
 """Pictures: skeleton filmstrips of observed, predicted and real frames (matplotlib, no Blender)."""
-import os
-
 import numpy as np
 
 from pvred_blender.core import rotations, skeletons
+from pvred_blender.core.atomic import atomic_path
 
 
 def _project(skel, frames):
@@ -28,10 +27,12 @@ def _root_x_axis(root_expmap):
 def save_png(fig, path, dpi=100):
     """Write a matplotlib figure atomically (no partial file if anything fails) and close it."""
     import matplotlib.pyplot as plt
-    tmp = path + ".tmp.png"
-    fig.savefig(tmp, dpi=dpi)
-    plt.close(fig)
-    os.replace(tmp, path)
+    try:
+        # savefig picks the format from the name, hence a temporary name ending in .png
+        with atomic_path(path, suffix=".tmp.png") as temporary:
+            fig.savefig(temporary, dpi=dpi)
+    finally:
+        plt.close(fig)
 
 
 def filmstrip(path, skel, rows, every=5, title=None, first_predicted=None):
@@ -51,7 +52,8 @@ def filmstrip(path, skel, rows, every=5, title=None, first_predicted=None):
         proj.append((x, y))
         allx.append(x)
         ally.append(y)
-    span = max(np.ptp(np.concatenate([a.ravel() for a in allx])), np.ptp(np.concatenate([a.ravel() for a in ally]))) * 0.55
+    span = 0.55 * max(np.ptp(np.concatenate([a.ravel() for a in allx])),
+                      np.ptp(np.concatenate([a.ravel() for a in ally])))
     for r, ((label, clip, colour), (x, y)) in enumerate(zip(rows, proj)):
         for c, f in enumerate(cols):
             ax = axes[r][c]

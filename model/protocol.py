@@ -1,10 +1,12 @@
-"""The standard motion-prediction evaluation protocol (../shared/docs/protocol.md).
+"""The standard motion-prediction evaluation protocol, as in the published Martinez and PVRED code.
 
-Human3.6M (SRNN / Martinez seeds): per action a fresh RandomState(1234567890), windows
-alternating subactions 1 and 2, start idx = randint(16, T - 150) on the 25 fps sequence; frames
-idx..idx+49 are observed (the 50th is the decoder's first input), idx+50..idx+74 are the targets.
-CMU (PVRED paper): per action a fresh RandomState(1234567890), 80 windows of test file 1,
-idx = randint(0, T - 75). Error: Euler-angle distance per frame averaged over windows.
+Human3.6M (SRNN / Martinez seeds): per action a fresh RandomState(1234567890), 8 windows
+alternating subactions 1 and 2, start idx = randint(16, T - 150) on the 25 fps (even-frame)
+sequence; frames idx..idx+49 are observed (the 50th is the decoder's first input), idx+50..idx+74
+are the targets. CMU (PVRED code): per action a fresh RandomState(1234567890), 80 windows of test
+file 1, idx = randint(0, T - 75). Error: Euler-angle distance per frame averaged over windows,
+reported at predicted frames 1, 3, 7, 9, 13, 24 (80 ... 1000 ms at 25 fps). Human3.6M tables use
+the SRNN Euler convention; the CMU tables use the official evaluator's quaternion 'zyx' Euler.
 """
 from dataclasses import dataclass
 
@@ -20,6 +22,9 @@ OBSERVED = 50
 PREDICTED = 25
 REPORT_MS = (80, 160, 320, 400, 560, 1000)
 REPORT_FRAMES = tuple(int(round(ms / 40.0)) - 1 for ms in REPORT_MS)  # 1, 3, 7, 9, 13, 24 at 25 fps
+FRAME_MS = 40  # milliseconds per frame at the protocol's 25 fps
+H36M_WINDOWS = 8   # SRNN windows per Human3.6M action
+CMU_WINDOWS = 80   # PVRED windows per CMU action
 EULER_CONVENTIONS = ("srnn", "zyx")
 
 
@@ -31,7 +36,7 @@ class ActionWindows:
     starts: list           # [(file label, idx)]
 
 
-def h36m_windows(data_dir, subject, action, n_windows=8, n_predicted=PREDICTED):
+def h36m_windows(data_dir, subject, action, n_windows=H36M_WINDOWS, n_predicted=PREDICTED):
     """SRNN windows of one action, or None when a subaction file is missing (seeds need both)."""
     seqs = {}
     for subact in (1, 2):
@@ -48,7 +53,8 @@ def h36m_windows(data_dir, subject, action, n_windows=8, n_predicted=PREDICTED):
         # prefix 50 + suffix 100 as in the published code, independent of n_predicted
         high = len(seq) - OBSERVED - 100
         if high <= 16:
-            raise PVREDError(f"S{subject}/{action}_{subact}: {len(seq)} frames at 25 fps, too short for the SRNN windows")
+            raise PVREDError(f"S{subject}/{action}_{subact}: {len(seq)} frames at 25 fps, "
+                             "too short for the SRNN windows")
         idx = rng.randint(16, high)
         if idx + OBSERVED + n_predicted > len(seq):
             raise PVREDError(f"S{subject}/{action}_{subact}: too short for {n_predicted} predicted frames")
@@ -58,7 +64,7 @@ def h36m_windows(data_dir, subject, action, n_windows=8, n_predicted=PREDICTED):
     return ActionWindows(action, np.stack(obs), np.stack(tgt), starts)
 
 
-def cmu_windows(data_dir, split, action, n_windows=80, n_predicted=PREDICTED):
+def cmu_windows(data_dir, split, action, n_windows=CMU_WINDOWS, n_predicted=PREDICTED):
     files = data.cmu_split_files(data_dir, split, action)
     if not files:
         return None
@@ -66,7 +72,7 @@ def cmu_windows(data_dir, split, action, n_windows=80, n_predicted=PREDICTED):
     return sequence_windows(action, seq, files[0], n_windows, n_predicted)
 
 
-def sequence_windows(action, seq, label, n_windows=80, n_predicted=PREDICTED):
+def sequence_windows(action, seq, label, n_windows=CMU_WINDOWS, n_predicted=PREDICTED):
     """The PVRED CMU rule on one 25 fps sequence: a fresh RandomState(SEED), idx = randint(0, T - 75)."""
     total = OBSERVED + n_predicted
     if len(seq) < total:
@@ -125,9 +131,29 @@ def _angle_difference(a, b, wrap):
     return (d + np.pi) % (2 * np.pi) - np.pi if wrap else d
 
 
-def at_report_frames(curve):
-    """The 80/160/320/400/560/1000 ms entries of a per-frame error curve."""
-    return [float(curve[f]) for f in REPORT_FRAMES if f < len(curve)]
+def report_columns(n_predicted=PREDICTED, horizon=True):
+    """(milliseconds, 0-based predicted frames) of the columns reported for n_predicted frames:
+    the standard 80 ... 1000 ms that the horizon reaches and, with `horizon`, the last predicted
+    frame when the horizon is longer than the standard 25 frames (e.g. 4000 ms for 100)."""
+    columns = [(ms, frame) for ms, frame in zip(REPORT_MS, REPORT_FRAMES) if frame < n_predicted]
+    if horizon and n_predicted > PREDICTED:
+        columns.append((FRAME_MS * n_predicted, n_predicted - 1))
+    return [ms for ms, _ in columns], [frame for _, frame in columns]
+
+
+def at_report_frames(curve, frames=None):
+    """Entries of a per-frame error curve at the given frames (default: the standard
+    80/160/320/400/560/1000 ms frames that the curve reaches), as floats."""
+    if frames is None:
+        frames = report_columns(len(curve), horizon=False)[1]
+    return [float(curve[f]) for f in frames]
+
+
+def baseline_predictor(name):
+    """predict(observed, n_future) of one baseline, the signature evaluate_predictor takes."""
+    def predict(observed, n_future):
+        return baseline_predict(name, observed, n_future)
+    return predict
 
 
 def baseline_predict(name, observed, n_future):
@@ -144,20 +170,22 @@ def baseline_predict(name, observed, n_future):
 BASELINES = ("zero_velocity", "moving_average_2")
 
 
-def collect_windows(dataset, data_dir, subject=None, split=None, n_windows=None, n_predicted=PREDICTED, actions=None):
+def collect_windows(dataset, data_dir, subject=None, split=None, n_windows=None, n_predicted=PREDICTED,
+                    actions=None):
     """{action: ActionWindows} and the list of skipped actions for one evaluation set."""
     if dataset == "h36m":
         subject = data.H36M_TEST_SUBJECT if subject is None else subject
-        make = lambda action: h36m_windows(data_dir, subject, action, n_windows or 8, n_predicted)  # noqa: E731
         actions = actions or data.H36M_ACTIONS
     elif dataset == "cmu":
-        make = lambda action: cmu_windows(data_dir, split or "test", action, n_windows or 80, n_predicted)  # noqa: E731
         actions = actions or data.CMU_ACTIONS
     else:
         raise PVREDError(f"unknown dataset {dataset!r} ({', '.join(data.DATASETS)})")
     out, skipped = {}, []
     for action in actions:
-        w = make(action)
+        if dataset == "h36m":
+            w = h36m_windows(data_dir, subject, action, n_windows or H36M_WINDOWS, n_predicted)
+        else:
+            w = cmu_windows(data_dir, split or "test", action, n_windows or CMU_WINDOWS, n_predicted)
         if w is None:
             skipped.append(action)
         else:

@@ -11,9 +11,11 @@ import numpy as np
 
 from pvred_blender.core.engine import Engine
 from pvred_blender.core.errors import PVREDError
+from pvred_blender.core.modelfile import load_model
 
-from . import protocol
-from .evaluate import MIRROR_AVERAGE, PRIMARY_EULER, model_label, run
+from . import data, protocol
+from .evaluate import MIRROR_AVERAGE, PRIMARY_EULER, model_label, rows_at, run
+from .tables import render_table
 
 PAPER = {  # paper Tables I-IV and VI-VII, "Ours" rows, on S5 / CMU test (not the data below)
     "h36m": {"walking": [0.20, 0.35, 0.54, 0.59, 0.65, 0.66], "eating": [0.18, 0.32, 0.54, 0.66, 0.76, 1.14],
@@ -22,12 +24,11 @@ PAPER = {  # paper Tables I-IV and VI-VII, "Ours" rows, on S5 / CMU test (not th
 
 
 def evaluate(dataset, data_dir, predictor, windows, n_predicted=protocol.PREDICTED):
+    """{action: errors at the report columns} on the validation set (S11, or the held-out CMU files)."""
     split = "validation" if dataset == "cmu" else None
-    subject = 11 if dataset == "h36m" else None
-    _, results, _, skipped = run(dataset, data_dir, predictor, subject, split, windows, n_predicted, [PRIMARY_EULER[dataset]])
-    curves = results[PRIMARY_EULER[dataset]]
-    frames = [f for f in protocol.REPORT_FRAMES if f < n_predicted] + ([n_predicted - 1] if n_predicted > protocol.PREDICTED else [])
-    return {a: [float(c[f]) for f in frames] for a, c in curves.items()}
+    subject = data.H36M_VALIDATION_SUBJECT if dataset == "h36m" else None
+    _, results, _, _ = run(dataset, data_dir, predictor, subject, split, windows, n_predicted, [PRIMARY_EULER[dataset]])
+    return rows_at(results[PRIMARY_EULER[dataset]], protocol.report_columns(n_predicted)[1])
 
 
 ZV_CHECK_MS = 400  # the issue's per-action target: beat zero-velocity on every action up to 400 ms
@@ -45,17 +46,18 @@ def last_frames(predict, n_observed):
         return predict
     if n_observed < 2:
         raise PVREDError(f"--observed must be at least 2, got {n_observed}")
-    return lambda observed, n_future: predict(observed[..., -n_observed:, :], n_future)
+
+    def predict_from_last(observed, n_future):
+        return predict(observed[..., -n_observed:, :], n_future)
+    return predict_from_last
 
 
-def table(rows, ms):
-    head = "| action | " + " | ".join(f"{m}" for m in ms) + " |\n|---|" + "---|" * len(ms) + "\n"
-    body = "".join(f"| {a} | " + " | ".join(f"{v:.3f}" for v in r) + " |\n" for a, r in rows.items())
-    avg = np.mean(list(rows.values()), axis=0)
-    return head + body + "| **average** | " + " | ".join(f"**{v:.3f}**" for v in avg) + " |\n"
+def markdown_table(rows, ms, corner="action", average=True):
+    """A markdown table followed by an empty line."""
+    return render_table(rows, ms, corner=corner, markdown=True, average=average) + "\n"
 
 
-def main(argv=None):
+def build_parser():
     p = argparse.ArgumentParser(prog="python -m model.report")
     p.add_argument("--dataset", choices=("h36m", "cmu"), required=True)
     p.add_argument("--data-dir", required=True)
@@ -70,8 +72,11 @@ def main(argv=None):
     p.add_argument("--observed", type=int, default=None,
                    help="give the models only the last N of the 50 observed frames (short clips; not the protocol)")
     p.add_argument("models", nargs="*")
-    a = p.parse_args(argv)
-    ms = [m for m in protocol.REPORT_MS if m <= 40 * a.predicted] + ([40 * a.predicted] if a.predicted > protocol.PREDICTED else [])
+    return p
+
+
+def make_predictors(a):
+    """{row label: predict(observed, n_future)}: each model (per mirror setting), then the baselines."""
     predictors = {}
     settings = [True, False] if a.mirror_average == "both" else [MIRROR_AVERAGE[a.mirror_average]]
     for path in a.models:
@@ -80,35 +85,55 @@ def main(argv=None):
             label = model_label(path, engine) + (f", {a.observed} observed" if a.observed else "")
             predictors[label] = last_frames(engine.predict_clip, a.observed)
     if not a.no_baselines:
-        for b in protocol.BASELINES:
-            predictors[b] = (lambda name: lambda o, n: protocol.baseline_predict(name, o, n))(b)
-    where = "S11, 8 SRNN windows per action" if a.dataset == "h36m" else "CMU validation files, 80 windows per action"
-    if a.windows:
-        where = where.replace("8 SRNN" if a.dataset == "h36m" else "80", str(a.windows))
+        for name in protocol.BASELINES:
+            predictors[name] = protocol.baseline_predictor(name)
+    return predictors
+
+
+def evaluation_set(a):
+    """How the tables' headings name the validation windows."""
+    if a.dataset == "h36m":
+        count = a.windows or f"{protocol.H36M_WINDOWS} SRNN"
+        return f"S{data.H36M_VALIDATION_SUBJECT}, {count} windows per action"
+    return f"CMU validation files, {a.windows or protocol.CMU_WINDOWS} windows per action"
+
+
+def print_zero_velocity_wins(all_rows, ms, where):
+    print(f"\n**Where zero-velocity is better, up to {ZV_CHECK_MS} ms** ({where}; model - zero-velocity)\n")
+    for name, rows in all_rows.items():
+        if name not in protocol.BASELINES:
+            cells = zero_velocity_wins(rows, all_rows["zero_velocity"], ms)
+            print(f"- {name}: {len(cells)} of {len(rows) * sum(m <= ZV_CHECK_MS for m in ms)} cells"
+                  + (": " + ", ".join(f"{act} {m} ms (+{d:.3f})" for act, m, d in cells) if cells else ""))
+
+
+def print_training_curves(paths):
+    for path in paths:
+        curve = load_model(path).meta["training"].get("curve", [])
+        print(f"\n**Training curve of {os.path.basename(path)}** (validation average at each check)\n")
+        # (iteration, minutes) pairs, not a dict: a resumed run may list an iteration twice
+        rows = [((str(e["iteration"]), f"{e['seconds'] / 60:.1f}"), e["average"]) for e in curve]
+        print(render_table(rows, protocol.REPORT_MS, corner=("iteration", "minutes"), markdown=True))
+
+
+def main(argv=None):
+    a = build_parser().parse_args(argv)
+    ms = protocol.report_columns(a.predicted)[0]
+    predictors = make_predictors(a)
+    where = evaluation_set(a)
     averages, all_rows = {}, {}
     for name, pred in ({} if a.only_curves else predictors).items():
         rows = all_rows[name] = evaluate(a.dataset, a.data_dir, pred, a.windows, a.predicted)
         averages[name] = np.mean(list(rows.values()), axis=0).tolist()
         print(f"\n**{name}** ({where}, {PRIMARY_EULER[a.dataset]} Euler error, radians; columns: ms)\n")
-        print(table(rows, ms))
+        print(markdown_table(rows, ms))
     if averages:
         print(f"\n**Averages** ({where})\n")
-        print(table(averages, ms).replace("| action |", "| predictor |").rsplit("| **average**", 1)[0])
+        print(markdown_table(averages, ms, corner="predictor", average=False))
     if "zero_velocity" in all_rows:
-        print(f"\n**Where zero-velocity is better, up to {ZV_CHECK_MS} ms** ({where}; model - zero-velocity)\n")
-        for name, rows in all_rows.items():
-            if name not in protocol.BASELINES:
-                cells = zero_velocity_wins(rows, all_rows["zero_velocity"], ms)
-                print(f"- {name}: {len(cells)} of {len(rows) * sum(m <= ZV_CHECK_MS for m in ms)} cells"
-                      + (": " + ", ".join(f"{act} {m} ms (+{d:.3f})" for act, m, d in cells) if cells else ""))
+        print_zero_velocity_wins(all_rows, ms, where)
     if a.curve:
-        from pvred_blender.core.modelfile import load_model
-        for path in a.models:
-            meta = load_model(path).meta
-            print(f"\n**Training curve of {os.path.basename(path)}** (validation average at each check)\n")
-            print("| iteration | minutes | " + " | ".join(str(m) for m in protocol.REPORT_MS) + " |\n|---|---|" + "---|" * 6)
-            for e in meta["training"].get("curve", []):
-                print(f"| {e['iteration']} | {e['seconds'] / 60:.1f} | " + " | ".join(f"{v:.3f}" for v in e["average"]) + " |")
+        print_training_curves(a.models)
     if a.curve_png:
         curve_png(a.models, a.curve_png)
     return 0
@@ -118,7 +143,6 @@ def curve_png(paths, out):
     import matplotlib
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
-    from pvred_blender.core.modelfile import load_model
     fig, axes = plt.subplots(1, 2, figsize=(10, 4))
     for path in paths:
         training = load_model(path).meta["training"]
@@ -127,7 +151,8 @@ def curve_png(paths, out):
             continue
         start = (training.get("init") or {}).get("seconds", 0.0)  # a warm start continues the clock
         minutes = [(start + e["seconds"]) / 60 for e in curve]
-        for ax, k, ms in ((axes[0], 0, 80), (axes[1], 5, 1000)):
+        for ax, k in ((axes[0], 0), (axes[1], len(protocol.REPORT_MS) - 1)):  # the first and last column
+            ms = protocol.REPORT_MS[k]
             ax.plot(minutes, [e["average"][k] for e in curve], marker="o", ms=3, label=os.path.basename(path))
             ax.set_title(f"validation average at {ms} ms")
             ax.set_xlabel("training wall-clock (minutes, 2 CPU cores shared)")

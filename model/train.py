@@ -10,18 +10,21 @@ import math
 import os
 import sys
 import time
+from dataclasses import dataclass, field
 
 import numpy as np
 import torch
 
 from pvred_blender.core import modelfile, skeletons
+from pvred_blender.core.atomic import atomic_path
 from pvred_blender.core.errors import PVREDError
 
-from . import config as config_mod
 from . import augment, data, protocol
+from . import config as config_mod
 from .export import export, module_from_model, torch_predictor
 from .losses import get_loss
 from .network import PVRED
+from .tables import render_table
 
 
 def learning_rate(cfg, iteration):
@@ -41,7 +44,8 @@ def observed_length(cfg, rng):
 
 def check_observed_min(cfg):
     if cfg.observed_min is not None and not 2 <= cfg.observed_min <= cfg.observed:
-        raise PVREDError(f"--observed-min must be between 2 and --observed ({cfg.observed}), got {cfg.observed_min}")
+        raise PVREDError(f"--observed-min must be between 2 and --observed ({cfg.observed}), "
+                         f"got {cfg.observed_min}")
 
 
 def load_training_data(cfg):
@@ -66,8 +70,10 @@ def validation_windows(cfg, held_out=None):
         w = protocol.sequence_windows(seq.action, seq.frames, seq.name, n_windows=cfg.val_windows)
         return {seq.action: w}, "zyx"
     if cfg.dataset == "h36m":
-        return protocol.collect_windows("h36m", cfg.data_dir, subject=cfg.val_subject, n_windows=cfg.val_windows)[0], "srnn"
-    return protocol.collect_windows("cmu", cfg.data_dir, split="validation", n_windows=80)[0], "zyx"
+        windows, _ = protocol.collect_windows("h36m", cfg.data_dir, subject=cfg.val_subject, n_windows=cfg.val_windows)
+        return windows, "srnn"
+    windows, _ = protocol.collect_windows("cmu", cfg.data_dir, split="validation", n_windows=protocol.CMU_WINDOWS)
+    return windows, "zyx"
 
 
 def validate(net, windows, convention, columns, device):
@@ -78,18 +84,45 @@ def validate(net, windows, convention, columns, device):
 
 
 def format_table(table):
-    lines = [f"{'ms':<16}" + "".join(f"{ms:>7}" for ms in protocol.REPORT_MS)]
-    for a, row in table.items():
-        lines.append(f"{a:<16}" + "".join(f"{v:7.3f}" for v in row))
-    return "\n".join(lines)
+    return render_table(table, protocol.REPORT_MS, corner="ms", label_width=16)
 
 
-def main(argv=None):
-    cfg = config_mod.from_args(argv)
-    if not (cfg.weight_decay >= 0 and math.isfinite(cfg.weight_decay)):  # before any data is read
+@dataclass
+class TrainingRun:
+    """What the training loop, the checkpoints and the exports share."""
+    cfg: config_mod.TrainConfig
+    world: int
+    rank: int
+    device: torch.device
+    rng: np.random.Generator
+    sequences: list
+    skeleton: skeletons.Skeleton
+    fps: float
+    held_out: list
+    sampler: data.WindowSampler
+    net: PVRED
+    model: torch.nn.Module               # net, or its DistributedDataParallel wrapper
+    optimizer: torch.optim.Optimizer
+    loss_fn: object
+    init_info: dict = None               # the --init model's file name, iterations and seconds
+    start_iteration: int = 0
+    elapsed_before: float = 0.0          # seconds of training before a --resume
+    history: list = field(default_factory=list)
+    val_windows: dict = None             # rank 0 only
+    convention: str = None
+    command: str = ""
+
+
+def check_arguments(cfg):
+    """Bad numbers end the run before any data is read."""
+    if not (cfg.weight_decay >= 0 and math.isfinite(cfg.weight_decay)):
         raise PVREDError(f"--weight-decay must be 0 or a positive number, got {cfg.weight_decay}")
     data.check_still_fraction(cfg.still_fraction)
     check_observed_min(cfg)
+
+
+def setup_distributed(cfg):
+    """(world size, rank, device); under torchrun also joins the process group."""
     world = int(os.environ.get("WORLD_SIZE", "1"))
     rank = int(os.environ.get("RANK", "0"))
     device = torch.device(cfg.device or ("cuda" if torch.cuda.is_available() else "cpu"))
@@ -100,126 +133,189 @@ def main(argv=None):
             device = torch.device("cuda", int(os.environ.get("LOCAL_RANK", "0")))
             torch.cuda.set_device(device)
         dist.init_process_group(backend)
+    return world, rank, device
+
+
+def build_network(cfg, columns, mask):
+    return PVRED(len(columns), cfg.hidden_size, cfg.velocity, cfg.position, cfg.dropout, cfg.observed, mask,
+                 cfg.velocity_input_scale, cfg.velocity_output_scale)
+
+
+def warm_start(cfg, net, mask):
+    """Load the --init model's weights into net; returns what the metadata records of it."""
+    src = modelfile.load_model(cfg.init)
+    loaded = module_from_model(src, cfg.dropout)
+    if loaded.config() | {"dropout": cfg.dropout} != net.config() | {"dropout": cfg.dropout}:
+        raise PVREDError(f"{cfg.init}: its network {loaded.config()} differs from the requested {net.config()}")
+    net.load_paper_state_dict(loaded.state_dict())
+    net.active_mask.copy_(torch.as_tensor(mask, dtype=torch.float32))
+    return {"file": os.path.basename(cfg.init), "iterations": src.meta["training"].get("iterations_total", 0),
+            "seconds": src.meta["training"].get("seconds_total", 0.0)}
+
+
+def wrap_for_devices(net, world, device):
+    """net on its device, and the module the loop calls (DistributedDataParallel under torchrun)."""
+    net.to(device)
+    if world == 1:
+        return net
+    from torch.nn.parallel import DistributedDataParallel
+    return DistributedDataParallel(net, device_ids=[device.index] if device.type == "cuda" else None)
+
+
+def load_checkpoint(run):
+    """Continue a --resume run where its checkpoint stopped (weights, optimizer, RNGs, history)."""
+    cfg = run.cfg
+    ck = torch.load(cfg.checkpoint, map_location=run.device, weights_only=False)
+    run.net.load_state_dict(ck["model"])
+    run.optimizer.load_state_dict(ck["optimizer"])
+    run.start_iteration, run.elapsed_before, run.history = ck["iteration"], ck["seconds"], ck["history"]
+    run.rng.bit_generator.state = ck["numpy_rng"]
+    torch.set_rng_state(ck["torch_rng"])
+    run.init_info = ck.get("init_info", run.init_info)
+    print(f"resumed from {cfg.checkpoint} at iteration {run.start_iteration}", file=sys.stderr)
+
+
+def save_checkpoint(run, iteration, seconds):
+    if run.rank != 0 or not run.cfg.checkpoint:
+        return
+    state = {"model": run.net.state_dict(), "optimizer": run.optimizer.state_dict(), "iteration": iteration,
+             "seconds": seconds, "history": run.history, "numpy_rng": run.rng.bit_generator.state,
+             "torch_rng": torch.get_rng_state(), "init_info": run.init_info, "config": config_mod.to_dict(run.cfg)}
+    with atomic_path(run.cfg.checkpoint) as temporary:
+        torch.save(state, temporary)
+
+
+def training_metadata(run, iteration, seconds):
+    """The model file's "training" record: the command, the data, the clock and the curve so far."""
+    cfg, init = run.cfg, run.init_info
+    prior_iterations, prior_seconds = (init["iterations"], init["seconds"]) if init else (0, 0.0)
+    curve = [{k: e[k] for k in ("iteration", "seconds")} | {"average": e["validation"]["average"]}
+             for e in run.history]
+    return {"command": run.command, "config": config_mod.to_dict(cfg), "device": str(run.device),
+            "world_size": run.world, "iterations": iteration, "seconds": round(seconds, 1),
+            "iterations_total": prior_iterations + iteration, "seconds_total": round(prior_seconds + seconds, 1),
+            "init": init, "data": describe_data(cfg, run.sequences), "curve": curve}
+
+
+def validate_and_export(run, iteration, seconds, loss_value):
+    cfg = run.cfg
+    table = validate(run.net, run.val_windows, run.convention, run.skeleton.pose_columns, run.device)
+    entry = {"iteration": iteration, "seconds": round(seconds, 1), "loss": loss_value, "validation": table}
+    run.history.append(entry)
+    print(f"\niteration {iteration}, {seconds / 60:.1f} min, loss {loss_value:.4f}, validation"
+          f" ({validation_set(cfg, run.held_out)}, {run.convention} Euler):\n"
+          + format_table(table), file=sys.stderr, flush=True)
+    if cfg.log:
+        with open(cfg.log, "a") as f:
+            f.write(json.dumps(entry) + "\n")
+    training = training_metadata(run, iteration, seconds)
+    validation = {"set": validation_set(cfg, run.held_out), "euler": run.convention, "ms": list(protocol.REPORT_MS),
+                  "windows": protocol.CMU_WINDOWS if cfg.dataset == "cmu" else cfg.val_windows, "errors": table}
+    export_model(run, cfg.out, training, validation)
+    if cfg.keep_exports:
+        stem = cfg.out[:-4] if cfg.out.endswith(".npz") else cfg.out
+        export_model(run, f"{stem}_it{iteration}.npz", training, validation)
+
+
+def export_model(run, path, training, validation):
+    cfg = run.cfg
+    name = run.skeleton.name if cfg.dataset == "bvh" else cfg.dataset
+    export(run.net, path, run.skeleton, cfg.qt, cfg.observed, cfg.predicted, training, validation, cfg.float16,
+           name=name, fps=run.fps, observed_min=cfg.observed_min)
+
+
+def train_step(run, iteration):
+    """One Adam(W) step on a fresh batch; returns the loss."""
+    cfg = run.cfg
+    for group in run.optimizer.param_groups:
+        group["lr"] = learning_rate(cfg, iteration)
+    long_batch = cfg.predicted_long and iteration % cfg.long_every == cfg.long_every - 1
+    n_pred = cfg.predicted_long if long_batch else cfg.predicted
+    batch = torch.from_numpy(run.sampler.sample(cfg.batch_size)).to(run.device)
+    n_obs = observed_length(cfg, run.rng)  # drawn after the batch: the order of draws fixes the stream
+    pred = run.model(batch[:, cfg.observed - n_obs:cfg.observed], n_pred)
+    loss = run.loss_fn(pred, batch[:, cfg.observed:cfg.observed + n_pred])
+    run.optimizer.zero_grad(set_to_none=True)
+    loss.backward()
+    if cfg.clip_grad:
+        torch.nn.utils.clip_grad_norm_(run.net.parameters(), cfg.clip_grad)
+    run.optimizer.step()
+    return loss.item()
+
+
+def out_of_time(run, seconds):
+    """Whether the --max-minutes budget is spent; every rank must stop at the same iteration."""
+    cfg = run.cfg
+    spent = cfg.max_minutes is not None and seconds - run.elapsed_before >= 60 * cfg.max_minutes
+    if run.world > 1 and cfg.max_minutes is not None:
+        flag = torch.tensor([float(spent)], device=run.device)
+        torch.distributed.all_reduce(flag, op=torch.distributed.ReduceOp.MAX)
+        spent = bool(flag.item())
+    return spent
+
+
+def train_loop(run):
+    from tqdm import tqdm
+    cfg = run.cfg
+    t0 = time.time() - run.elapsed_before
+    bar = tqdm(range(run.start_iteration, cfg.iterations), initial=run.start_iteration, total=cfg.iterations,
+               disable=run.rank != 0, dynamic_ncols=True, mininterval=5.0, file=sys.stderr)
+    loss_avg = None
+    for it in bar:
+        loss_value = train_step(run, it)
+        loss_avg = loss_value if loss_avg is None else 0.98 * loss_avg + 0.02 * loss_value
+        bar.set_postfix(loss=f"{loss_avg:.4f}", lr=f"{learning_rate(cfg, it):.1e}", refresh=False)
+        done = it + 1
+        seconds = time.time() - t0
+        stop = out_of_time(run, seconds)
+        last = done == cfg.iterations or stop
+        if run.rank == 0 and (done % cfg.val_every == 0 or last):
+            validate_and_export(run, done, seconds, loss_avg)
+        if done % cfg.checkpoint_every == 0 or last:
+            save_checkpoint(run, done, seconds)
+        if stop:
+            print(f"stopping after {cfg.max_minutes} minutes at iteration {done}", file=sys.stderr)
+            break
+    bar.close()
+
+
+def start_run(cfg, argv):
+    """Data, network, optimizer and (with --resume) the checkpoint's state, in the order that
+    fixes the random streams: seeds, data, network initialisation, warm start, checkpoint."""
+    world, rank, device = setup_distributed(cfg)
     if cfg.threads:
         torch.set_num_threads(cfg.threads)
     torch.manual_seed(cfg.seed + rank)
     rng = np.random.default_rng(cfg.seed + rank)
-
     sequences, skel, fps, held_out = load_training_data(cfg)
     if cfg.mirror:
         sequences = augment.with_mirrored(sequences, skel)
-    cols = skel.pose_columns
-    mask = data.active_columns(sequences, cols)
+    mask = data.active_columns(sequences, skel.pose_columns)
     longest = max(cfg.predicted, cfg.predicted_long or 0)
-    sampler = data.WindowSampler(sequences, cfg.observed + longest, cols, rng, cfg.still_fraction, cfg.observed)
-    net = PVRED(len(cols), cfg.hidden_size, cfg.velocity, cfg.position, cfg.dropout, cfg.observed, mask,
-                cfg.velocity_input_scale, cfg.velocity_output_scale)
-    init_info = None
-    if cfg.init:
-        src = modelfile.load_model(cfg.init)
-        loaded = module_from_model(src, cfg.dropout)
-        if loaded.config() | {"dropout": cfg.dropout} != net.config() | {"dropout": cfg.dropout}:
-            raise PVREDError(f"{cfg.init}: its network {loaded.config()} differs from the requested {net.config()}")
-        net.load_paper_state_dict(loaded.state_dict())
-        net.active_mask.copy_(torch.as_tensor(mask, dtype=torch.float32))
-        init_info = {"file": os.path.basename(cfg.init), "iterations": src.meta["training"].get("iterations_total", 0),
-                     "seconds": src.meta["training"].get("seconds_total", 0.0)}
-    net.to(device)
-    model = net
-    if world > 1:
-        from torch.nn.parallel import DistributedDataParallel
-        model = DistributedDataParallel(net, device_ids=[device.index] if device.type == "cuda" else None)
+    sampler = data.WindowSampler(sequences, cfg.observed + longest, skel.pose_columns, rng, cfg.still_fraction,
+                                 cfg.observed)
+    net = build_network(cfg, skel.pose_columns, mask)
+    init_info = warm_start(cfg, net, mask) if cfg.init else None
+    model = wrap_for_devices(net, world, device)
     # AdamW with weight_decay 0 takes exactly Adam's steps, so the paper's default is unchanged.
     optimizer = torch.optim.AdamW(net.parameters(), lr=cfg.lr, weight_decay=cfg.weight_decay)
     loss_fn = get_loss(cfg.resolved_loss())
-
-    start_iter, elapsed_before, history = 0, 0.0, []
-    if cfg.resume and cfg.checkpoint and os.path.isfile(cfg.checkpoint):
-        ck = torch.load(cfg.checkpoint, map_location=device, weights_only=False)
-        net.load_state_dict(ck["model"])
-        optimizer.load_state_dict(ck["optimizer"])
-        start_iter, elapsed_before, history = ck["iteration"], ck["seconds"], ck["history"]
-        rng.bit_generator.state = ck["numpy_rng"]
-        torch.set_rng_state(ck["torch_rng"])
-        init_info = ck.get("init_info", init_info)
-        print(f"resumed from {cfg.checkpoint} at iteration {start_iter}", file=sys.stderr)
-    prior_iters = init_info["iterations"] if init_info else 0
-    prior_secs = init_info["seconds"] if init_info else 0.0
-
-    val_windows, convention = validation_windows(cfg, held_out) if rank == 0 else (None, None)
     command = "python -m model.train " + " ".join(sys.argv[1:] if argv is None else argv)
+    run = TrainingRun(cfg, world, rank, device, rng, sequences, skel, fps, held_out, sampler, net, model, optimizer,
+                      loss_fn, init_info, command=command)
+    if cfg.resume and cfg.checkpoint and os.path.isfile(cfg.checkpoint):
+        load_checkpoint(run)
+    if rank == 0:
+        run.val_windows, run.convention = validation_windows(cfg, held_out)
+    return run
 
-    def save_checkpoint(iteration, seconds):
-        if rank != 0 or not cfg.checkpoint:
-            return
-        tmp = cfg.checkpoint + ".tmp"
-        torch.save({"model": net.state_dict(), "optimizer": optimizer.state_dict(), "iteration": iteration,
-                    "seconds": seconds, "history": history, "numpy_rng": rng.bit_generator.state,
-                    "torch_rng": torch.get_rng_state(), "init_info": init_info, "config": config_mod.to_dict(cfg)}, tmp)
-        os.replace(tmp, cfg.checkpoint)
 
-    def validate_and_export(iteration, seconds, loss_value):
-        table = validate(net, val_windows, convention, cols, device)
-        entry = {"iteration": iteration, "seconds": round(seconds, 1), "loss": loss_value, "validation": table}
-        history.append(entry)
-        print(f"\niteration {iteration}, {seconds / 60:.1f} min, loss {loss_value:.4f}, validation"
-              f" ({validation_set(cfg, held_out)}, {convention} Euler):\n"
-              + format_table(table), file=sys.stderr, flush=True)
-        if cfg.log:
-            with open(cfg.log, "a") as f:
-                f.write(json.dumps(entry) + "\n")
-        training = {"command": command, "config": config_mod.to_dict(cfg), "device": str(device), "world_size": world,
-                    "iterations": iteration, "seconds": round(seconds, 1),
-                    "iterations_total": prior_iters + iteration, "seconds_total": round(prior_secs + seconds, 1),
-                    "init": init_info, "data": describe_data(cfg, sequences),
-                    "curve": [{k: e[k] for k in ("iteration", "seconds")} | {"average": e["validation"]["average"]} for e in history]}
-        validation = {"set": validation_set(cfg, held_out), "euler": convention, "ms": list(protocol.REPORT_MS),
-                      "windows": 80 if cfg.dataset == "cmu" else cfg.val_windows, "errors": table}
-        name = skel.name if cfg.dataset == "bvh" else cfg.dataset
-        export(net, cfg.out, skel, cfg.qt, cfg.observed, cfg.predicted, training, validation, cfg.float16, name=name, fps=fps,
-               observed_min=cfg.observed_min)
-        if cfg.keep_exports:
-            stem = cfg.out[:-4] if cfg.out.endswith(".npz") else cfg.out
-            export(net, f"{stem}_it{iteration}.npz", skel, cfg.qt, cfg.observed, cfg.predicted, training, validation,
-                   cfg.float16, name=name, fps=fps, observed_min=cfg.observed_min)
-
-    from tqdm import tqdm
-    t0 = time.time() - elapsed_before
-    bar = tqdm(range(start_iter, cfg.iterations), initial=start_iter, total=cfg.iterations, disable=rank != 0,
-               dynamic_ncols=True, mininterval=5.0, file=sys.stderr)
-    loss_avg, it = None, start_iter
-    for it in bar:
-        for g in optimizer.param_groups:
-            g["lr"] = learning_rate(cfg, it)
-        n_pred = cfg.predicted_long if cfg.predicted_long and it % cfg.long_every == cfg.long_every - 1 else cfg.predicted
-        batch = torch.from_numpy(sampler.sample(cfg.batch_size)).to(device)
-        n_obs = observed_length(cfg, rng)
-        pred = model(batch[:, cfg.observed - n_obs:cfg.observed], n_pred)
-        loss = loss_fn(pred, batch[:, cfg.observed:cfg.observed + n_pred])
-        optimizer.zero_grad(set_to_none=True)
-        loss.backward()
-        if cfg.clip_grad:
-            torch.nn.utils.clip_grad_norm_(net.parameters(), cfg.clip_grad)
-        optimizer.step()
-        lv = loss.item()
-        loss_avg = lv if loss_avg is None else 0.98 * loss_avg + 0.02 * lv
-        bar.set_postfix(loss=f"{loss_avg:.4f}", lr=f"{learning_rate(cfg, it):.1e}", refresh=False)
-        done = it + 1
-        seconds = time.time() - t0
-        out_of_time = cfg.max_minutes is not None and seconds - elapsed_before >= 60 * cfg.max_minutes
-        if world > 1 and cfg.max_minutes is not None:  # every rank must stop at the same iteration
-            flag = torch.tensor([float(out_of_time)], device=device)
-            torch.distributed.all_reduce(flag, op=torch.distributed.ReduceOp.MAX)
-            out_of_time = bool(flag.item())
-        if rank == 0 and (done % cfg.val_every == 0 or done == cfg.iterations or out_of_time):
-            validate_and_export(done, seconds, loss_avg)
-        if done % cfg.checkpoint_every == 0 or done == cfg.iterations or out_of_time:
-            save_checkpoint(done, seconds)
-        if out_of_time:
-            print(f"stopping after {cfg.max_minutes} minutes at iteration {done}", file=sys.stderr)
-            break
-    bar.close()
-    if world > 1:
+def main(argv=None):
+    cfg = config_mod.from_args(argv)
+    check_arguments(cfg)
+    run = start_run(cfg, argv)
+    train_loop(run)
+    if run.world > 1:
         torch.distributed.barrier()  # rank 0 may still be validating; tearing down early aborts gloo
         torch.distributed.destroy_process_group()
     return 0

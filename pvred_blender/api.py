@@ -22,6 +22,10 @@ from .core.modelfile import ModelFile, load_model
 
 MODELS_DIR = os.path.join(os.path.dirname(os.path.abspath(__file__)), "models")
 BUNDLED = ("h36m", "cmu")
+# The shortest observed window, in model frames (0.4 s at 25 fps), for model files that do not
+# say (observed_min): the bundled models beat holding the pose from 12 observed frames on
+# (BENCHMARKS.md, "Short clips").
+MIN_OBSERVED = 10
 _cache = {}
 
 
@@ -183,7 +187,8 @@ def extend_motion(obj, frames, model="h36m", observed=None, start="end", key_eve
     """Predict `frames` scene frames after the action's last key (start="end") or after the current
     frame (start="current", replacing later keys of the bones it keys) and key them as quaternions.
 
-    observed: model frames of context (default: the model's training length, 50 = 2 s).
+    observed: at most this many model frames of context (default: the model's training length,
+    50 = 2 s); a shorter action is observed whole, down to MIN_OBSERVED model frames (0.4 s).
     key_every: key every Nth scene frame. progress: optional callable(fraction).
     mapping: which bone follows which model joint: None (the armature's stored bone list, else the
     preset that matches its bone names), a preset name ("dataset", "cmu_bvh", "mixamo") or a
@@ -241,19 +246,24 @@ def _check_arguments(frames, key_every, start, unmapped):
 
 
 def _observation_end(obj, mf, observed, start, step):
-    """(the scene frame of the last observed frame, the number of observed model frames), checked
-    against the action's keyed range."""
-    n_observed = int(observed or mf.meta["observed_length"])
-    if n_observed < 2:
-        raise PVREDError(f"observed frames must be at least 2, got {n_observed}")
+    """(the scene frame of the last observed frame, the number of observed model frames).
+
+    observed (None: the model's training length) is the most the call observes; an action that
+    holds less is observed whole, down to the model's shortest length (its file's observed_min,
+    else MIN_OBSERVED), below which the call is refused."""
+    longest = int(mf.meta["observed_length"] if observed is None else observed)
+    if longest < 2:
+        raise PVREDError(f"observed frames must be at least 2, got {longest}")
+    shortest = min(longest, int(mf.meta.get("observed_min", MIN_OBSERVED)))
     first_key, last_key = obj.animation_data.action.curve_frame_range
     end = float(last_key) if start == "end" else float(bpy.context.scene.frame_current)
-    needed = step * (n_observed - 1)
-    if end - needed < first_key - 1e-6:
-        raise PVREDError(f"{obj.name}: the model needs {n_observed} observed frames at {mf.meta['fps']} fps "
-                         f"({needed + 1:.0f} scene frames up to frame {end:g}), "
+    available = int(math.floor((end - first_key) / step + 1e-6)) + 1
+    if available < shortest:
+        fps = mf.meta["fps"]
+        raise PVREDError(f"{obj.name}: the model needs at least {shortest} observed frames at {fps:g} fps "
+                         f"({shortest / fps:.1f} s, {step * (shortest - 1) + 1:.0f} scene frames up to frame {end:g}), "
                          f"the action starts at frame {first_key:g}")
-    return end, n_observed
+    return end, min(longest, available)
 
 
 def _animated_free_bones(obj, target, reader):
@@ -284,7 +294,9 @@ def _summary(mf, target, plan, frames, n_observed, converted, free_bones, unmapp
     seconds = frames / scene_fps(bpy.context.scene)
     n_bones = len(target.mapped)
     missing = [skel.joint_names[j] for j, b in enumerate(target.joint_bones) if b is None]
-    report = f"Extended {n_bones} bones by {frames} frames ({seconds:.1f} s) with PVRED {mf.name} ({target.source})"
+    observed_seconds = n_observed / mf.meta["fps"]
+    report = (f"Extended {n_bones} bones by {frames} frames ({seconds:.1f} s) with PVRED {mf.name} ({target.source}) "
+              f"from {observed_seconds:.1f} s observed")
     if missing:
         report += f"; {len(missing)} model joints have no bone"
     if free_bones:
@@ -294,7 +306,8 @@ def _summary(mf, target, plan, frames, n_observed, converted, free_bones, unmapp
     return {
         "bones": n_bones, "frames": frames, "seconds": seconds, "model": mf.name,
         "first_frame": float(plan.key_times[0]), "last_frame": float(plan.key_times[-1]),
-        "keyed_frames": len(plan.key_times), "observed": n_observed, "unmapped_joints": missing,
+        "keyed_frames": len(plan.key_times), "observed": n_observed, "observed_seconds": observed_seconds,
+        "unmapped_joints": missing,
         "converted_to_quaternion": converted,
         "mapping": {skel.joint_names[j]: names[b] for j, b in enumerate(target.joint_bones) if b is not None},
         "mapping_source": target.source, "unmapped_bones": [pb.name for pb in free_bones],

@@ -2,12 +2,18 @@
 
 The zip holds one top folder pvred_blender/ (__init__.py with bl_info, blender_manifest.toml,
 the numpy core, the bundled models and samples): Blender 4.2+ installs it as an extension,
-3.4+ as a legacy add-on (blender-api.md section 3). Written atomically.
+3.4+ as a legacy add-on, which needs that top folder (a zip with __init__.py at its root unpacks
+as a loose addons/__init__.py). Written atomically.
 """
 import argparse
 import os
 import re
+import sys
 import zipfile
+
+sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))  # the repository root
+
+from pvred_blender.core.atomic import atomic_path
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 PACKAGE = os.path.join(ROOT, "pvred_blender")
@@ -23,8 +29,7 @@ def version():
 def build(out_dir):
     os.makedirs(out_dir, exist_ok=True)
     path = os.path.join(out_dir, f"pvred_blender-{version()}.zip")
-    tmp = path + ".tmp"
-    with zipfile.ZipFile(tmp, "w", zipfile.ZIP_DEFLATED) as z:
+    with atomic_path(path) as temporary, zipfile.ZipFile(temporary, "w", zipfile.ZIP_DEFLATED) as z:
         z.write(os.path.join(ROOT, "blender_manifest.toml"), "pvred_blender/blender_manifest.toml")
         for folder, dirs, files in os.walk(PACKAGE):
             dirs[:] = sorted(d for d in dirs if d not in SKIP_DIRS and not d.startswith("."))
@@ -33,7 +38,6 @@ def build(out_dir):
                     continue
                 full = os.path.join(folder, name)
                 z.write(full, os.path.join("pvred_blender", os.path.relpath(full, PACKAGE)))
-    os.replace(tmp, path)
     return path
 
 

@@ -7,8 +7,8 @@ import sys
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 sys.path.insert(0, ROOT)
 
-from model import bvh  # noqa: E402
-from pvred_blender.core import clips, mapping, skeletons  # noqa: E402
+from model import bvh
+from pvred_blender.core import clips, mapping, skeletons
 
 SAMPLES = os.path.join(ROOT, "pvred_blender", "samples")
 

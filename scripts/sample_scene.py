@@ -14,12 +14,12 @@ import sys
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 sys.path.insert(0, ROOT)
 
-import bpy  # noqa: E402
-import numpy as np  # noqa: E402
+import bpy
+import numpy as np
 
-import pvred_blender  # noqa: E402
-from pvred_blender import api  # noqa: E402
-from pvred_blender.core import clips  # noqa: E402
+import pvred_blender
+from pvred_blender import api
+from pvred_blender.core import clips
 
 SAMPLE = os.path.join(ROOT, "pvred_blender", "samples", "cmu_walking_5.txt.gz")
 OBSERVED_FRAMES = 90  # keyed context (3.6 s); the model looks at the last 50 of them

@@ -17,8 +17,8 @@ import numpy as np
 
 sys.path.insert(0, os.path.join(os.path.dirname(os.path.abspath(__file__)), ".."))
 
-from model import protocol  # noqa: E402
-from pvred_blender.core.engine import Engine  # noqa: E402
+from model import protocol
+from pvred_blender.core.engine import Engine
 
 
 def main(argv=None):

@@ -16,8 +16,8 @@ import numpy as np
 
 sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 
-from model import protocol  # noqa: E402
-from pvred_blender.core.engine import Engine  # noqa: E402
+from model import protocol
+from pvred_blender.core.engine import Engine
 
 
 def fmt(curve):

@@ -1,9 +1,9 @@
 """Small builders shared by the tests."""
 import torch
 
-from pvred_blender.core import skeletons
 from model.export import export
 from model.network import PVRED
+from pvred_blender.core import skeletons
 
 
 def random_model_file(path, skeleton=skeletons.CMU, hidden=64, seed=0, velocity=True, position=True,

@@ -7,11 +7,10 @@ import os
 import subprocess
 
 import pytest
-
-from pvred_blender.core import clips, skeletons
-
 from conftest import ROOT, SHARED_DATA
 from helpers import random_model_file
+
+from pvred_blender.core import clips, skeletons
 
 SUITE = os.path.join(ROOT, "tests", "blender", "suite.py")
 BUILDS = {
@@ -19,7 +18,8 @@ BUILDS = {
     "bpy-4.5": [os.path.join(ROOT, ".venv-bpy45", "bin", "python"), SUITE],
     "bpy-5.0": [os.path.join(ROOT, ".venv-bpy50", "bin", "python"), SUITE],
 }
-CHECKS = [n.name for n in ast.parse(open(SUITE).read()).body if isinstance(n, ast.FunctionDef) and n.name.startswith("check_")]
+CHECKS = [n.name for n in ast.parse(open(SUITE).read()).body
+          if isinstance(n, ast.FunctionDef) and n.name.startswith("check_")]
 
 
 def blender_env(tmp):
@@ -33,7 +33,8 @@ def blender_env(tmp):
 def blender_inputs(tmp_path_factory):
     d = tmp_path_factory.mktemp("blender_inputs")
     # like a trained model, the CMU one keeps always-zero joints (hip joints, clavicles, ends) at zero
-    sample = clips.read_clip(os.path.join(ROOT, "pvred_blender", "samples", "cmu_walking_5.txt.gz"), skeletons.CMU.n_columns)
+    sample_path = os.path.join(ROOT, "pvred_blender", "samples", "cmu_walking_5.txt.gz")
+    sample = clips.read_clip(sample_path, skeletons.CMU.n_columns)
     random_model_file(d / "cmu.npz", skeletons.CMU, hidden=64, out_scale=0.1, seed=1, mask=sample[:, 3:].std(0) >= 1e-4)
     random_model_file(d / "h36m.npz", skeletons.H36M, hidden=64, out_scale=0.1, seed=2)
     clip = os.path.join(SHARED_DATA, "h3.6m", "dataset", "S11", "walking_1.txt.gz")
@@ -110,7 +111,8 @@ def test_zip_passes_the_extension_validator(built_zip):
     scripts = os.path.join(ROOT, ".venv-bpy50", "lib", "python3.11", "site-packages", "bpy", "5.0", "scripts")
     r = subprocess.run([os.path.join(ROOT, ".venv-bpy50", "bin", "python"),
                         os.path.join(scripts, "addons_core", "bl_pkg", "cli", "blender_ext.py"), "validate",
-                        "--valid-tags", os.path.join(scripts, "modules", "_bpy_internal", "extensions", "tags.py"), built_zip],
+                        "--valid-tags", os.path.join(scripts, "modules", "_bpy_internal", "extensions", "tags.py"),
+                        built_zip],
                        capture_output=True, text=True, timeout=120)
     assert r.returncode == 0 and "Success" in r.stdout, r.stdout + r.stderr
     import zipfile
@@ -123,8 +125,8 @@ def test_zip_passes_the_extension_validator(built_zip):
 def test_install_zip_and_run(build, built_zip, blender_inputs, tmp_path):
     cmd = [c if c != SUITE else INSTALL for c in BUILDS[build]]
     out = tmp_path / "install.json"
-    r = subprocess.run(cmd + [built_zip, blender_inputs["PVRED_TEST_CMU_MODEL"], str(out)], env=blender_env(str(tmp_path)),
-                       capture_output=True, text=True, timeout=300, cwd=str(tmp_path))
+    r = subprocess.run(cmd + [built_zip, blender_inputs["PVRED_TEST_CMU_MODEL"], str(out)],
+                       env=blender_env(str(tmp_path)), capture_output=True, text=True, timeout=300, cwd=str(tmp_path))
     assert out.is_file(), r.stdout[-2000:] + r.stderr[-2000:]
     res = json.loads(out.read_text())
     assert res["ok"], res.get("error")
@@ -170,7 +172,8 @@ def test_main_job_scene_and_batch_mode(build, tmp_path):
     expr = ("import bpy, pvred_blender.api as p; s = p.extend_motion(bpy.data.objects['Armature'], 10, model='cmu'); "
             "print('SUMMARY', s['report']); bpy.ops.wm.save_mainfile()")
     r = subprocess.run(_python_expr_cmd(build, str(blend), expr), env=env, capture_output=True, text=True, timeout=300)
-    assert "SUMMARY Extended 38 bones by 10 frames (0.4 s) with PVRED cmu" in r.stdout, r.stdout[-2000:] + r.stderr[-2000:]
+    assert "SUMMARY Extended 38 bones by 10 frames (0.4 s) with PVRED cmu" in r.stdout, (
+        r.stdout[-2000:] + r.stderr[-2000:])
     check = ("import bpy; ad = bpy.data.objects['Armature'].animation_data; import pvred_blender.compat as c; "
              "fc = c.find_fcurve(bpy.data.objects['Armature'], 'pose.bones[\"root\"].location', 0); "
              "print('LAST', fc.keyframe_points[-1].co[0])")
@@ -183,8 +186,10 @@ def test_undo_restores_the_scene_in_one_step(blender_inputs, tmp_path):
     """Blender 3.4 with a window (Xvfb): the only build here that has an undo stack."""
     out = tmp_path / "undo.json"
     cmd = ["xvfb-run", "-a", "blender", "--factory-startup", "--python",
-           os.path.join(ROOT, "tests", "blender", "undo_check.py"), "--", blender_inputs["PVRED_TEST_CMU_MODEL"], str(out)]
-    r = subprocess.run(cmd, env=blender_env(str(tmp_path)), capture_output=True, text=True, timeout=300, cwd=str(tmp_path))
+           os.path.join(ROOT, "tests", "blender", "undo_check.py"), "--",
+           blender_inputs["PVRED_TEST_CMU_MODEL"], str(out)]
+    r = subprocess.run(cmd, env=blender_env(str(tmp_path)), capture_output=True, text=True, timeout=300,
+                       cwd=str(tmp_path))
     assert out.is_file(), r.stdout[-2000:] + r.stderr[-2000:]
     res = json.loads(out.read_text())
     assert res == {"finished": True, "changed": True, "restored": True}, res

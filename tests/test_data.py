@@ -3,9 +3,9 @@ import gzip
 import numpy as np
 import pytest
 
+from model import data
 from pvred_blender.core import clips, skeletons
 from pvred_blender.core.errors import PVREDError
-from model import data
 
 
 def write(path, rows):

@@ -4,14 +4,13 @@ import os
 import numpy as np
 import pytest
 import torch
+from helpers import random_model_file
 
+from model import data
+from model.export import module_from_model
 from pvred_blender.core import modelfile, skeletons
 from pvred_blender.core.engine import Engine
 from pvred_blender.core.errors import PVREDError
-from model import data
-from model.export import module_from_model
-
-from helpers import random_model_file
 
 
 def torch_predict(net, obs, n, dtype=torch.float32):
@@ -36,7 +35,8 @@ def test_engine_equals_torch_on_real_cmu_windows(tmp_path, cmu_clip, switches):
         np.testing.assert_allclose(eng.predict(obs, n), torch_predict(net, obs, n), atol=1e-5, rtol=0)
         np.testing.assert_allclose(eng64.predict(obs, n), torch_predict(net, obs, n, torch.float64), atol=1e-10, rtol=0)
     for m in (2, 20, 50, 70):  # any number of observed frames
-        np.testing.assert_allclose(eng.predict(clip[:m], 10), torch_predict(net, clip[None, :m], 10)[0], atol=1e-5, rtol=0)
+        np.testing.assert_allclose(eng.predict(clip[:m], 10), torch_predict(net, clip[None, :m], 10)[0],
+                                   atol=1e-5, rtol=0)
 
 
 def test_velocity_scales_are_folded_into_the_exported_weights(tmp_path, cmu_clip):
@@ -103,12 +103,14 @@ def test_mirror_average_is_the_torch_model_on_the_clip_and_its_mirror_image(tmp_
     assert from_file.mirror_average
     got = from_file.predict_clip(clips_, n)
     np.testing.assert_allclose(got, want, atol=1e-5, rtol=0)
-    np.testing.assert_allclose(Engine(str(tmp_path / "h.npz"), mirror_average=True).predict_clip(clips_[0], n), want[0], atol=1e-5, rtol=0)
+    averaged = Engine(str(tmp_path / "h.npz"), mirror_average=True)
+    np.testing.assert_allclose(averaged.predict_clip(clips_[0], n), want[0], atol=1e-5, rtol=0)
     np.testing.assert_allclose(from_file.predict_clip(mirrored, n), mirror.mirror_frames(skel, got), atol=1e-5, rtol=0)
     plain = Engine(str(tmp_path / "h.npz")).predict_clip(clips_, n)
     np.testing.assert_allclose(plain, torch_clip(clips_), atol=1e-5, rtol=0)
     assert np.abs(plain - got).max() > 1e-3  # the averaging changes the prediction
-    np.testing.assert_allclose(Engine(tmp_path / "avg.npz", mirror_average=False).predict_clip(clips_, n), plain, atol=0)
+    not_averaged = Engine(tmp_path / "avg.npz", mirror_average=False)
+    np.testing.assert_allclose(not_averaged.predict_clip(clips_, n), plain, atol=0)
 
 
 def test_mirror_average_refuses_a_skeleton_that_does_not_mirror(tmp_path):
@@ -146,11 +148,13 @@ def test_float16_model_stays_close(tmp_path, cmu_clip):
 
 
 def test_export_cli_measures_float16_and_a_bad_clip_writes_nothing(tmp_path, capsys):
-    from model.export import main as export_main
     from conftest import SAMPLE_CLIP
+
+    from model.export import main as export_main
     random_model_file(tmp_path / "a.npz", hidden=64, seed=1)
     with pytest.raises(PVREDError, match="no such file"):
-        export_main([str(tmp_path / "a.npz"), str(tmp_path / "b.npz"), "--float16", "--clip", str(tmp_path / "missing.txt")])
+        export_main([str(tmp_path / "a.npz"), str(tmp_path / "b.npz"), "--float16",
+                     "--clip", str(tmp_path / "missing.txt")])
     assert not (tmp_path / "b.npz").exists()
     assert export_main([str(tmp_path / "a.npz"), str(tmp_path / "b.npz"), "--float16", "--clip", SAMPLE_CLIP]) == 0
     assert "max |float16 - float32|" in capsys.readouterr().out
@@ -180,12 +184,14 @@ def _rewrite(src, dst, change):
 
 @pytest.mark.parametrize("what,change,message", [
     ("missing key", lambda m, a: m.pop("skeleton"), "missing skeleton"),
-    ("wrong shape", lambda m, a: a.__setitem__("velocity_out.bias", np.zeros(5, np.float32)), "velocity_out.bias has shape"),
+    ("wrong shape", lambda m, a: a.__setitem__("velocity_out.bias", np.zeros(5, np.float32)),
+     "velocity_out.bias has shape"),
     ("unknown version", lambda m, a: m.__setitem__("format_version", 99), "unknown model format version 99"),
     ("NaN weights", lambda m, a: a["cell.candidate_weights.weight"].__setitem__((0, 0), np.nan), "NaN"),
     ("other format", lambda m, a: m.__setitem__("format", "something.else"), "not a pvred_blender model file"),
     ("missing weight", lambda m, a: a.pop("cell.gate_weights.weight"), "missing weight cell.gate_weights.weight"),
-    ("bad dtype", lambda m, a: a.__setitem__("velocity_out.bias", a["velocity_out.bias"].astype(np.float64)), "dtype float64"),
+    ("bad dtype", lambda m, a: a.__setitem__("velocity_out.bias", a["velocity_out.bias"].astype(np.float64)),
+     "dtype float64"),
 ])
 def test_model_file_errors(tmp_path, what, change, message):
     good = tmp_path / "good.npz"

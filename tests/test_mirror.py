@@ -3,10 +3,10 @@ import os
 import numpy as np
 import pytest
 
-from pvred_blender.core import clips, mirror, rootmotion, skeletons
-from pvred_blender.core.errors import PVREDError
 from model import augment
 from model.data import Sequence
+from pvred_blender.core import clips, mirror, rootmotion, skeletons
+from pvred_blender.core.errors import PVREDError
 
 M = np.diag(mirror.LATERAL)
 

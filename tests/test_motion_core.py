@@ -5,7 +5,6 @@ import numpy as np
 from pvred_blender.core import bonespace, rootmotion, rotations, skeletons, timing
 
 
-
 def test_bonespace_round_trip_and_axes(rng):
     e = rng.normal(size=(6, 5, 3)) * 0.9
     q = bonespace.dataset_to_armature_local(e)
@@ -15,7 +14,8 @@ def test_bonespace_round_trip_and_axes(rng):
     C = skeletons.DATASET_TO_BLENDER
     np.testing.assert_allclose(rotations.quat_to_rotmat(q), C @ rotations.expmap_to_rotmat(-e) @ C.T, atol=1e-12)
     v = rng.normal(size=(4, 3))
-    np.testing.assert_allclose(bonespace.blender_to_dataset_vector(bonespace.dataset_to_blender_vector(v, 0.001), 0.001), v)
+    v_blender = bonespace.dataset_to_blender_vector(v, 0.001)
+    np.testing.assert_allclose(bonespace.blender_to_dataset_vector(v_blender, 0.001), v)
 
 
 def test_root_conventions_round_trip(rng, cmu_clip):

@@ -2,10 +2,10 @@ import numpy as np
 import pytest
 import torch
 
-from pvred_blender.core.engine import position_embedding
 from model import losses
 from model.network import PVRED
 from model.rotations_torch import expmap_to_quat
+from pvred_blender.core.engine import position_embedding
 
 
 def test_position_embedding_is_eq7():

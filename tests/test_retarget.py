@@ -22,7 +22,8 @@ def _posed_heads(rig, basis):
     D = np.empty((T, N, 4))
     H = np.empty((T, N, 3))
     for b in range(N):
-        local = rotations.quat_multiply(rig.rest_quats[b], rotations.quat_multiply(basis[:, b], rotations.quat_conjugate(rig.rest_quats[b])))
+        rest_inv = rotations.quat_conjugate(rig.rest_quats[b])
+        local = rotations.quat_multiply(rig.rest_quats[b], rotations.quat_multiply(basis[:, b], rest_inv))
         p = rig.parents[b]
         if p < 0:
             D[:, b], H[:, b] = local, rig.heads[b]
@@ -42,7 +43,8 @@ def test_model_rest_rig_is_the_plain_bone_space_conversion(rng):
     """A rig with the model's own rest pose (any bone frames): A = identity, q_b = B^-1 L B."""
     skel = skeletons.CMU
     P = retarget.model_rest_positions(skel)
-    rig = retarget.RigRest(skel.joint_names, skel.parents, rotations.expmap_to_quat(rng.normal(size=(skel.n_joints, 3))), P)
+    bone_frames = rotations.expmap_to_quat(rng.normal(size=(skel.n_joints, 3)))
+    rig = retarget.RigRest(skel.joint_names, skel.parents, bone_frames, P)
     t = retarget.Retarget(skel, rig, list(range(skel.n_joints)))
     np.testing.assert_allclose(np.abs(t.alignment[:, 0]), 1.0, atol=1e-9)
     assert abs(t.scale - 1.0) < 1e-9
@@ -96,7 +98,8 @@ def test_unmapped_bone_between_keeps_its_rotation_and_children_follow(rng):
     other[:, spine1] = rotations.expmap_to_quat(rng.normal(size=(5, 3)) * 0.3)
     q = t.from_model(e, other)
     np.testing.assert_allclose(q[:, spine1], other[:, spine1])
-    d_model, d_rig = rigs.segment_directions(skeletons.H36M, t, rigs.model_positions_blender(skeletons.H36M, e), _posed_heads(rig, q))
+    model_pos = rigs.model_positions_blender(skeletons.H36M, e)
+    d_model, d_rig = rigs.segment_directions(skeletons.H36M, t, model_pos, _posed_heads(rig, q))
     # segments not crossing the bent SpineTwist still agree; the one across it (Spine -> Spine2) may not
     assert np.median(rigs.angles_deg(d_model, d_rig)) < 1e-4
 
@@ -111,7 +114,8 @@ def test_presets_are_detected_from_bone_names():
     bvh_names = ["Hips", "LHipJoint", "LeftUpLeg", "LeftLeg", "LeftFoot", "LeftToeBase", "RHipJoint", "RightUpLeg",
                  "LowerBack", "Spine", "Spine1", "Neck", "Neck1", "Head", "LeftShoulder", "LeftArm", "LThumb"]
     preset, found = mapping.detect(skeletons.CMU, bvh_names)
-    assert preset == "cmu_bvh" and found["lfemur"] == "LeftUpLeg" and found["thorax"] == "Spine1" and found["lthumb"] == "LThumb"
+    assert preset == "cmu_bvh"
+    assert found["lfemur"] == "LeftUpLeg" and found["thorax"] == "Spine1" and found["lthumb"] == "LThumb"
     with pytest.raises(PVREDError, match="finds the root"):
         mapping.detect(skeletons.CMU, ["Bone", "Bone.001"])
 
@@ -153,7 +157,8 @@ def test_real_human36m_clip_on_the_mixamo_like_rig(rng, shared_data):
     thumbs and hand ends, which lie below the mapped hands) keeps every mapped segment's direction."""
     import os
     skel = skeletons.H36M
-    clip = clips.read_clip(os.path.join(shared_data, "h3.6m", "dataset", "S11", "walking_1.txt.gz"), skel.n_columns)[::2][:100]
+    clip_path = os.path.join(shared_data, "h3.6m", "dataset", "S11", "walking_1.txt.gz")
+    clip = clips.read_clip(clip_path, skel.n_columns)[::2][:100]
     e = clip[:, 3:].reshape(len(clip), -1, 3)
     spec, m = rigs.mixamo_like_rig(skel)
     rig = _rig_rest(spec, rng)

@@ -2,8 +2,8 @@ import numpy as np
 import pytest
 import torch
 
-from pvred_blender.core import rotations as R
 from model import rotations_torch as RT
+from pvred_blender.core import rotations as R
 
 
 def random_expmaps(rng, n):
@@ -40,7 +40,8 @@ def test_round_trips(rng):
 
 def test_quaternion_product_matches_matrices(rng):
     a, b = R.expmap_to_quat(random_expmaps(rng, 50)), R.expmap_to_quat(random_expmaps(rng, 50))
-    np.testing.assert_allclose(R.quat_to_rotmat(R.quat_multiply(a, b)), R.quat_to_rotmat(a) @ R.quat_to_rotmat(b), atol=1e-12)
+    np.testing.assert_allclose(R.quat_to_rotmat(R.quat_multiply(a, b)), R.quat_to_rotmat(a) @ R.quat_to_rotmat(b),
+                               atol=1e-12)
     np.testing.assert_allclose(R.quat_multiply(a, R.quat_conjugate(a)), np.tile([1, 0, 0, 0], (50, 1)), atol=1e-12)
 
 

@@ -6,11 +6,10 @@ import sys
 
 import numpy as np
 import pytest
-
-from pvred_blender.core import modelfile
-from model import train
-
 from conftest import ROOT, SAMPLE_CLIP
+
+from model import train
+from pvred_blender.core import modelfile
 
 
 @pytest.fixture(scope="module")
@@ -37,8 +36,9 @@ def test_train_exports_a_model_with_metadata(tiny_cmu, tmp_path):
     t = mf.meta["training"]
     assert t["iterations"] == 4 and t["config"]["hidden_size"] == 24 and "python -m model.train" in t["command"]
     assert mf.meta["validation"]["errors"]["walking"] and len(mf.meta["validation"]["errors"]["walking"]) == 6
-    assert [json.loads(l)["iteration"] for l in log.read_text().splitlines()] == [2, 4]
-    assert mf.meta["skeleton"]["name"] == "cmu" and mf.meta["switches"] == {"velocity": True, "position": True, "qt": True}
+    assert [json.loads(line)["iteration"] for line in log.read_text().splitlines()] == [2, 4]
+    assert mf.meta["skeleton"]["name"] == "cmu"
+    assert mf.meta["switches"] == {"velocity": True, "position": True, "qt": True}
 
 
 def test_keep_exports_keeps_each_validation_export(tiny_cmu, tmp_path):
@@ -57,8 +57,9 @@ def test_a_folder_of_bvh_files_trains_a_model_carrying_their_skeleton(tmp_path):
     bvh.write_bvh(tmp_path / "takes" / "a.bvh", S, clip[:220], 50, names, "YXZ")
     bvh.write_bvh(tmp_path / "takes" / "b.bvh", S, clip[110:], 50, names, "YXZ")
     out = tmp_path / "mine.npz"
-    assert train.main(["--bvh-dir", str(tmp_path / "takes"), "--out", str(out), "--hidden-size", "16", "--batch-size", "8",
-                       "--iterations", "3", "--val-every", "3", "--val-windows", "2", "--threads", "1"]) == 0
+    assert train.main(["--bvh-dir", str(tmp_path / "takes"), "--out", str(out), "--hidden-size", "16",
+                       "--batch-size", "8", "--iterations", "3", "--val-every", "3", "--val-windows", "2",
+                       "--threads", "1"]) == 0
     mf = modelfile.load_model(str(out))
     assert mf.meta["fps"] == 25.0 and mf.skeleton.name == "takes" and mf.skeleton.n_joints == 31
     assert mf.skeleton.joint_names[0] == "b_root" and mf.meta["validation"]["set"] == "BVH file b.bvh"
@@ -81,7 +82,8 @@ def test_deterministic_with_seed(tiny_cmu, tmp_path):
 
 
 def test_resume_continues_where_it_stopped(tiny_cmu, tmp_path):
-    full = run_train(tiny_cmu, tmp_path / "full.npz", "--seed", "5", "--checkpoint", str(tmp_path / "full.ckpt"), "--checkpoint-every", "2")
+    full = run_train(tiny_cmu, tmp_path / "full.npz", "--seed", "5", "--checkpoint", str(tmp_path / "full.ckpt"),
+                     "--checkpoint-every", "2")
     ck = tmp_path / "half.ckpt"
     args = ["--seed", "5", "--checkpoint", str(ck), "--checkpoint-every", "2"]
     run_train(tiny_cmu, tmp_path / "half.npz", *args, "--max-minutes", "0")  # stops after its first iteration
@@ -93,7 +95,8 @@ def test_resume_continues_where_it_stopped(tiny_cmu, tmp_path):
 
 def test_init_warm_starts_from_an_exported_model(tiny_cmu, tmp_path):
     first = run_train(tiny_cmu, tmp_path / "first.npz", "--seed", "1")
-    second = run_train(tiny_cmu, tmp_path / "second.npz", "--seed", "1", "--init", str(tmp_path / "first.npz"), "--lr", "0")
+    second = run_train(tiny_cmu, tmp_path / "second.npz", "--seed", "1", "--init", str(tmp_path / "first.npz"),
+                       "--lr", "0")
     for k in first.weights:
         np.testing.assert_array_equal(first.weights[k], second.weights[k])  # lr 0: unchanged weights
     assert second.meta["training"]["iterations_total"] == 8
@@ -104,8 +107,8 @@ def test_init_warm_starts_from_an_exported_model(tiny_cmu, tmp_path):
 def test_init_with_velocity_scales_keeps_the_function(tiny_cmu, tmp_path):
     """--init into a scaled module unfolds the file's weights: at lr 0 the export is unchanged."""
     first = run_train(tiny_cmu, tmp_path / "first.npz", "--seed", "1")
-    second = run_train(tiny_cmu, tmp_path / "second.npz", "--seed", "1", "--init", str(tmp_path / "first.npz"), "--lr", "0",
-                       "--velocity-input-scale", "25", "--velocity-output-scale", "0.04")
+    second = run_train(tiny_cmu, tmp_path / "second.npz", "--seed", "1", "--init", str(tmp_path / "first.npz"),
+                       "--lr", "0", "--velocity-input-scale", "25", "--velocity-output-scale", "0.04")
     for k in first.weights:
         np.testing.assert_allclose(second.weights[k], first.weights[k], rtol=1e-6, atol=1e-7)
     assert second.meta["training"]["config"]["velocity_input_scale"] == 25
@@ -163,7 +166,7 @@ def test_adamw_without_decay_takes_adams_steps():
     p_adam = torch.nn.Parameter(torch.randn(5, 3))
     p_adamw = torch.nn.Parameter(p_adam.detach().clone())
     adam, adamw = torch.optim.Adam([p_adam], lr=1e-2), torch.optim.AdamW([p_adamw], lr=1e-2, weight_decay=0.0)
-    for step in range(5):
+    for _step in range(5):
         g = torch.randn(5, 3)
         for p, opt in ((p_adam, adam), (p_adamw, adamw)):
             opt.zero_grad()

@@ -9,6 +9,7 @@ import zlib
 
 import numpy as np
 
+from .atomic import atomic_path
 from .errors import PVREDError
 
 
@@ -60,8 +61,6 @@ def downsample(clip, step=2, phase=0):
 def write_clip(path, clip):
     """Write a clip in the same text format (gzip if the name ends with .gz), atomically."""
     path = os.fspath(path)
-    tmp = path + ".tmp"
     opener = gzip.open if path.endswith(".gz") else open
-    with opener(tmp, "wt") as f:
+    with atomic_path(path) as temporary, opener(temporary, "wt") as f:
         np.savetxt(f, np.asarray(clip, dtype=np.float64), delimiter=",", fmt="%.9g")
-    os.replace(tmp, path)

@@ -22,6 +22,19 @@ def position_embedding(timestamps, dim):
     return table[:, :dim]
 
 
+def fill_predicted_columns(observed, predicted, columns):
+    """Dataset-layout frames (..., n_future, all columns) from a model's prediction of some columns.
+
+    observed: (..., M, all columns) frames; predicted: (..., n_future, len(columns)). The columns the
+    model does not produce (the root position) repeat the last observed frame. Float64. The only
+    definition: the engine and the PyTorch trainer's validation (model/export.py) both use it.
+    """
+    n_future = np.shape(predicted)[-2]
+    out = np.repeat(np.asarray(observed, dtype=np.float64)[..., -1:, :], n_future, axis=-2)
+    out[..., columns] = predicted
+    return out
+
+
 def _sigmoid(x):
     return 0.5 * (1.0 + np.tanh(0.5 * x))  # no overflow warnings for large |x|
 
@@ -51,12 +64,14 @@ class Engine:
         self.input_columns = np.asarray(meta["input_columns"], dtype=int)
         self.output_columns = np.asarray(meta["output_columns"], dtype=int)
         # Stored as (out, in) like torch; transposed once so each step is a row-vector product.
-        t = lambda name: np.ascontiguousarray(w[name].T, dtype=self.dtype)  # noqa: E731
-        self.U = t("cell.input_weights.weight")
+        def transposed(name):
+            return np.ascontiguousarray(w[name].T, dtype=self.dtype)
+
+        self.U = transposed("cell.input_weights.weight")
         self.b = w["cell.input_weights.bias"].astype(self.dtype)
-        self.W_zr = t("cell.gate_weights.weight")
-        self.W_h = t("cell.candidate_weights.weight")
-        self.W_out = t("velocity_out.weight")
+        self.W_zr = transposed("cell.gate_weights.weight")
+        self.W_h = transposed("cell.candidate_weights.weight")
+        self.W_out = transposed("velocity_out.weight")
         self.b_out = w["velocity_out.bias"].astype(self.dtype)
         self.active_mask = w["active_mask"].astype(self.dtype)
 
@@ -120,19 +135,19 @@ class Engine:
         frames = np.asarray(frames, dtype=np.float64)
         n_cols = self.model.skeleton.n_columns
         if frames.ndim not in (2, 3) or frames.shape[-1] != n_cols:
-            raise PVREDError(f"clip has shape {frames.shape}, expected (frames, {n_cols}) for skeleton {self.model.skeleton.name}")
+            raise PVREDError(f"clip has shape {frames.shape}, expected (frames, {n_cols}) "
+                             f"for skeleton {self.model.skeleton.name}")
         if not self.mirror_average:
             return self._predict_clip(frames, n_future)
         # mirror averaging (not in the paper): the clip and its mirror image run as one batch; the
         # mirror image's prediction, mirrored back, is averaged with the clip's, joint by joint.
         # Two views of one motion average out part of each one's drift at long horizons.
         skel, perm = self.model.skeleton, self._mirror_perm
-        both = self._predict_clip(np.stack([frames, mirror.mirror_frames(skel, frames, perm)]).reshape((-1,) + frames.shape[-2:]), n_future)
+        stacked = np.stack([frames, mirror.mirror_frames(skel, frames, perm)])
+        both = self._predict_clip(stacked.reshape((-1,) + frames.shape[-2:]), n_future)
         both = both.reshape((2,) + frames.shape[:-2] + both.shape[-2:])
         return mirror.average_frames(both[0], mirror.mirror_frames(skel, both[1], perm))
 
     def _predict_clip(self, frames, n_future):
         pred = self.predict(frames[..., self.input_columns], n_future)
-        out = np.repeat(frames[..., -1:, :], n_future, axis=-2)
-        out[..., self.output_columns] = pred
-        return out
+        return fill_predicted_columns(frames, pred, self.output_columns)

@@ -10,6 +10,7 @@ import zipfile
 
 import numpy as np
 
+from .atomic import atomic_path
 from .errors import PVREDError
 from .skeletons import Skeleton
 
@@ -26,9 +27,9 @@ def expected_shapes(meta):
     """Weight name -> shape implied by the metadata."""
     H, D = int(meta["hidden_size"]), int(meta["pose_dim"])
     sw = meta["switches"]
-    I = D * (1 + int(bool(sw["velocity"])) + int(bool(sw["position"])))
+    n_inputs = D * (1 + int(bool(sw["velocity"])) + int(bool(sw["position"])))
     return {
-        "cell.input_weights.weight": (3 * H, I),
+        "cell.input_weights.weight": (3 * H, n_inputs),
         "cell.input_weights.bias": (3 * H,),
         "cell.gate_weights.weight": (2 * H, H),
         "cell.candidate_weights.weight": (H, H),
@@ -58,7 +59,8 @@ def _validate(meta, weights, where):
     if meta.get("format") != FORMAT:
         raise PVREDError(f"{where}: not a pvred_blender model file (format {meta.get('format')!r})")
     if meta.get("format_version") != FORMAT_VERSION:
-        raise PVREDError(f"{where}: unknown model format version {meta.get('format_version')!r} (this version reads {FORMAT_VERSION})")
+        raise PVREDError(f"{where}: unknown model format version {meta.get('format_version')!r} "
+                         f"(this version reads {FORMAT_VERSION})")
     missing = [k for k in REQUIRED_META if k not in meta]
     if missing:
         raise PVREDError(f"{where}: metadata is missing {', '.join(missing)}")
@@ -69,7 +71,8 @@ def _validate(meta, weights, where):
             raise PVREDError(f"{where}: metadata switches lack {k!r}")
     D = meta["pose_dim"]
     if len(meta["input_columns"]) != D or len(meta["output_columns"]) != D:
-        raise PVREDError(f"{where}: pose_dim {D} but {len(meta['input_columns'])} input and {len(meta['output_columns'])} output columns")
+        raise PVREDError(f"{where}: pose_dim {D} but {len(meta['input_columns'])} input and "
+                         f"{len(meta['output_columns'])} output columns")
     try:
         skel = Skeleton.from_dict(meta["skeleton"])
     except (ValueError, KeyError, TypeError) as err:
@@ -79,8 +82,10 @@ def _validate(meta, weights, where):
         raise PVREDError(f"{where}: observed lengths must be whole numbers with 2 <= observed_min <= observed_length, "
                          f"got {n_min!r} and {n_obs!r}")
     inference = meta.get("inference", {})
-    if not isinstance(inference, dict) or any(k not in INFERENCE_KEYS or not isinstance(v, bool) for k, v in inference.items()):
-        raise PVREDError(f"{where}: bad inference settings {inference!r} (known: {', '.join(INFERENCE_KEYS)}, true or false)")
+    if not isinstance(inference, dict) or any(k not in INFERENCE_KEYS or not isinstance(v, bool)
+                                              for k, v in inference.items()):
+        raise PVREDError(f"{where}: bad inference settings {inference!r} "
+                         f"(known: {', '.join(INFERENCE_KEYS)}, true or false)")
     cols = np.asarray(meta["input_columns"])
     if cols.min() < 0 or cols.max() >= skel.n_columns:
         raise PVREDError(f"{where}: input columns outside the skeleton's {skel.n_columns} data columns")
@@ -103,13 +108,9 @@ def save_model(path, weights, meta, dtype="float32"):
     arrays = {k: np.asarray(v, dtype=dtype) for k, v in weights.items()}
     _validate(meta, arrays, path)
     text = json.dumps(meta, sort_keys=True)
-    tmp = path + ".tmp.npz"
-    try:
-        np.savez_compressed(tmp, meta=np.array(text), **arrays)
-        os.replace(tmp, path)
-    finally:
-        if os.path.exists(tmp):
-            os.remove(tmp)
+    # the temporary name ends in .npz, or np.savez_compressed would append it
+    with atomic_path(path, suffix=".tmp.npz") as temporary:
+        np.savez_compressed(temporary, meta=np.array(text), **arrays)
     return path
 
 

@@ -32,7 +32,8 @@ def main(zip_path, model, out, early=""):
     result = {"version": bpy.app.version_string}
     try:
         if early:
-            import pvred_blender.api  # noqa: F401  (the point: imported before the add-on exists)
+            import pvred_blender.api as api_first  # the point: imported before the add-on exists
+            result["imported_first"] = api_first.__file__
         if bpy.app.version >= (4, 2, 0):
             r = bpy.ops.extensions.package_install_files(filepath=zip_path, repo="user_default", enable_on_install=True)
             module = "bl_ext.user_default.pvred_blender"
@@ -49,7 +50,8 @@ def main(zip_path, model, out, early=""):
         bpy.context.scene.render.fps = 25
         obj = api.create_armature(model)
         bpy.context.view_layer.objects.active = obj
-        api.keyframe_clip(obj, clips.read_clip(os.path.join(os.path.dirname(installed.__file__), "samples", "cmu_walking_5.txt.gz"), 117)[::2][:60], model)
+        sample_path = os.path.join(os.path.dirname(installed.__file__), "samples", "cmu_walking_5.txt.gz")
+        api.keyframe_clip(obj, clips.read_clip(sample_path, 117)[::2][:60], model)
         r = bpy.ops.pvred.extend_motion(model="FILE", model_path=model, frames=5)
         assert r == {"FINISHED"}, r
         result.update(one_package(module))

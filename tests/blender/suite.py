@@ -16,16 +16,16 @@ import traceback
 ROOT = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 sys.path.insert(0, ROOT)
 
-import bpy  # noqa: E402
-import numpy as np  # noqa: E402
+import bpy
+import numpy as np
 
-import pvred_blender  # noqa: E402
-from pvred_blender import anim, api, compat, rig  # noqa: E402
-from pvred_blender.core import bonespace, clips, fallback, rootmotion, rotations, skeletons  # noqa: E402
-from pvred_blender.core.engine import Engine  # noqa: E402
-from pvred_blender.core.errors import PVREDError  # noqa: E402
-from tests import rigs  # noqa: E402
-from tests.blender.curves import snapshot  # noqa: E402
+import pvred_blender
+from pvred_blender import anim, api, compat, rig
+from pvred_blender.core import bonespace, clips, fallback, rootmotion, rotations, skeletons
+from pvred_blender.core.engine import Engine
+from pvred_blender.core.errors import PVREDError
+from tests import rigs
+from tests.blender.curves import snapshot
 
 CMU_MODEL = os.environ.get("PVRED_TEST_CMU_MODEL")
 H36M_MODEL = os.environ.get("PVRED_TEST_H36M_MODEL")
@@ -161,6 +161,7 @@ def check_extend_motion_keys_prediction():
     s = api.extend_motion(obj, 25, CMU_MODEL, progress=seen.append)
     assert seen == sorted(seen) and seen[0] > 0 and seen[-1] == 1.0 and len(seen) >= 4, seen
     assert s["report"].startswith("Extended 38 bones by 25 frames (1.0 s) with PVRED"), s["report"]
+    assert "from 2.0 s observed" in s["report"] and s["observed"] == 50, s["report"]
     assert s["first_frame"] == math.floor(last) + 1 and s["keyed_frames"] == 25
     # at 25 fps the new keys are the engine's prediction from the last 50 frames, exactly
     pred = Engine(api.get_model(CMU_MODEL)).predict_clip(clip[-50:], 26)
@@ -172,6 +173,23 @@ def check_extend_motion_keys_prediction():
     fc = compat.find_fcurve(obj, obj.pose.bones["lfemur"].path_from_id("rotation_quaternion"), 0)
     keys = [k.co[0] for k in fc.keyframe_points]
     assert keys[-1] == s["last_frame"] and len(keys) == 80 + 25
+
+
+def check_short_clip_is_observed_whole():
+    """A 0.5 s clip (12 model frames) is extended from all of it, and the report says so."""
+    set_fps(25)
+    obj = api.create_armature(CMU_MODEL, name="ShortClip")
+    clip = cmu_clip()[:12]
+    api.keyframe_clip(obj, clip, CMU_MODEL)
+    bpy.context.view_layer.objects.active = obj
+    s = api.extend_motion(obj, 10, CMU_MODEL)
+    assert s["observed"] == 12 and "from 0.5 s observed" in s["report"], s["report"]
+    pred = Engine(api.get_model(CMU_MODEL)).predict_clip(clip, 11)
+    got = api.read_clip(obj, CMU_MODEL, s["first_frame"], s["last_frame"])
+    quat_close(rotations.expmap_to_quat(got[:, 6:].reshape(len(got), -1, 3)),
+               rotations.expmap_to_quat(pred[:10, 6:].reshape(10, -1, 3)), 1e-4)
+    # asking for less than the action holds observes that much
+    assert api.extend_motion(obj, 5, CMU_MODEL, observed=11)["observed"] == 11
 
 
 def check_frame_rates():
@@ -193,7 +211,8 @@ def check_frame_rates():
         q_model = rotations.expmap_to_quat(np.concatenate([clip[-1:], pred])[:, 6:].reshape(len(pred) + 1, -1, 3))
         q_model = rotations.quat_continuity(q_model)
         frames = np.arange(s["first_frame"], s["last_frame"] + 1)
-        expect = np.stack([np.interp(frames, t_model, q_model[:, j, c]) for j in range(q_model.shape[1]) for c in range(4)], -1)
+        expect = np.stack([np.interp(frames, t_model, q_model[:, j, c])
+                           for j in range(q_model.shape[1]) for c in range(4)], -1)
         expect = expect.reshape(len(frames), -1, 4)
         expect /= np.linalg.norm(expect, axis=-1, keepdims=True)
         got = np.stack([anim.sample_rotations(anim.ChannelReader(obj), obj.pose.bones[nm], frames)
@@ -340,7 +359,9 @@ def _bad(call, message):
 
 def check_bad_input_changes_nothing():
     obj, last = cmu_rig(70)
-    op = lambda **kw: bpy.ops.pvred.extend_motion(model="FILE", model_path=CMU_MODEL, **kw)  # noqa: E731
+
+    def op(**settings):
+        return bpy.ops.pvred.extend_motion(model="FILE", model_path=CMU_MODEL, **settings)
     # no active object
     bpy.context.view_layer.objects.active = None
     _bad(lambda: api.extend_motion(None, 10, CMU_MODEL), "no active object")
@@ -362,9 +383,9 @@ def check_bad_input_changes_nothing():
     short, _ = None, None
     set_fps(25)
     short = api.create_armature(CMU_MODEL, name="Short")
-    api.keyframe_clip(short, cmu_clip()[:30], CMU_MODEL)
+    api.keyframe_clip(short, cmu_clip()[:8], CMU_MODEL)
     bpy.context.view_layer.objects.active = short
-    _bad(lambda: op(frames=10), "needs 50 observed frames")
+    _bad(lambda: op(frames=10), "needs at least 10 observed frames at 25 fps (0.4 s")
     # no action
     bare = api.create_armature(CMU_MODEL, name="Bare")
     bpy.context.view_layer.objects.active = bare
@@ -513,7 +534,8 @@ def check_unmapped_bones_damped_or_left_alone():
     path = prop.path_from_id("rotation_euler")
     before = {k: v for k, v in snapshot(obj).items() if k[0] == path}
     s = api.extend_motion(obj, 25, CMU_MODEL, unmapped="keep")
-    assert {k: v.tolist() for k, v in snapshot(obj).items() if k[0] == path} == {k: v.tolist() for k, v in before.items()}
+    after = {k: v.tolist() for k, v in snapshot(obj).items() if k[0] == path}
+    assert after == {k: v.tolist() for k, v in before.items()}
     assert "left alone" in s["report"], s["report"]
     obj2 = build_rig(spec, "Rig2")
     api.keyframe_clip(obj2, cmu_clip()[:80], CMU_MODEL)
@@ -545,7 +567,8 @@ def check_bad_mappings_change_nothing():
     assert {k: v for k, v in stored.items() if v} == good and len(stored) == skeletons.CMU.n_joints
     row = next(p for p in obj.pvred_mapping.pairs if p.joint == "lradius")
     row.bone = good["lhumerus"]
-    _bad(lambda: bpy.ops.pvred.extend_motion(model="FILE", model_path=CMU_MODEL, frames=10), "is mapped from two joints")
+    _bad(lambda: bpy.ops.pvred.extend_motion(model="FILE", model_path=CMU_MODEL, frames=10),
+         "is mapped from two joints")
     row.bone = ""  # no bone: the joint is left out, the list is used as it is
     s = api.extend_motion(obj, 10, CMU_MODEL)
     assert s["mapping_source"] == "the armature's bone list" and "lradius" in s["unmapped_joints"], s

@@ -12,7 +12,7 @@ import traceback
 ROOT = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 sys.path.insert(0, ROOT)
 
-import bpy  # noqa: E402
+import bpy
 
 ARGS = sys.argv[sys.argv.index("--") + 1:]
 
@@ -24,7 +24,7 @@ def run():
         import numpy as np
 
         import pvred_blender
-        from pvred_blender import anim, api
+        from pvred_blender import api
         from pvred_blender.core import clips
         from tests.blender.curves import snapshot
         pvred_blender.register()
@@ -44,7 +44,8 @@ def run():
         with bpy.context.temp_override(window=win):
             bpy.ops.ed.undo()
         undone = snapshot(bpy.data.objects["Rig"])
-        result["restored"] = undone.keys() == before.keys() and all(np.array_equal(undone[k], before[k]) for k in before)
+        result["restored"] = (undone.keys() == before.keys()
+                              and all(np.array_equal(undone[k], before[k]) for k in before))
     except Exception:
         result["error"] = traceback.format_exc()
     with open(out, "w") as f:
