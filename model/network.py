@@ -104,7 +104,7 @@ class PVRED(nn.Module):
     @staticmethod
     def _encoder_steps(projected):
         """unbind, not projected[:, t]: indexing in a loop makes backward build one zero-filled
-        full-size gradient per step (model.bench --before: 2.7x slower at hidden 512)."""
+        full-size gradient per step (bench/train_bench.py --before: 2.7x slower at hidden 512)."""
         return projected.unbind(1)
 
     def _step_inputs(self, x, v, p):

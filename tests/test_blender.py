@@ -165,7 +165,7 @@ def test_main_job_scene_and_batch_mode(build, tmp_path):
     if not os.path.isfile(os.path.join(ROOT, "pvred_blender", "models", "cmu.npz")):
         pytest.fail("the bundled CMU model is missing")
     env = blender_env(str(tmp_path)) | {"PYTHONPATH": ROOT}
-    cmd = [c if c != SUITE else os.path.join(ROOT, "scripts", "sample_scene.py") for c in BUILDS[build]]
+    cmd = [c if c != SUITE else os.path.join(ROOT, "demo", "sample_scene.py") for c in BUILDS[build]]
     r = subprocess.run(cmd + ["out"], env=env, capture_output=True, text=True, timeout=300, cwd=str(tmp_path))
     blend = tmp_path / "out" / "sample_extended.blend"  # a relative folder, as scripts/demo.sh passes
     assert blend.is_file(), r.stdout[-2000:] + r.stderr[-2000:]

@@ -3,7 +3,7 @@
 # per action (mirror averaging on and off), CMU on its validation files (80 windows, zyx Euler);
 # one line per file and setting: six-horizon mean of the average, its 80 and 1000 ms entries.
 # JSON results are cached next to OUT_DIR so that a rerun only scores new files.
-#   bash scripts/score_exports.sh h36m|cmu OUT_DIR MODEL.npz [MODEL.npz ...]
+#   bash experiments/score_exports.sh h36m|cmu OUT_DIR MODEL.npz [MODEL.npz ...]
 set -euo pipefail
 cd "$(dirname "$0")/.."
 DATASET="$1"; OUT="$2"; shift 2

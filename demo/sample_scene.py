@@ -1,11 +1,11 @@
 """The main job's Blender part: build the sample scene and extend it.
 
-blender -b --factory-startup --python scripts/sample_scene.py -- OUT_DIR [--model cmu] [--frames 25]
+blender -b --factory-startup --python demo/sample_scene.py -- OUT_DIR [--model cmu] [--frames 25]
 
 Makes a CMU armature, keys the first 3.6 s of the shipped CMU walking clip at 25 fps, presses
 Extend Motion (through the operator, as a user would), saves OUT_DIR/sample_extended.blend and
 writes OUT_DIR/sample_extended.npz (the keyed clip read back, the real continuation, the frame
-where the prediction starts) for the picture drawn by `python -m model.demo`.
+where the prediction starts) for the picture drawn by `python demo/score_sample.py`.
 """
 import argparse
 import os

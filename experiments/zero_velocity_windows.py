@@ -1,6 +1,6 @@
 """Where zero-velocity beats a Human3.6M model on S11, window by window (a diagnosis, not the protocol).
 
-    .venv/bin/python scripts/zero_velocity_windows.py [--data-dir DIR] [--predicted N] MODEL.npz ACTION [ACTION ...]
+    .venv/bin/python experiments/zero_velocity_windows.py [--data-dir DIR] [--predicted N] MODEL.npz ACTION [ACTION ...]
 
 For each action: the protocol's 8-window error of the model (as its file says about mirror
 averaging) and of zero-velocity at 80-1000 ms, the same with every Euler difference wrapped to

@@ -2,7 +2,7 @@
 # Mirrored training data against none: two continuations of the same model, identical except for
 # --mirror, run side by side with 1 thread each (on 2 cores two 1-thread runs give more
 # iterations in total than one 2-thread run), exports kept every 1000 iterations:
-#   bash scripts/mirror_ablation.sh [OUT_DIR] [INIT_MODEL] [ITERATIONS] [MINUTES]
+#   bash experiments/mirror_ablation.sh [OUT_DIR] [INIT_MODEL] [ITERATIONS] [MINUTES]
 set -euo pipefail
 cd "$(dirname "$0")/.."
 OUT="${1:-runs/mirror}"; INIT="${2:-pvred_blender/models/h36m.npz}"; ITERS="${3:-14000}"; MIN="${4:-112}"

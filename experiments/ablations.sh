@@ -1,6 +1,6 @@
 #!/usr/bin/env bash
 # Ablations of Tables VIII-IX with one short budget each (Human3.6M, validated on S11):
-#   bash scripts/ablations.sh [OUT_DIR] [ITERATIONS] [PARALLEL] [EXTRA TRAINER FLAGS ...]
+#   bash experiments/ablations.sh [OUT_DIR] [ITERATIONS] [PARALLEL] [EXTRA TRAINER FLAGS ...]
 # Variants: full PVRED; VEL off; POS off; QT off (exp-map L1); all off = residual GRU (exp-map L2);
 # and Eq. 13 exactly as printed (plain qt_l1) against the sign-invariant loss used for the others.
 # Same seed, hidden size, schedule and iteration count for every variant; each exports OUT/<variant>.npz.

@@ -1,21 +1,23 @@
-"""Main job, picture and numbers: python -m model.demo OUT_DIR
+"""Main job, picture and numbers: python demo/score_sample.py OUT_DIR
 
-Reads OUT_DIR/sample_extended.npz written by scripts/sample_scene.py (run in Blender), prints the
+Reads OUT_DIR/sample_extended.npz written by demo/sample_scene.py (run in Blender), prints the
 error of the keyed prediction against the real continuation of the clip (SRNN Euler, radians,
 beside the baselines), and writes OUT_DIR/sample_filmstrip.png: the real motion and the
 extended motion, a pose every 160 ms from 0.64 s before the prediction to its end.
 """
 import argparse
 import os
+import sys
+
+sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 
 import numpy as np
 
+from model import protocol
+from model.plots import filmstrip
+from model.tables import render_table
 from pvred_blender.core import skeletons
 from pvred_blender.core.errors import PVREDError
-
-from . import protocol
-from .plots import filmstrip
-from .tables import render_table
 
 
 def error_rows(model, predicted, real_future, observed):
@@ -29,12 +31,12 @@ def error_rows(model, predicted, real_future, observed):
 
 
 def main(argv=None):
-    p = argparse.ArgumentParser(prog="python -m model.demo")
+    p = argparse.ArgumentParser(prog="python demo/score_sample.py")
     p.add_argument("out")
     a = p.parse_args(argv)
     path = os.path.join(a.out, "sample_extended.npz")
     if not os.path.isfile(path):
-        raise PVREDError(f"{path}: not found; run scripts/sample_scene.py in Blender first")
+        raise PVREDError(f"{path}: not found; run demo/sample_scene.py in Blender first")
     with np.load(path, allow_pickle=False) as z:
         keyed, real, first = z["keyed"], z["real"], int(z["first_predicted"])
         model, blender = str(z["model"]), str(z["blender"])
@@ -54,5 +56,5 @@ def main(argv=None):
 
 
 if __name__ == "__main__":
-    from .cli import main_entry
+    from model.cli import main_entry
     main_entry(main)

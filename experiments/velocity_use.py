@@ -1,6 +1,6 @@
 """How much of the last observed velocity a model carries into its first predicted frame.
 
-    .venv/bin/python scripts/velocity_use.py MODEL.npz [MODEL.npz ...] [--subject 1] [--windows 64]
+    .venv/bin/python experiments/velocity_use.py MODEL.npz [MODEL.npz ...] [--subject 1] [--windows 64]
 
 On Human3.6M SRNN windows of one subject: the least-squares slope of the first predicted
 per-frame velocity on the last observed one (the data's own slope, true next velocity on last,

@@ -2,7 +2,7 @@
 # The velocity reparametrisation against none, from scratch: two hidden-256 Human3.6M runs side by
 # side (1 thread each), identical except --velocity-input-scale 50 --velocity-output-scale 0.02,
 # exports kept at every validation:
-#   bash scripts/velocity_scale_ablation.sh [OUT_DIR] [MINUTES]
+#   bash experiments/velocity_scale_ablation.sh [OUT_DIR] [MINUTES]
 set -euo pipefail
 cd "$(dirname "$0")/.."
 OUT="${1:-runs/vscale}"; MIN="${2:-12}"

@@ -1,7 +1,7 @@
 #!/usr/bin/env bash
 # Validation error against wall-clock for hidden 256 / 512 / 1024 (Human3.6M, S11), one run after
 # the other with 2 threads, the same budget each, so the curves are comparable in wall-clock time:
-#   bash scripts/hidden_sizes.sh [OUT_DIR] [MINUTES]
+#   bash experiments/hidden_sizes.sh [OUT_DIR] [MINUTES]
 # Each run's cosine schedule is sized to end near the budget (iterations from the measured s/it).
 set -euo pipefail
 cd "$(dirname "$0")/.."
