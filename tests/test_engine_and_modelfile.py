@@ -192,6 +192,11 @@ def _rewrite(src, dst, change):
     ("missing weight", lambda m, a: a.pop("cell.gate_weights.weight"), "missing weight cell.gate_weights.weight"),
     ("bad dtype", lambda m, a: a.__setitem__("velocity_out.bias", a["velocity_out.bias"].astype(np.float64)),
      "dtype float64"),
+    ("observed_min above observed_length", lambda m, a: m.__setitem__("observed_min", 60),
+     "2 <= observed_min <= observed_length, got 60 and 50"),
+    ("observed_min not a number", lambda m, a: m.__setitem__("observed_min", "ten"), "observed lengths must be"),
+    ("observed_length not a whole number", lambda m, a: m.__setitem__("observed_length", 50.5),
+     "observed lengths must be"),
 ])
 def test_model_file_errors(tmp_path, what, change, message):
     good = tmp_path / "good.npz"

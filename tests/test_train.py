@@ -10,6 +10,7 @@ from conftest import ROOT, SAMPLE_CLIP
 
 from model import train
 from pvred_blender.core import modelfile
+from pvred_blender.core.errors import PVREDError
 
 
 @pytest.fixture(scope="module")
@@ -193,7 +194,6 @@ def test_weight_decay_shrinks_the_weights(tiny_cmu, tmp_path):
 def test_still_fraction_is_recorded_and_checked(tiny_cmu, tmp_path):
     mf = run_train(tiny_cmu, tmp_path / "still.npz", "--still-fraction", "0.5")
     assert mf.meta["training"]["config"]["still_fraction"] == 0.5
-    from pvred_blender.core.errors import PVREDError
     with pytest.raises(PVREDError, match="--still-fraction must be between 0 and 1"):
         run_train(tiny_cmu, tmp_path / "m.npz", "--still-fraction", "-0.1")
     assert not (tmp_path / "m.npz").exists()
@@ -228,4 +228,28 @@ def test_mirror_refuses_a_skeleton_that_does_not_mirror(tiny_cmu, tmp_path):
     from pvred_blender.core.errors import PVREDError
     with pytest.raises(PVREDError, match="cannot be mirrored"):
         run_train(tiny_cmu, tmp_path / "m.npz", "--mirror")
+    assert not (tmp_path / "m.npz").exists()
+
+
+def test_observed_min_trains_on_shorter_windows_and_is_recorded(tiny_cmu, tmp_path, monkeypatch):
+    seen = []
+    forward = train.PVRED.forward
+
+    def spy(net, observed, n_future):
+        seen.append(observed.shape[1])
+        return forward(net, observed, n_future)
+
+    monkeypatch.setattr(train.PVRED, "forward", spy)
+    mf = run_train(tiny_cmu, tmp_path / "short.npz", "--observed-min", "10", "--iterations", "12")
+    assert mf.meta["observed_min"] == 10 and mf.meta["observed_length"] == 50
+    # training steps draw lengths from 10..50 (validation always observes 50)
+    assert min(seen) >= 10 and max(seen) <= 50 and len(set(seen)) > 3, seen
+    plain = run_train(tiny_cmu, tmp_path / "plain.npz")
+    assert "observed_min" not in plain.meta
+
+
+@pytest.mark.parametrize("value", ["1", "51"])
+def test_observed_min_out_of_range_gives_one_line_and_no_file(tiny_cmu, tmp_path, value):
+    with pytest.raises(PVREDError, match="--observed-min must be between 2 and --observed"):
+        run_train(tiny_cmu, tmp_path / "m.npz", "--observed-min", value)
     assert not (tmp_path / "m.npz").exists()
