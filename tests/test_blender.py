@@ -193,3 +193,34 @@ def test_undo_restores_the_scene_in_one_step(blender_inputs, tmp_path):
     assert out.is_file(), r.stdout[-2000:] + r.stderr[-2000:]
     res = json.loads(out.read_text())
     assert res == {"finished": True, "changed": True, "restored": True}, res
+
+
+def test_external_motion_benchmark_runs_fast(tmp_path):
+    """bench/external_motion.py in bpy 5.0 on one walk file, 2 windows: every row present, numbers
+    finite and positive, holding the pose drifts with the horizon, and the CMU model with the hand
+    mapping is close at 80 ms."""
+    import math
+    data = os.path.join(SHARED_DATA, "external", "cc_base_cmu")
+    if not os.path.isfile(os.path.join(data, "007_04.bvh")):
+        pytest.skip(f"no external motion data at {data}")
+    out = tmp_path / "external.json"
+    cmd = [os.path.join(ROOT, ".venv-bpy50", "bin", "python"), os.path.join(ROOT, "bench", "external_motion.py"),
+           "--data", data, "--files", "007_04", "--windows", "2", "--json", str(out)]
+    r = subprocess.run(cmd, env=blender_env(str(tmp_path)), capture_output=True, text=True, timeout=120,
+                       cwd=str(tmp_path))
+    assert out.is_file(), r.stdout[-2000:] + r.stderr[-2000:]
+    table = json.loads(out.read_text())["tables"]["all"]
+    assert table["windows"] == 2
+    rows = table["rows"]
+    assert set(rows) == {"default call", "CMU model, hand mapping", "Human3.6M model, hand mapping",
+                         "Blender: Linear extrapolation", "zero-velocity"}
+    default = rows["default call"]
+    if default["errors"] is None:  # refused today (no preset maps CC_Base): one line, the reason
+        assert "\n" not in default["refused"] and "map the bones" in default["refused"], default
+    for name, row in rows.items():
+        if row["errors"] is not None:
+            values = list(row["errors"].values()) + [row["vs_zero_velocity"]]
+            assert len(values) == 7 and all(math.isfinite(v) and v > 0 for v in values), (name, row)
+    zero, cmu = rows["zero-velocity"]["errors"], rows["CMU model, hand mapping"]["errors"]
+    assert zero["80"] < zero["1000"], zero
+    assert cmu["80"] < zero["400"], (cmu, zero)
