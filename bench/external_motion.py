@@ -150,15 +150,16 @@ def assign_copy(obj, action):
     return work
 
 
-def apply_method(obj, method):
-    """Continue the truncated action with `method`; PVREDError when Extend Motion refuses."""
+def apply_method(obj, method, observed=None):
+    """Continue the truncated action with `method` (observed: Extend Motion's most model frames to
+    observe, None for its default); PVREDError when Extend Motion refuses."""
     frames = int(round(CONTINUATION_S * scene_fps()))
     if method == "default call":
-        api.extend_motion(obj, frames)
+        api.extend_motion(obj, frames, observed=observed)
     elif method == "CMU model, hand mapping":
-        api.extend_motion(obj, frames, model="cmu", mapping=CC_BASE_TO_CMU)
+        api.extend_motion(obj, frames, model="cmu", mapping=CC_BASE_TO_CMU, observed=observed)
     elif method == "Human3.6M model, hand mapping":
-        api.extend_motion(obj, frames, model="h36m", mapping=CC_BASE_TO_H36M)
+        api.extend_motion(obj, frames, model="h36m", mapping=CC_BASE_TO_H36M, observed=observed)
     elif method == "Blender: Linear extrapolation":
         for fc in compat.action_fcurves(obj):
             fc.extrapolation = "LINEAR"
@@ -173,7 +174,7 @@ def restore(obj, action, rotation_modes):
         pb.rotation_mode = rotation_modes[pb.name]
 
 
-def evaluate_window(obj, first, k, offsets):
+def evaluate_window(obj, first, k, offsets, observed=None):
     """{method: per-horizon error in metres (a list), or the refusal message (a str)}."""
     original = obj.animation_data.action
     rotation_modes = {pb.name: pb.rotation_mode for pb in obj.pose.bones}
@@ -185,7 +186,7 @@ def evaluate_window(obj, first, k, offsets):
     for method in METHODS:
         work = assign_copy(obj, truncated)
         try:
-            apply_method(obj, method)
+            apply_method(obj, method, observed)
             predicted = relative_positions(obj, frames)
             results[method] = np.linalg.norm(predicted - truth, axis=-1).mean(axis=1).tolist()
         except PVREDError as err:
@@ -200,7 +201,7 @@ def evaluate_window(obj, first, k, offsets):
     return results
 
 
-def evaluate_file(path, n_windows):
+def evaluate_file(path, n_windows, observed=None):
     """The file's windows and, per method, its per-window errors and refusals."""
     stem = os.path.splitext(os.path.basename(path))[0]
     obj = import_bvh(path)
@@ -208,7 +209,7 @@ def evaluate_file(path, n_windows):
     offsets = [int(round(ms * scene_fps() / 1000)) for ms in HORIZONS_MS]
     methods = {m: {"errors": [], "refused": []} for m in METHODS}
     for k in ends:
-        for method, result in evaluate_window(obj, first, k, offsets).items():
+        for method, result in evaluate_window(obj, first, k, offsets, observed).items():
             methods[method]["refused" if isinstance(result, str) else "errors"].append(result)
     return {"first_frame": first, "fps": scene_fps(), "horizon_frames": offsets, "windows": ends, "methods": methods}
 
@@ -230,7 +231,7 @@ def summarise(files, stems):
     return {"files": list(stems), "windows": sum(len(files[s]["windows"]) for s in stems), "rows": rows}
 
 
-def run_benchmark(data_dir=None, n_windows=WINDOWS, pattern="*"):
+def run_benchmark(data_dir=None, n_windows=WINDOWS, pattern="*", observed=None):
     """All the numbers, as a dict: per file and per table (locomotion, all)."""
     start = time.perf_counter()
     data_dir = data_dir or default_data_dir()
@@ -238,7 +239,7 @@ def run_benchmark(data_dir=None, n_windows=WINDOWS, pattern="*"):
                    if fnmatch.fnmatch(os.path.splitext(os.path.basename(p))[0], pattern))
     if not paths:
         raise SystemExit(f"no .bvh file matching {pattern!r} in {data_dir}")
-    files = {os.path.splitext(os.path.basename(p))[0]: evaluate_file(p, n_windows) for p in paths}
+    files = {os.path.splitext(os.path.basename(p))[0]: evaluate_file(p, n_windows, observed) for p in paths}
     used = [s for s in files if files[s]["windows"]]  # files too short for any window are skipped
     tables = {"locomotion": summarise(files, [s for s in used if s in LOCOMOTION]), "all": summarise(files, used)}
     return {"data": os.path.abspath(data_dir), "blender": bpy.app.version_string, "horizons_ms": list(HORIZONS_MS),
@@ -266,9 +267,12 @@ def main(argv=None):
     parser.add_argument("--windows", type=int, default=WINDOWS, help="at most this many windows per file")
     parser.add_argument("--files", default="*", help="file name pattern without .bvh, e.g. 007_04 or '007_*'")
     parser.add_argument("--json", help="write all the numbers to this file")
+    parser.add_argument("--observed", type=int, default=None,
+                        help="the models observe at most this many model frames (25 fps), e.g. 12 for 0.5 s")
     args = parser.parse_args(argv)
-    result = run_benchmark(args.data, args.windows, args.files)
-    print(f"\nBlender {result['blender']}, {args.data}, at most {args.windows} windows per file"
+    result = run_benchmark(args.data, args.windows, args.files, args.observed)
+    observed = f", models observe at most {args.observed} model frames" if args.observed else ""
+    print(f"\nBlender {result['blender']}, {args.data}, at most {args.windows} windows per file{observed}"
           + (f", skipped (too short): {', '.join(result['skipped'])}" if result["skipped"] else ""))
     for name, title in (("locomotion", "locomotion"), ("all", "all files")):
         if result["tables"][name]["windows"]:
