@@ -84,7 +84,13 @@ def detect_mapping(obj, model="h36m", preset=None):
 def _check_object(obj, need_action=True):
     if obj is None:
         raise PVREDError("no active object: select an armature")
-    if obj.type != "ARMATURE":
+    if not isinstance(obj, bpy.types.Object):
+        raise PVREDError(f"expected a Blender object (an armature), got {type(obj).__name__}")
+    try:
+        object_type = obj.type
+    except ReferenceError:  # a Python handle on an object deleted from the file
+        raise PVREDError("the object was removed from the file: select an armature") from None
+    if object_type != "ARMATURE":
         raise PVREDError(f"{obj.name} is not an armature")
     if need_action:
         ad = obj.animation_data
@@ -199,7 +205,7 @@ def extend_motion(obj, frames, model="h36m", observed=None, start="end", key_eve
     notify_progress = progress or (lambda fraction: None)
     # check: every argument, the model, the mapping and the observed window, before reading
     _check_object(obj)
-    frames, key_every = _check_arguments(frames, key_every, start, unmapped)
+    frames, key_every = _check_arguments(frames, key_every, start, unmapped, observed, progress)
     mf = get_model(model)
     engine = get_engine(mf)
     target = rig.retarget_for(obj, mf.skeleton, mapping)
@@ -228,21 +234,35 @@ def extend_motion(obj, frames, model="h36m", observed=None, start="end", key_eve
     return _summary(mf, target, plan, frames, n_observed, converted, free_bones, unmapped, timings)
 
 
-def _check_arguments(frames, key_every, start, unmapped):
+MAX_SECONDS = 3600.0  # the most scene time one call predicts (an hour): more is a typo, not a wish
+
+
+def _whole_number(value, what, lowest, highest=None):
+    """value as an int in [lowest, highest], or PVREDError with one line naming `what`."""
+    if isinstance(value, bool) or not isinstance(value, (int, float, np.integer, np.floating)):
+        raise PVREDError(f"{what} must be a whole number, got {value!r}")
+    if not math.isfinite(value) or value != int(value):
+        raise PVREDError(f"{what} must be a whole number, got {value!r}")
+    if value < lowest or (highest is not None and value > highest):
+        bound = f"at least {lowest}" if highest is None else f"between {lowest} and {highest}"
+        raise PVREDError(f"{what} must be {bound}, got {int(value)}")
+    return int(value)
+
+
+def _check_arguments(frames, key_every, start, unmapped, observed, progress):
     """frames and key_every as whole numbers; PVREDError with one line for any bad argument."""
-    try:
-        frames = int(frames)
-    except (TypeError, ValueError):
-        raise PVREDError(f"frames to predict must be a whole number, got {frames!r}") from None
-    if frames <= 0:
-        raise PVREDError(f"frames to predict must be at least 1, got {frames}")
-    if int(key_every) < 1:
-        raise PVREDError(f"key every must be at least 1, got {key_every}")
+    longest = int(MAX_SECONDS * scene_fps(bpy.context.scene))
+    frames = _whole_number(frames, "frames to predict", 1, longest)
+    key_every = _whole_number(key_every, "key every", 1)
+    if observed is not None:
+        _whole_number(observed, "observed frames", 2)
+    if progress is not None and not callable(progress):
+        raise PVREDError(f"progress must be a callable taking a fraction, got {progress!r}")
     if start not in ("end", "current"):
         raise PVREDError(f"start must be 'end' or 'current', got {start!r}")
     if unmapped not in fallback.MODES:
         raise PVREDError(f"unmapped bones must be one of {', '.join(fallback.MODES)}, got {unmapped!r}")
-    return frames, int(key_every)
+    return frames, key_every
 
 
 def _observation_end(obj, mf, observed, start, step):

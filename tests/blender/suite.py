@@ -373,7 +373,26 @@ def check_bad_input_changes_nothing():
     _bad(lambda: op(frames=10), "Thing is not an armature")
     bpy.context.view_layer.objects.active = obj
     # frames <= 0 (the operator's property has min=1, the API checks)
-    _bad(lambda: api.extend_motion(obj, 0, CMU_MODEL), "frames to predict must be at least 1")
+    _bad(lambda: api.extend_motion(obj, 0, CMU_MODEL), "frames to predict must be between 1 and")
+    # arguments of the wrong type or out of range: one line each, nothing changed
+    an_hour = int(3600 * api.scene_fps(bpy.context.scene))
+    for call, message in (
+            (lambda: api.extend_motion(obj, an_hour + 1, CMU_MODEL), f"between 1 and {an_hour}, got {an_hour + 1}"),
+            (lambda: api.extend_motion(obj, float("inf"), CMU_MODEL), "frames to predict must be a whole number"),
+            (lambda: api.extend_motion(obj, "ten", CMU_MODEL), "frames to predict must be a whole number"),
+            (lambda: api.extend_motion(obj, 10, CMU_MODEL, key_every="abc"), "key every must be a whole number"),
+            (lambda: api.extend_motion(obj, 10, CMU_MODEL, key_every=None), "key every must be a whole number"),
+            (lambda: api.extend_motion(obj, 10, CMU_MODEL, key_every=float("nan")), "key every must be a whole"),
+            (lambda: api.extend_motion(obj, 10, CMU_MODEL, key_every=0), "key every must be at least 1, got 0"),
+            (lambda: api.extend_motion(obj, 10, CMU_MODEL, observed="abc"), "observed frames must be a whole"),
+            (lambda: api.extend_motion(obj, 10, CMU_MODEL, observed=0), "observed frames must be at least 2"),
+            (lambda: api.extend_motion(obj, 10, CMU_MODEL, progress=5), "progress must be a callable"),
+            (lambda: api.extend_motion("Armature", 10, CMU_MODEL), "expected a Blender object"),
+    ):
+        _bad(call, message)
+    gone = api.create_armature(CMU_MODEL, name="Gone")
+    bpy.data.objects.remove(gone)
+    _bad(lambda: api.extend_motion(gone, 10, CMU_MODEL), "the object was removed from the file")
     # a model file that fails to load
     broken = os.path.join(TMP, "broken.npz")
     with open(CMU_MODEL, "rb") as f, open(broken, "wb") as g:
