@@ -38,13 +38,14 @@ def settings_properties(options=frozenset()):
     return {
         "model": EnumProperty(name="Model", items=MODEL_ITEMS, default="h36m", **opts),
         "model_path": StringProperty(name="Model File", subtype="FILE_PATH", **opts),
-        "frames": IntProperty(name="Frames", description="Scene frames to predict", default=25, min=1, soft_max=500,
-                              **opts),
+        # soft limits only: a typed 0 reaches the API and is refused in one line, not clamped to 1
+        "frames": IntProperty(name="Frames", description="Scene frames to predict", default=25, soft_min=1,
+                              soft_max=500, **opts),
         "observed": IntProperty(name="Observed", description="Model frames (25 fps) of context", default=50, min=2,
                                 soft_max=200, **opts),
         "start": EnumProperty(name="Start", items=START_ITEMS, default="end", **opts),
-        "key_every": IntProperty(name="Key Every", description="Key every Nth frame", default=1, min=1, soft_max=10,
-                                 **opts),
+        "key_every": IntProperty(name="Key Every", description="Key every Nth frame", default=1, soft_min=1,
+                                 soft_max=10, **opts),
         "unmapped": EnumProperty(name="Other Bones", items=UNMAPPED_ITEMS, default="keep",
                                  description="What animated bones outside the bone mapping do", **opts),
     }

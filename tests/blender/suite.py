@@ -372,8 +372,10 @@ def check_bad_input_changes_nothing():
     bpy.context.view_layer.objects.active = mesh
     _bad(lambda: op(frames=10), "Thing is not an armature")
     bpy.context.view_layer.objects.active = obj
-    # frames <= 0 (the operator's property has min=1, the API checks)
+    # frames <= 0: refused by the API, for the operator too (its properties have soft limits only)
     _bad(lambda: api.extend_motion(obj, 0, CMU_MODEL), "frames to predict must be between 1 and")
+    _bad(lambda: op(frames=0), "frames to predict must be between 1 and")  # refused, not clamped to 1
+    _bad(lambda: op(frames=10, key_every=0), "key every must be at least 1, got 0")
     # arguments of the wrong type or out of range: one line each, nothing changed
     an_hour = int(3600 * api.scene_fps(bpy.context.scene))
     for call, message in (
