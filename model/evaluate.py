@@ -74,6 +74,8 @@ def build_parser():
     p.add_argument("--windows", type=int, default=None,
                    help=f"windows per action (H3.6M {protocol.H36M_WINDOWS} or 256, CMU {protocol.CMU_WINDOWS})")
     p.add_argument("--predicted", type=int, default=protocol.PREDICTED, help="frames to predict (25 = 1 s; 100 = 4 s)")
+    p.add_argument("--observed", type=int, default=None,
+                   help="the model sees only the last N of the 50 observed frames (short clips; not the protocol)")
     p.add_argument("--json", help="write the results as JSON")
     p.add_argument("--dump", help="write predictions and ground truth (npz: ACTION/pred, ACTION/gt)")
     p.add_argument("--plot", help="PNG of error against milliseconds, with the baselines")
@@ -92,7 +94,8 @@ def make_predictor(a):
     if engine.model.skeleton.name != a.dataset:
         raise PVREDError(f"{a.model}: a model of the {engine.model.skeleton.name} skeleton cannot be evaluated "
                          f"on {a.dataset}")
-    return engine.predict_clip, model_label(a.model, engine)
+    label = model_label(a.model, engine) + (f", {a.observed} observed" if a.observed else "")
+    return protocol.observing_last(engine.predict_clip, a.observed), label
 
 
 def results_json(a, label, where, n_win, ms, rows, skipped):

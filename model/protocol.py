@@ -193,6 +193,19 @@ def collect_windows(dataset, data_dir, subject=None, split=None, n_windows=None,
     return out, skipped
 
 
+def observing_last(predict, n_observed):
+    """predict seeing only the last n_observed frames of each window (all of them for None): how a
+    short clip is scored (not the protocol, which observes 50)."""
+    if n_observed is None:
+        return predict
+    if n_observed < 2:
+        raise PVREDError(f"--observed must be at least 2, got {n_observed}")
+
+    def predict_from_last(observed, n_future):
+        return predict(observed[..., -n_observed:, :], n_future)
+    return predict_from_last
+
+
 def evaluate_predictor(predict, windows, convention="srnn", n_predicted=PREDICTED):
     """predict(observed (W, 50, columns), n) -> (W, n, columns). Returns {action: curve}, preds."""
     curves, preds = {}, {}

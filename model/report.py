@@ -10,7 +10,6 @@ import os
 import numpy as np
 
 from pvred_blender.core.engine import Engine
-from pvred_blender.core.errors import PVREDError
 from pvred_blender.core.modelfile import load_model
 
 from . import data, protocol
@@ -38,18 +37,6 @@ def zero_velocity_wins(rows, zero_rows, ms):
     """[(action, ms, excess)] where zero-velocity's error is below the model's, up to ZV_CHECK_MS."""
     return [(act, m, r[i] - zero_rows[act][i]) for act, r in rows.items()
             for i, m in enumerate(ms) if m <= ZV_CHECK_MS and r[i] > zero_rows[act][i]]
-
-
-def last_frames(predict, n_observed):
-    """predict seeing only the last n_observed frames of each window (all of them for None)."""
-    if n_observed is None:
-        return predict
-    if n_observed < 2:
-        raise PVREDError(f"--observed must be at least 2, got {n_observed}")
-
-    def predict_from_last(observed, n_future):
-        return predict(observed[..., -n_observed:, :], n_future)
-    return predict_from_last
 
 
 def markdown_table(rows, ms, corner="action", average=True):
@@ -83,7 +70,7 @@ def make_predictors(a):
         for setting in settings:
             engine = Engine(path, mirror_average=setting)
             label = model_label(path, engine) + (f", {a.observed} observed" if a.observed else "")
-            predictors[label] = last_frames(engine.predict_clip, a.observed)
+            predictors[label] = protocol.observing_last(engine.predict_clip, a.observed)
     if not a.no_baselines:
         for name in protocol.BASELINES:
             predictors[name] = protocol.baseline_predictor(name)

@@ -205,7 +205,7 @@ def extend_motion(obj, frames, model="h36m", observed=None, start="end", key_eve
     notify_progress = progress or (lambda fraction: None)
     # check: every argument, the model, the mapping and the observed window, before reading
     _check_object(obj)
-    frames, key_every = _check_arguments(frames, key_every, start, unmapped, observed, progress)
+    frames, key_every, observed = _check_arguments(frames, key_every, start, unmapped, observed, progress)
     mf = get_model(model)
     engine = get_engine(mf)
     target = rig.retarget_for(obj, mf.skeleton, mapping)
@@ -250,19 +250,20 @@ def _whole_number(value, what, lowest, highest=None):
 
 
 def _check_arguments(frames, key_every, start, unmapped, observed, progress):
-    """frames and key_every as whole numbers; PVREDError with one line for any bad argument."""
+    """(frames, key_every, observed) as whole numbers (observed may be None); PVREDError with one
+    line for any bad argument."""
     longest = int(MAX_SECONDS * scene_fps(bpy.context.scene))
     frames = _whole_number(frames, "frames to predict", 1, longest)
     key_every = _whole_number(key_every, "key every", 1)
     if observed is not None:
-        _whole_number(observed, "observed frames", 2)
+        observed = _whole_number(observed, "observed frames", 2)
     if progress is not None and not callable(progress):
         raise PVREDError(f"progress must be a callable taking a fraction, got {progress!r}")
     if start not in ("end", "current"):
         raise PVREDError(f"start must be 'end' or 'current', got {start!r}")
     if unmapped not in fallback.MODES:
         raise PVREDError(f"unmapped bones must be one of {', '.join(fallback.MODES)}, got {unmapped!r}")
-    return frames, key_every
+    return frames, key_every, observed
 
 
 def _observation_end(obj, mf, observed, start, step):
@@ -271,9 +272,7 @@ def _observation_end(obj, mf, observed, start, step):
     observed (None: the model's training length) is the most the call observes; an action that
     holds less is observed whole, down to the model's shortest length (its file's observed_min,
     else MIN_OBSERVED), below which the call is refused."""
-    longest = int(mf.meta["observed_length"] if observed is None else observed)
-    if longest < 2:
-        raise PVREDError(f"observed frames must be at least 2, got {longest}")
+    longest = int(mf.meta["observed_length"]) if observed is None else observed
     shortest = min(longest, int(mf.meta.get("observed_min", MIN_OBSERVED)))
     first_key, last_key = obj.animation_data.action.curve_frame_range
     end = float(last_key) if start == "end" else float(bpy.context.scene.frame_current)

@@ -4,6 +4,7 @@ import numpy as np
 import pytest
 
 from model import evaluate, protocol
+from pvred_blender.core.errors import PVREDError
 
 
 def test_report_frames():
@@ -98,3 +99,19 @@ def test_wrapped_euler_difference_counts_a_crossing_of_pi_as_small():
     gt = rng.normal(scale=0.3, size=(2, 25, 99))
     pred = gt + rng.normal(scale=0.01, size=gt.shape)
     np.testing.assert_allclose(euler_error(pred, gt, wrap=True), euler_error(pred, gt))  # far from +-pi: the same
+
+
+def test_observing_last_gives_the_predictor_only_the_last_frames():
+    seen = []
+
+    def predict(observed, n_future):
+        seen.append(observed.copy())
+        return np.repeat(observed[:, -1:], n_future, axis=1)
+
+    windows = np.arange(2 * 50 * 3, dtype=float).reshape(2, 50, 3)
+    out = protocol.observing_last(predict, 12)(windows, 4)
+    np.testing.assert_array_equal(seen[0], windows[:, -12:])
+    assert out.shape == (2, 4, 3)
+    assert protocol.observing_last(predict, None) is predict
+    with pytest.raises(PVREDError, match="--observed must be at least 2"):
+        protocol.observing_last(predict, 1)
