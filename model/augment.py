@@ -1,5 +1,9 @@
-"""Left-right mirrored training motion (data augmentation, --mirror); the mirroring itself is
-pvred_blender/core/mirror.py."""
+"""Training-time augmentation (not in the paper): left-right mirrored motion (--mirror; the
+mirroring itself is pvred_blender/core/mirror.py) and constant per-joint rotation offsets
+(--joint-offset-degrees), the error a foreign rig's rest-pose calibration puts into the input."""
+import numpy as np
+
+from pvred_blender.core import rotations
 from pvred_blender.core.mirror import mirror_frames, mirror_permutation
 
 from .data import Sequence
@@ -10,3 +14,44 @@ def with_mirrored(sequences, skeleton):
     perm = mirror_permutation(skeleton)
     return list(sequences) + [Sequence(s.name + "/mirrored", s.action, mirror_frames(skeleton, s.frames, perm))
                               for s in sequences]
+
+
+def offset_joints(batch, skeleton, active, max_degrees, fraction, rng):
+    """Windows (B, T, 3J) of joint exp maps with a constant calibration error per window and joint.
+
+    A rig whose rest alignment is off by E_j (a constant rotation of joint j's global frame) hands
+    the model G'_j = E_j G_j in the dataset's row-vector convention (G_j = R_j G_parent), i.e. the
+    local rotations R'_j = E_j R_j E_parent^-1. The same E holds for the observed and the predicted
+    frames, so the network learns to continue motion through an offset it must infer. A share
+    `fraction` of the windows get offsets, each with a random axis and an angle uniform in
+    [0, max_degrees]; the root (joint 0) keeps E = I (its rotation is the heading, and Human3.6M
+    stores it as increments), and joints whose columns are all always zero (`active` False) take
+    their parent's E, so they stay zero. Hinge joints (knees, elbows: some columns always zero)
+    get offsets too, and then lose the components their columns cannot carry: the network can
+    never predict those, and the same projection applies to the observed and the predicted frames.
+    """
+    batch = np.asarray(batch)
+    B, T, C = batch.shape
+    J = skeleton.n_joints
+    chosen = np.flatnonzero(rng.random(B) < fraction)
+    axes = rng.normal(size=(len(chosen), J, 3))
+    angles = np.radians(max_degrees) * rng.random((len(chosen), J, 1))
+    if not len(chosen):
+        return batch
+    axes /= np.linalg.norm(axes, axis=-1, keepdims=True)
+    E = rotations.expmap_to_rotmat(axes * angles)  # (b, J, 3, 3)
+    active = np.asarray(active, bool)
+    joint_active = active.reshape(J, 3).any(axis=1)
+    for j in range(J):
+        if j == 0:
+            E[:, 0] = np.eye(3)
+        elif not joint_active[j]:
+            E[:, j] = E[:, skeleton.parents[j]]
+    R = rotations.expmap_to_rotmat(batch[chosen].reshape(len(chosen), T, J, 3).astype(np.float64))
+    parent_E = E[:, [max(p, 0) for p in skeleton.parents]]
+    parent_E[:, 0] = np.eye(3)
+    R_new = E[:, None] @ R @ np.swapaxes(parent_E, -1, -2)[:, None]
+    out = batch.copy()
+    out[chosen] = rotations.rotmat_to_expmap(R_new).reshape(len(chosen), T, C).astype(batch.dtype)
+    out[..., ~active] = batch[..., ~active]
+    return out

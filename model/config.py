@@ -35,6 +35,8 @@ class TrainConfig:
     odd_frames: bool = True          # also train on the odd 25 fps phase (as the official code)
     still_fraction: float = 0.0      # share of each batch from the least-moving quarter of windows (not in the paper)
     mirror: bool = False             # also train on every sequence mirrored left to right (not in the paper)
+    joint_offset_degrees: float = 0.0   # if > 0: constant per-joint rotation offsets up to this angle (not in paper;
+    joint_offset_fraction: float = 0.5  # the calibration error of a foreign rig) on this share of each batch
     train_subjects: str = ",".join(str(s) for s in data.H36M_TRAIN_SUBJECTS)  # "1,6,7,8,9"
     val_subject: int = data.H36M_VALIDATION_SUBJECT
     val_every: int = 500

@@ -111,6 +111,7 @@ class TrainingRun:
     val_windows: dict = None             # rank 0 only
     convention: str = None
     command: str = ""
+    mask: np.ndarray = None              # the pose columns that are not always zero
 
 
 def check_arguments(cfg):
@@ -118,6 +119,10 @@ def check_arguments(cfg):
     if not (cfg.weight_decay >= 0 and math.isfinite(cfg.weight_decay)):
         raise PVREDError(f"--weight-decay must be 0 or a positive number, got {cfg.weight_decay}")
     data.check_still_fraction(cfg.still_fraction)
+    if not 0 <= cfg.joint_offset_degrees <= 180:
+        raise PVREDError(f"--joint-offset-degrees must be between 0 and 180, got {cfg.joint_offset_degrees}")
+    if not 0 <= cfg.joint_offset_fraction <= 1:
+        raise PVREDError(f"--joint-offset-fraction must be between 0 and 1, got {cfg.joint_offset_fraction}")
     check_observed_min(cfg)
 
 
@@ -231,8 +236,12 @@ def train_step(run, iteration):
         group["lr"] = learning_rate(cfg, iteration)
     long_batch = cfg.predicted_long and iteration % cfg.long_every == cfg.long_every - 1
     n_pred = cfg.predicted_long if long_batch else cfg.predicted
-    batch = torch.from_numpy(run.sampler.sample(cfg.batch_size)).to(run.device)
+    windows = run.sampler.sample(cfg.batch_size)
     n_obs = observed_length(cfg, run.rng)  # drawn after the batch: the order of draws fixes the stream
+    if cfg.joint_offset_degrees > 0:  # drawn last, so runs without it keep their stream
+        windows = augment.offset_joints(windows, run.skeleton, run.mask, cfg.joint_offset_degrees,
+                                        cfg.joint_offset_fraction, run.rng)
+    batch = torch.from_numpy(windows).to(run.device)
     pred = run.model(batch[:, cfg.observed - n_obs:cfg.observed], n_pred)
     loss = run.loss_fn(pred, batch[:, cfg.observed:cfg.observed + n_pred])
     run.optimizer.zero_grad(set_to_none=True)
@@ -302,7 +311,7 @@ def start_run(cfg, argv):
     loss_fn = get_loss(cfg.resolved_loss())
     command = "python -m model.train " + " ".join(sys.argv[1:] if argv is None else argv)
     run = TrainingRun(cfg, world, rank, device, rng, sequences, skel, fps, held_out, sampler, net, model, optimizer,
-                      loss_fn, init_info, command=command)
+                      loss_fn, init_info, command=command, mask=mask)
     if cfg.resume and cfg.checkpoint and os.path.isfile(cfg.checkpoint):
         load_checkpoint(run)
     if rank == 0:

@@ -5,7 +5,7 @@ import pytest
 
 from model import augment
 from model.data import Sequence
-from pvred_blender.core import clips, mirror, rootmotion, skeletons
+from pvred_blender.core import clips, mirror, rootmotion, rotations, skeletons
 from pvred_blender.core.errors import PVREDError
 
 M = np.diag(mirror.LATERAL)
@@ -61,3 +61,47 @@ def test_an_asymmetric_skeleton_is_refused():
     """The CMU skeleton's upper arms point 3.6 degrees apart once mirrored (one subject's ASF)."""
     with pytest.raises(PVREDError, match="cannot be mirrored"):
         mirror.mirror_permutation(skeletons.CMU)
+
+
+def _global_rotations(skel, expmaps):
+    """G_j = R_j G_parent (the dataset's row-vector forward kinematics), (..., J, 3, 3)."""
+    R = rotations.expmap_to_rotmat(expmaps)
+    G = np.empty_like(R)
+    for j, p in enumerate(skel.parents):
+        G[..., j, :, :] = R[..., j, :, :] if p < 0 else R[..., j, :, :] @ G[..., p, :, :]
+    return G
+
+
+def test_joint_offsets_turn_each_joint_frame_by_one_constant_rotation(shared_data):
+    """Real S11 walking windows with offsets on every window: per window and joint the global frame
+    is turned by one rotation E_j, the same on every frame and at most the given angle; the root
+    and the always-zero columns are untouched; the frame-to-frame motion of each joint keeps its size."""
+    skel = skeletons.H36M
+    frames = _s11_walk(shared_data)
+    windows = np.stack([frames[i:i + 40, 3:] for i in (0, 30, 60)]).astype(np.float32)
+    active = np.abs(frames[:, 3:]).std(axis=0) >= 1e-4
+    out = augment.offset_joints(windows, skel, active, 60.0, 1.0, np.random.default_rng(3))
+    assert out.shape == windows.shape and out.dtype == windows.dtype
+    assert np.array_equal(out[..., ~active], windows[..., ~active])  # zero columns stay zero
+    assert np.allclose(out[..., :3], windows[..., :3], atol=1e-5)     # the root
+    J = skel.n_joints
+    G = _global_rotations(skel, windows.reshape(3, 40, J, 3).astype(np.float64))
+    Gn = _global_rotations(skel, out.reshape(3, 40, J, 3).astype(np.float64))
+    # exact for the joints above which no hinge (a joint with some always-zero columns) lies
+    hinge = set(np.flatnonzero(active.reshape(J, 3).any(axis=1) & ~active.reshape(J, 3).all(axis=1)))
+    exact = [j for j in range(1, J) if active[3 * j] and not hinge.intersection(_path(skel, j))]
+    assert {"Spine1", "Head", "LeftArm", "RightUpLeg"} <= {skel.joint_names[j] for j in exact}
+    E = (Gn @ np.swapaxes(G, -1, -2))[:, :, exact]                     # (3, 40, joints, 3, 3)
+    assert np.allclose(E, E[:, :1], atol=2e-4)                         # constant over the window
+    angle = np.degrees(np.arccos(np.clip((np.trace(E[:, 0], axis1=-2, axis2=-1) - 1) / 2, -1, 1)))
+    assert angle.max() <= 60.0 + 0.05 and angle.max() > 20.0
+    step = G[:, 1:, exact] @ np.swapaxes(G[:, :-1, exact], -1, -2)     # the frame-to-frame turns
+    step_new = Gn[:, 1:, exact] @ np.swapaxes(Gn[:, :-1, exact], -1, -2)
+    assert np.allclose(np.trace(step, axis1=-2, axis2=-1), np.trace(step_new, axis1=-2, axis2=-1), atol=2e-4)
+
+
+def test_joint_offsets_on_no_window_change_nothing(shared_data):
+    skel = skeletons.H36M
+    windows = _s11_walk(shared_data)[None, :30, 3:].astype(np.float32)
+    active = np.ones(windows.shape[-1], bool)
+    assert np.array_equal(augment.offset_joints(windows, skel, active, 90.0, 0.0, np.random.default_rng(0)), windows)

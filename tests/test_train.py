@@ -253,3 +253,13 @@ def test_observed_min_out_of_range_gives_one_line_and_no_file(tiny_cmu, tmp_path
     with pytest.raises(PVREDError, match="--observed-min must be between 2 and --observed"):
         run_train(tiny_cmu, tmp_path / "m.npz", "--observed-min", value)
     assert not (tmp_path / "m.npz").exists()
+
+
+def test_joint_offsets_are_recorded_and_checked(tiny_cmu, tmp_path):
+    mf = run_train(tiny_cmu, tmp_path / "offsets.npz", "--joint-offset-degrees", "45", "--joint-offset-fraction", "0.5")
+    config = mf.meta["training"]["config"]
+    assert config["joint_offset_degrees"] == 45 and config["joint_offset_fraction"] == 0.5
+    for flag, value in (("--joint-offset-degrees", "200"), ("--joint-offset-fraction", "1.5")):
+        with pytest.raises(PVREDError, match=f"{flag} must be between"):
+            run_train(tiny_cmu, tmp_path / "m.npz", flag, value)
+        assert not (tmp_path / "m.npz").exists()
