@@ -65,20 +65,26 @@ def create_armature(model="h36m", name=None):
     return rig.create_armature(get_model(model), name)
 
 
-def detect_mapping(obj, model="h36m", preset=None):
+def detect_mapping(obj, model="h36m", preset=None, allow_partial=False):
     """Store a model joint -> bone list on the armature (the sidebar's list; Extend Motion uses it).
-    preset: None (the best match by bone names) or a preset name. Checked before it is stored."""
+    preset: None (the naming preset that maps the whole body, else automatic mapping) or a preset
+    name. Checked before it is stored: the torso, head, arms and legs must be mapped unless
+    allow_partial."""
     _check_object(obj, need_action=False)
     skel = get_model(model).skeleton
+    rest = rig.rig_rest(obj)
     if preset is None:
-        preset, found = mapping_core.detect(skel, [b.name for b in obj.data.bones])
+        preset, found = mapping_core.detect(skel, rest.names, rest.parents)
     else:
-        found = mapping_core.preset_mapping(skel, preset, [b.name for b in obj.data.bones])
-    target = mapping_core.build(skel, rig.rig_rest(obj), found)
+        found = mapping_core.preset_mapping(skel, preset, rest.names, rest.parents)
+    how = rig.preset_source(preset)
+    if not allow_partial:
+        mapping_core.check_complete(skel, found, obj.name, how, rest.names)
+    target = mapping_core.build(skel, rest, found)
     rig.store_mapping(obj, skel, found, preset)
     n = len(target.bone_joint)
     return {"preset": preset, "mapping": found,
-            "report": f"{obj.name}: preset {preset} maps {n} of the {skel.name} model's {skel.n_joints} joints"}
+            "report": f"{obj.name}: {how} maps {n} of the {skel.name} model's {skel.n_joints} joints"}
 
 
 def _check_object(obj, need_action=True):
@@ -189,7 +195,7 @@ def keyframe_clip(obj, clip, model, start_frame=1, mapping=None):
 
 
 def extend_motion(obj, frames, model="h36m", observed=None, start="end", key_every=1, progress=None,
-                  mapping=None, unmapped="keep"):
+                  mapping=None, unmapped="keep", allow_partial=False):
     """Predict `frames` scene frames after the action's last key (start="end") or after the current
     frame (start="current", replacing later keys of the bones it keys) and key them as quaternions.
 
@@ -197,18 +203,22 @@ def extend_motion(obj, frames, model="h36m", observed=None, start="end", key_eve
     50 = 2 s); a shorter action is observed whole, down to MIN_OBSERVED model frames (0.4 s).
     key_every: key every Nth scene frame. progress: optional callable(fraction).
     mapping: which bone follows which model joint: None (the armature's stored bone list, else the
-    preset that matches its bone names), a preset name ("dataset", "cmu_bvh", "mixamo") or a
-    {joint: bone} dict. unmapped: what animated bones outside the mapping do: "keep" (left alone),
-    "hold" (keyed at their last value) or "damped" (damped constant velocity).
+    naming preset that maps the whole body, else automatic mapping from bone names and the bone
+    tree), a preset name ("auto", "dataset", "cmu_bvh", "mixamo") or a {joint: bone} dict.
+    Found from names, it must map the torso, head, arms and legs, else the call refuses naming
+    what is missing; allow_partial=True extends only the bones found. unmapped: what animated
+    bones outside the mapping do: "keep" (left alone), "hold" (keyed at their last value) or
+    "damped" (damped constant velocity).
     Returns a summary dict; summary["report"] is the line the operator shows.
     """
     notify_progress = progress or (lambda fraction: None)
     # check: every argument, the model, the mapping and the observed window, before reading
     _check_object(obj)
-    frames, key_every, observed = _check_arguments(frames, key_every, start, unmapped, observed, progress)
+    frames, key_every, observed = _check_arguments(frames, key_every, start, unmapped, observed, progress,
+                                                   allow_partial)
     mf = get_model(model)
     engine = get_engine(mf)
-    target = rig.retarget_for(obj, mf.skeleton, mapping)
+    target = rig.retarget_for(obj, mf.skeleton, mapping, allow_partial)
     step = timing.model_step(scene_fps(bpy.context.scene), mf.meta["fps"])
     end, n_observed = _observation_end(obj, mf, observed, start, step)
     notify_progress(0.05)
@@ -228,6 +238,9 @@ def extend_motion(obj, frames, model="h36m", observed=None, start="end", key_eve
     clock.append(time.perf_counter())
     # write: everything is computed, now the file changes
     converted = _write_plan(obj, target, reader, plan, fallback_keys, replace_after=end if start == "current" else None)
+    # found from names: kept as the sidebar's editable list (where the add-on is registered)
+    if mapping is None and target.preset is not None and hasattr(obj, "pvred_mapping"):
+        rig.store_mapping(obj, mf.skeleton, target.joint_names_to_bones(), target.preset)
     notify_progress(1.0)
     clock.append(time.perf_counter())
     timings = dict(zip(("read", "infer", "write"), np.diff(clock).tolist()))
@@ -249,7 +262,7 @@ def _whole_number(value, what, lowest, highest=None):
     return int(value)
 
 
-def _check_arguments(frames, key_every, start, unmapped, observed, progress):
+def _check_arguments(frames, key_every, start, unmapped, observed, progress, allow_partial=False):
     """(frames, key_every, observed) as whole numbers (observed may be None); PVREDError with one
     line for any bad argument."""
     longest = int(MAX_SECONDS * scene_fps(bpy.context.scene))
@@ -257,6 +270,8 @@ def _check_arguments(frames, key_every, start, unmapped, observed, progress):
     key_every = _whole_number(key_every, "key every", 1)
     if observed is not None:
         observed = _whole_number(observed, "observed frames", 2)
+    if not isinstance(allow_partial, bool):
+        raise PVREDError(f"allow_partial must be True or False, got {allow_partial!r}")
     if progress is not None and not callable(progress):
         raise PVREDError(f"progress must be a callable taking a fraction, got {progress!r}")
     if start not in ("end", "current"):
@@ -309,7 +324,7 @@ def _write_plan(obj, target, reader, plan, fallback_keys, replace_after=None):
 
 def _summary(mf, target, plan, frames, n_observed, converted, free_bones, unmapped, timings):
     """The dict extend_motion returns, with the operator's one-line report."""
-    skel, names = target.skeleton, target.rig.names
+    skel = target.skeleton
     seconds = frames / scene_fps(bpy.context.scene)
     n_bones = len(target.mapped)
     missing = [skel.joint_names[j] for j, b in enumerate(target.joint_bones) if b is None]
@@ -328,7 +343,7 @@ def _summary(mf, target, plan, frames, n_observed, converted, free_bones, unmapp
         "keyed_frames": len(plan.key_times), "observed": n_observed, "observed_seconds": observed_seconds,
         "unmapped_joints": missing,
         "converted_to_quaternion": converted,
-        "mapping": {skel.joint_names[j]: names[b] for j, b in enumerate(target.joint_bones) if b is not None},
+        "mapping": target.joint_names_to_bones(),
         "mapping_source": target.source, "unmapped_bones": [pb.name for pb in free_bones],
         "unmapped_mode": unmapped, "timings": timings, "report": report,
     }

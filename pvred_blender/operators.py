@@ -20,7 +20,9 @@ UNMAPPED_ITEMS = (
     ("damped", "Damped Velocity", "Continue bones outside the mapping with their last velocity, slowing to a stop"),
 )
 PRESET_ITEMS = (
-    ("AUTO", "Detect", "The preset that matches most bone names"),
+    ("AUTO", "Detect", "A naming preset that maps the whole body, else automatic mapping"),
+    ("auto", "Automatic", "Body parts found from bone names and the bone tree (Rigify, CC_Base, Unreal, Biped, "
+     "VRM, UpperLeg_L, ...)"),
     ("dataset", "Model Joint Names",
      "Bones named like the model's joints (armatures made here, or the model's BVH files)"),
     ("cmu_bvh", "CMU BVH", "The CMU database's BVH conversions (Hips, LHipJoint, LeftUpLeg, ...)"),

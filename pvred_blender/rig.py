@@ -95,24 +95,38 @@ def store_mapping(obj, skeleton, mapping, preset=""):
     m.skeleton, m.preset = skeleton.name, preset
 
 
-def resolve_mapping(obj, skeleton, mapping=None):
-    """({joint: bone}, where it came from). mapping: None (the object's stored list, else the
-    best preset by bone names), a preset name, or a {joint: bone} dict."""
-    names = [b.name for b in obj.data.bones]
+def preset_source(preset):
+    """Where a mapping came from, for reports."""
+    return "automatic mapping" if preset == "auto" else f"preset {preset}"
+
+
+def resolve_mapping(obj, skeleton, mapping=None, allow_partial=False):
+    """({joint: bone}, where it came from, the preset name or None). mapping: None (the object's stored list, else the
+    naming preset that maps the whole body, else automatic mapping), a preset name, or a
+    {joint: bone} dict. A mapping found from names (None without a stored list, or a preset
+    name) must map the torso, head, arms and legs unless allow_partial; a stored list or a
+    dict is the user's own choice and is taken as it is."""
+    rest = rig_rest(obj)
     if mapping is None:
         stored = stored_mapping(obj, skeleton)
         if stored is not None:
-            return stored, "the armature's bone list"
-        preset, found = mapping_core.detect(skeleton, names)
-        return found, f"preset {preset}"
-    if isinstance(mapping, str):
-        return mapping_core.preset_mapping(skeleton, mapping, names), f"preset {mapping}"
-    if not isinstance(mapping, dict):
+            return stored, "the armature's bone list", None
+        preset, found = mapping_core.detect(skeleton, rest.names, rest.parents)
+    elif isinstance(mapping, str):
+        preset, found = mapping, mapping_core.preset_mapping(skeleton, mapping, rest.names, rest.parents)
+    elif isinstance(mapping, dict):
+        return dict(mapping), "the given mapping", None
+    else:
         raise PVREDError(f"mapping must be None, a preset name or a {{joint: bone}} dict, got {type(mapping).__name__}")
-    return dict(mapping), "the given mapping"
+    if not allow_partial:
+        mapping_core.check_complete(skeleton, found, obj.name, preset_source(preset), rest.names)
+    return found, preset_source(preset), preset
 
 
-def retarget_for(obj, skeleton, mapping=None):
-    """The Retarget driving obj's bones from the model's joints (checked: PVREDError if bad)."""
-    joint_to_bone, source = resolve_mapping(obj, skeleton, mapping)
-    return mapping_core.build(skeleton, rig_rest(obj), joint_to_bone, source)
+def retarget_for(obj, skeleton, mapping=None, allow_partial=False):
+    """The Retarget driving obj's bones from the model's joints (checked: PVREDError if bad);
+    its `preset` is the preset name where the mapping was found from bone names, else None."""
+    joint_to_bone, source, preset = resolve_mapping(obj, skeleton, mapping, allow_partial)
+    target = mapping_core.build(skeleton, rig_rest(obj), joint_to_bone, source)
+    target.preset = preset
+    return target

@@ -1,4 +1,4 @@
-"""Runs tests/blender/suite.py inside real Blender: Debian's 3.4 executable and the PyPI bpy
+"""Runs tests/blender/suite.py and rig_suite.py inside real Blender: Debian's 3.4 executable and the PyPI bpy
 4.5 and 5.0 modules (installed by scripts/setup_blender.sh), one process per build, and reports
 each check as its own test. User configuration is isolated in a temporary folder."""
 import ast
@@ -12,13 +12,13 @@ from helpers import random_model_file
 
 from pvred_blender.core import clips, skeletons
 
-SUITE = os.path.join(ROOT, "tests", "blender", "suite.py")
+SUITES = [os.path.join(ROOT, "tests", "blender", name) for name in ("suite.py", "rig_suite.py")]
 BUILDS = {
-    "blender-3.4": ["blender", "-b", "--factory-startup", "--python", SUITE, "--"],
-    "bpy-4.5": [os.path.join(ROOT, ".venv-bpy45", "bin", "python"), SUITE],
-    "bpy-5.0": [os.path.join(ROOT, ".venv-bpy50", "bin", "python"), SUITE],
+    "blender-3.4": ["blender", "-b", "--factory-startup", "--python", "{suite}", "--"],
+    "bpy-4.5": [os.path.join(ROOT, ".venv-bpy45", "bin", "python"), "{suite}"],
+    "bpy-5.0": [os.path.join(ROOT, ".venv-bpy50", "bin", "python"), "{suite}"],
 }
-CHECKS = [n.name for n in ast.parse(open(SUITE).read()).body
+CHECKS = [f"{os.path.basename(suite)[:-3]}:{n.name}" for suite in SUITES for n in ast.parse(open(suite).read()).body
           if isinstance(n, ast.FunctionDef) and n.name.startswith("check_")]
 
 
@@ -68,20 +68,21 @@ def bvh_trained_model(d):
 _results = {}
 
 
-def run_suite(build, inputs, tmp):
-    if build not in _results:
-        cmd = BUILDS[build]
+def run_suite(build, suite, inputs, tmp):
+    """One Blender process per build and suite file runs all its checks."""
+    if (build, suite) not in _results:
+        cmd = [part.format(suite=os.path.join(ROOT, "tests", "blender", suite + ".py")) for part in BUILDS[build]]
         exe = cmd[0]
         if not (os.path.isfile(exe) or subprocess.run(["which", exe], capture_output=True).returncode == 0):
             pytest.fail(f"{build} is not installed: run bash scripts/setup_blender.sh")
-        out = os.path.join(tmp, f"{build}.json")
+        out = os.path.join(tmp, f"{build}_{suite}.json")
         env = blender_env(tmp) | inputs
         r = subprocess.run(cmd + [out], env=env, capture_output=True, text=True, timeout=900, cwd=tmp)
         if not os.path.isfile(out):
             pytest.fail(f"{build} wrote no results (exit {r.returncode}):\n{r.stdout[-3000:]}\n{r.stderr[-3000:]}")
         with open(out) as f:
-            _results[build] = json.load(f)
-    return _results[build]
+            _results[(build, suite)] = json.load(f)
+    return _results[(build, suite)]
 
 
 @pytest.mark.parametrize("check", CHECKS)
@@ -89,8 +90,9 @@ def run_suite(build, inputs, tmp):
 def test_in_blender(build, check, blender_inputs, tmp_path_factory):
     tmp = str(tmp_path_factory.getbasetemp() / f"blender_{build}")
     os.makedirs(tmp, exist_ok=True)
-    res = run_suite(build, blender_inputs, tmp)
-    outcome = res["results"][check]
+    suite, name = check.split(":")
+    res = run_suite(build, suite, blender_inputs, tmp)
+    outcome = res["results"][name]
     if outcome.startswith("skip:"):
         pytest.skip(outcome)
     assert outcome == "ok", f"{build} ({res['version']}):\n{outcome}"
@@ -123,7 +125,7 @@ def test_zip_passes_the_extension_validator(built_zip):
 
 @pytest.mark.parametrize("build", list(BUILDS))
 def test_install_zip_and_run(build, built_zip, blender_inputs, tmp_path):
-    cmd = [c if c != SUITE else INSTALL for c in BUILDS[build]]
+    cmd = [c.format(suite=INSTALL) for c in BUILDS[build]]
     out = tmp_path / "install.json"
     r = subprocess.run(cmd + [built_zip, blender_inputs["PVRED_TEST_CMU_MODEL"], str(out)],
                        env=blender_env(str(tmp_path)), capture_output=True, text=True, timeout=300, cwd=str(tmp_path))
@@ -139,7 +141,7 @@ def test_installed_extension_and_repository_on_pythonpath_are_one_package(build,
                                                                          tmp_path):
     """With the repository on PYTHONPATH and the zip installed, the operators and
     `import pvred_blender.api` use one copy of the package (one PVREDError class, one model cache)."""
-    cmd = [c if c != SUITE else INSTALL for c in BUILDS[build]]
+    cmd = [c.format(suite=INSTALL) for c in BUILDS[build]]
     out = tmp_path / "install.json"
     env = blender_env(str(tmp_path)) | {"PYTHONPATH": ROOT}
     r = subprocess.run(cmd + [built_zip, blender_inputs["PVRED_TEST_CMU_MODEL"], str(out), early], env=env,
@@ -165,7 +167,7 @@ def test_main_job_scene_and_batch_mode(build, tmp_path):
     if not os.path.isfile(os.path.join(ROOT, "pvred_blender", "models", "cmu.npz")):
         pytest.fail("the bundled CMU model is missing")
     env = blender_env(str(tmp_path)) | {"PYTHONPATH": ROOT}
-    cmd = [c if c != SUITE else os.path.join(ROOT, "demo", "sample_scene.py") for c in BUILDS[build]]
+    cmd = [c.format(suite=os.path.join(ROOT, "demo", "sample_scene.py")) for c in BUILDS[build]]
     r = subprocess.run(cmd + ["out"], env=env, capture_output=True, text=True, timeout=300, cwd=str(tmp_path))
     blend = tmp_path / "out" / "sample_extended.blend"  # a relative folder, as scripts/demo.sh passes
     assert blend.is_file(), r.stdout[-2000:] + r.stderr[-2000:]

@@ -4,7 +4,7 @@ import pytest
 
 from pvred_blender.core import bonespace, clips, fallback, mapping, retarget, rotations, skeletons
 from pvred_blender.core.errors import PVREDError
-from tests import rigs
+from tests import rig_conventions, rigs
 from tests.conftest import SAMPLE_CLIP
 
 
@@ -107,17 +107,35 @@ def test_unmapped_bone_between_keeps_its_rotation_and_children_follow(rng):
 def test_presets_are_detected_from_bone_names():
     spec, m = rigs.mixamo_like_rig()
     names = [s[0] for s in spec]
-    preset, found = mapping.detect(skeletons.H36M, names)
+    parents = [names.index(s[1]) if s[1] else -1 for s in spec]
+    preset, found = mapping.detect(skeletons.H36M, names, parents)
     assert preset == "mixamo" and found == m
-    preset, found = mapping.detect(skeletons.H36M, list(skeletons.H36M.joint_names))
+    preset, found = mapping.detect(skeletons.H36M, list(skeletons.H36M.joint_names), skeletons.H36M.parents)
     assert preset == "dataset" and len(found) == skeletons.H36M.n_joints
-    bvh_names = ["Hips", "LHipJoint", "LeftUpLeg", "LeftLeg", "LeftFoot", "LeftToeBase", "RHipJoint", "RightUpLeg",
-                 "LowerBack", "Spine", "Spine1", "Neck", "Neck1", "Head", "LeftShoulder", "LeftArm", "LThumb"]
-    preset, found = mapping.detect(skeletons.CMU, bvh_names)
-    assert preset == "cmu_bvh"
+    spec, _ = rig_conventions.build("cmu_bvh")
+    bvh_names = [s[0] for s in spec] + ["LThumb"]
+    bvh_parents = [bvh_names.index(s[1]) if s[1] else -1 for s in spec] + [bvh_names.index("LeftHand")]
+    preset, found = mapping.detect(skeletons.CMU, bvh_names, bvh_parents)
+    assert preset == "cmu_bvh" and not mapping.missing_parts(skeletons.CMU, found)
     assert found["lfemur"] == "LeftUpLeg" and found["thorax"] == "Spine1" and found["lthumb"] == "LThumb"
-    with pytest.raises(PVREDError, match="finds the root"):
-        mapping.detect(skeletons.CMU, ["Bone", "Bone.001"])
+
+
+def test_a_partial_preset_gives_way_to_automatic_mapping_which_names_what_is_missing():
+    """The issue's foreign naming: cmu_bvh matched 4 bones and reported success; now automatic
+    mapping maps the whole body, and with the right leg gone the check names it."""
+    spec, _ = rig_conventions.build("plain")
+    names = [s[0] for s in spec]
+    parents = [names.index(s[1]) if s[1] else -1 for s in spec]
+    preset, found = mapping.detect(skeletons.CMU, names, parents)
+    assert preset == "auto" and not mapping.missing_parts(skeletons.CMU, found)
+    assert found["rtibia"] == "LowerLeg_R" and found["lclavicle"] == "Shoulder_L" and found["thorax"] == "Chest"
+    keep = [i for i, n in enumerate(names) if not n.endswith(("Leg_R", "Foot_R", "Toes_R"))]
+    cut_names = [names[i] for i in keep]
+    cut_parents = [cut_names.index(names[parents[i]]) if parents[i] >= 0 else -1 for i in keep]
+    _, partial = mapping.detect(skeletons.CMU, cut_names, cut_parents)
+    assert mapping.missing_parts(skeletons.CMU, partial) == ["the right leg (rfemur, rtibia, rfoot)"]
+    with pytest.raises(PVREDError, match=r"automatic mapping finds no bones on 'Rig' for the right leg \(rfemur"):
+        mapping.check_complete(skeletons.CMU, partial, "Rig", "automatic mapping")
 
 
 @pytest.mark.parametrize("edit, message", [

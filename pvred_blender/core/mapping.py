@@ -1,12 +1,18 @@
-"""Bone-mapping presets (model joint -> bone name) and their detection from bone names (no bpy).
+"""Bone mappings (model joint -> bone name): naming presets, automatic mapping, checks (no bpy).
 
 Presets:
 - dataset: bone names equal the model's joint names (armatures made by the extension, and the
   armature of the BVH files a model was trained on).
 - cmu_bvh: the CMU database's BVH conversions (Hips, LHipJoint, LeftUpLeg, ..., LThumb).
 - mixamo: Mixamo rigs (`mixamorig:Hips`, ...); any `prefix:` before the names is accepted.
+- auto: body parts found from bone names and the bone tree (automap.py): Rigify, CC_Base,
+  Unreal's mannequin, 3ds Max Biped, VRM, plain names (`UpperLeg_L`) and the above.
+A preset that maps every body part wins (the dataset names map the fingers and end sites
+too); else automatic mapping. Either way the torso, head, both arms and both legs must be mapped
+(`missing_parts`), unless a partial mapping is asked for.
 A joint matches its bone where the bone's head sits at the joint (both rotate what lies below).
 """
+from . import automap
 from .errors import PVREDError
 from .retarget import Retarget
 
@@ -56,9 +62,12 @@ def _unprefixed(bone_names):
     return out
 
 
-def preset_mapping(skeleton, preset, bone_names):
-    """{joint name: bone name} of one preset, for the bones the armature has."""
+def preset_mapping(skeleton, preset, bone_names, parents=None):
+    """{joint name: bone name} of one preset, for the bones the armature has (parents: the bones'
+    parent indices, which automatic mapping needs)."""
     bones = set(bone_names)
+    if preset == "auto":
+        return automap.automatic_mapping(skeleton, list(bone_names), list(parents))[0]
     if preset == "dataset":
         return {j: j for j in skeleton.joint_names if j in bones}
     table = PRESETS.get(skeleton.name, {}).get(preset)
@@ -76,22 +85,50 @@ def preset_mapping(skeleton, preset, bone_names):
 
 
 def available_presets(skeleton):
-    return ("dataset",) + tuple(PRESETS.get(skeleton.name, {}))
+    return ("auto", "dataset") + tuple(PRESETS.get(skeleton.name, {}))
 
 
-def detect(skeleton, bone_names):
-    """(preset name, {joint: bone}) of the preset matching most bones (the root must match)."""
+def missing_parts(skeleton, mapping):
+    """The body parts a mapping leaves without a bone, in words with their joint names: the hips,
+    head, thorax (the top spine joint), and each arm's and leg's main joints (clavicles, toes and
+    CMU's hip joints are optional)."""
+    model = automap.model_parts(skeleton)
+    out = []
+    for what, joint in (("the hips", model.hips), ("the head", model.head),
+                        ("the chest", model.spine[-1] if model.spine else None)):
+        if joint is not None and not mapping.get(joint):
+            out.append(f"{what} ({joint})")
+    for side, word in (("L", "left"), ("R", "right")):
+        for limb, parts in automap.LIMB_PARTS.items():
+            gone = [model.sides[side][p] for p in parts if p not in automap.OPTIONAL_PARTS
+                    and p in model.sides[side] and not mapping.get(model.sides[side][p])]
+            if gone:
+                out.append(f"the {word} {limb} ({', '.join(gone)})")
+    return out
+
+
+def detect(skeleton, bone_names, parents):
+    """(preset name, {joint: bone}): the naming preset that maps every body part with the most
+    bones, else automatic mapping ("auto"), which may be incomplete (see missing_parts)."""
     best = None
-    root = skeleton.joint_names[0]
-    for preset in available_presets(skeleton):
+    for preset in available_presets(skeleton)[1:]:
         m = preset_mapping(skeleton, preset, bone_names)
-        if root in m and (best is None or len(m) > len(best[1])):
+        if not missing_parts(skeleton, m) and (best is None or len(m) > len(best[1])):
             best = (preset, m)
-    if best is None:
+    return best or ("auto", preset_mapping(skeleton, "auto", bone_names, parents))
+
+
+def check_complete(skeleton, mapping, armature_name, how, bone_names=()):
+    """PVREDError (one line) when the mapping leaves a body part without a bone."""
+    missing = missing_parts(skeleton, mapping)
+    fix = "name them in the sidebar's bone list or pass mapping={joint: bone}"
+    if missing and not any(mapping.values()):
         shown = ", ".join(list(bone_names)[:5]) + (", ..." if len(bone_names) > 5 else "")
-        raise PVREDError(f"no bone-mapping preset ({', '.join(available_presets(skeleton))}) finds the root "
-                         f"{root!r} of the {skeleton.name} model among the bones ({shown}): map the bones by hand")
-    return best
+        raise PVREDError(f"{how} recognises no body part among the bones of {armature_name!r} ({shown}): "
+                         f"{fix} (joints of the {skeleton.name} model: {', '.join(skeleton.joint_names[:6])}, ...)")
+    if missing:
+        raise PVREDError(f"{how} finds no bones on {armature_name!r} for {'; '.join(missing)}: {fix}, or "
+                         f"allow_partial=True to extend only the bones found")
 
 
 def build(skeleton, rig, mapping, source=""):

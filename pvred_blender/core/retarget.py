@@ -45,11 +45,7 @@ class RigRest:
             return None
 
     def ancestors(self, b):
-        out, p = [], self.parents[b]
-        while p >= 0:
-            out.append(p)
-            p = self.parents[p]
-        return out
+        return skeletons.ancestors(self.parents, b)
 
 
 def model_rest_positions(skeleton):
@@ -125,6 +121,7 @@ class Retarget:
 
     def __init__(self, skeleton, rig, joint_bones, source=""):
         self.skeleton, self.rig, self.source = skeleton, rig, source
+        self.preset = None  # the naming preset it was found by, if any (set by the caller)
         self.joint_bones = [None if b is None else int(b) for b in joint_bones]
         self._check()
         self.bone_joint = {b: j for j, b in enumerate(self.joint_bones) if b is not None}
@@ -312,6 +309,11 @@ class Retarget:
         rig_dirs = np.einsum("tij,nj->tni", rotations.quat_to_rotmat(W), np.array([v for _, v in seg]))
         model_dirs = np.stack([P[:, c] - P[:, j] for c, _ in seg], axis=1)
         return _qmul(best_rotations(rig_dirs, model_dirs), W)
+
+    def joint_names_to_bones(self):
+        """{model joint: bone name} of the mapped joints."""
+        return {self.skeleton.joint_names[j]: self.rig.names[b] for j, b in enumerate(self.joint_bones)
+                if b is not None}
 
     # -- root position ------------------------------------------------------------------------
     @property

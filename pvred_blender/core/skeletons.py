@@ -203,6 +203,15 @@ local_rotation_sign = -1.0
 DATASET_TO_BLENDER = np.array([[1.0, 0.0, 0.0], [0.0, 0.0, -1.0], [0.0, 1.0, 0.0]])
 
 
+def ancestors(parents, j):
+    """The indices above j in a parent list (-1 = top), nearest first."""
+    out, p = [], parents[j]
+    while p >= 0:
+        out.append(p)
+        p = parents[p]
+    return out
+
+
 def forward_kinematics(skeleton, expmaps, root_position=None):
     """Joint positions in the dataset convention.
 

@@ -422,7 +422,7 @@ def check_bad_input_changes_nothing():
     bpy.ops.object.mode_set(mode="OBJECT")
     compat.ensure_action(other, "OtherAction")
     anim.write_keys(other, other.pose.bones["Foo"], "location", np.arange(1, 100.0), np.zeros((99, 3)))
-    _bad(lambda: op(frames=10), "finds the root 'root' of the cmu model among the bones")
+    _bad(lambda: op(frames=10), "automatic mapping recognises no body part among the bones of 'Other' (Foo, Bar)")
     # NaN in the curves
     bpy.context.view_layer.objects.active = obj
     fc = compat.find_fcurve(obj, obj.pose.bones["ltibia"].path_from_id("rotation_quaternion"), 2)
@@ -645,15 +645,16 @@ def check_model_trained_on_bvh_files_drives_their_armature():
 CHECKS = {name: fn for name, fn in list(globals().items()) if name.startswith("check_")}
 
 
-def main(argv):
+def main(argv, checks=CHECKS):
+    """Run the named checks (all by default), each from an empty scene; write OUT.json."""
     out = argv[0]
-    names = argv[1:] or list(CHECKS)
+    names = argv[1:] or list(checks)
     pvred_blender.register()
     results = {}
     for name in names:
         bpy.ops.wm.read_factory_settings(use_empty=True)
         try:
-            CHECKS[name]()
+            checks[name]()
             results[name] = "ok"
         except Skip as s:
             results[name] = f"skip: {s}"
@@ -664,9 +665,13 @@ def main(argv):
     os.replace(out + ".tmp", out)
 
 
-if __name__ == "__main__":
+def run_as_script(checks):
     args = sys.argv[sys.argv.index("--") + 1:] if "--" in sys.argv else sys.argv[1:]
-    main(args)
+    main(args, checks)
     sys.stdout.flush()
     sys.stderr.flush()
     os._exit(0)  # the bpy module can hang in its exit handlers
+
+
+if __name__ == "__main__":
+    run_as_script(CHECKS)

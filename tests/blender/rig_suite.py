@@ -1,0 +1,108 @@
+"""Checks on the rigs animators have, inside real Blender (run like suite.py, by tests/test_blender.py).
+
+Armatures built with the real bone names, rest poses and hierarchy of each convention
+(tests/rig_conventions.py), keyed with the shipped CMU walk through automatic mapping.
+"""
+import os
+import sys
+
+ROOT = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
+sys.path.insert(0, ROOT)
+
+import bpy
+import numpy as np
+
+from pvred_blender import api, rig
+from pvred_blender.core import automap, mapping, skeletons
+from tests import rig_conventions
+from tests.blender.suite import CMU_MODEL, _bad, build_rig, cmu_clip, run_as_script, set_fps
+
+
+def _needed_joints(skeleton):
+    model = automap.model_parts(skeleton)
+    out = {model.hips, model.head, model.spine[0], model.spine[-1], model.neck[0]}
+    return out | {j for s in "LR" for p, j in model.sides[s].items() if p not in ("hipjoint",)}
+
+
+def _world_rotations(obj, names):
+    return np.array([np.array((obj.matrix_world @ obj.pose.bones[n].matrix).to_3x3().normalized()) for n in names])
+
+
+def turn_errors(ref, obj, skeleton, frames):
+    """Degrees between how far each mapped joint has turned since frames[0] on the dataset
+    armature `ref` and how far its bone has turned on `obj` (world space, Blender's evaluated
+    pose): the motion itself, whatever the rig's proportions and rest pose."""
+    t = rig.retarget_for(obj, skeleton)
+    # a bone standing for joints the rig lacks (one neck bone for CMU's two) turns by both: left out
+    joints = [j for j, b in enumerate(t.joint_bones) if b is not None and not t._segment_joints[j]]
+    model_names = [skeleton.joint_names[j] for j in joints]
+    bone_names = [t.rig.names[t.joint_bones[j]] for j in joints]
+    turns = []
+    for f in frames:
+        bpy.context.scene.frame_set(int(f))
+        turns.append((_world_rotations(ref, model_names), _world_rotations(obj, bone_names)))
+    out = []
+    for (m, b) in turns[1:]:
+        dm = m @ np.swapaxes(turns[0][0], -1, -2)
+        db = b @ np.swapaxes(turns[0][1], -1, -2)
+        rel = dm @ np.swapaxes(db, -1, -2)
+        out.append(np.degrees(np.arccos(np.clip((np.trace(rel, axis1=-2, axis2=-1) - 1) / 2, -1, 1))))
+    return np.array(out), model_names
+
+
+def check_every_convention_is_mapped_and_driven_without_a_hand_mapping():
+    """Mixamo, CMU BVH, CC_Base, Unreal's mannequin, 3ds Max Biped, VRM, plain and Blender names,
+    with extra roots, twist/share bones, fingers and IK helpers: keyed from the CMU walk and
+    extended by the default call, every body part is mapped (torso, neck, head, both arms and
+    legs with clavicles and toes), each mapped bone turns as its joint on the dataset armature
+    (within 2 degrees),
+    and the mapping found is stored as the armature's bone list."""
+    set_fps(25)
+    clip = cmu_clip()[:60]
+    ref = api.create_armature(CMU_MODEL, "Reference")
+    api.keyframe_clip(ref, clip, CMU_MODEL)
+    for convention in rig_conventions.CONVENTIONS:
+        spec, _ = rig_conventions.build(convention)
+        obj = build_rig(spec, convention)
+        api.keyframe_clip(obj, clip, CMU_MODEL)
+        err, joints = turn_errors(ref, obj, skeletons.CMU, np.arange(1, 61, 6))
+        assert err.max() < 2.0, (convention, err.max(), joints[int(err.max(0).argmax())])
+        bpy.context.view_layer.objects.active = obj
+        s = api.extend_motion(obj, 10, CMU_MODEL)
+        assert _needed_joints(skeletons.CMU) <= set(s["mapping"]), (convention, _needed_joints(skeletons.CMU) -
+                                                                    set(s["mapping"]))
+        expected_source = {"mixamo": "preset mixamo", "cmu_bvh": "preset cmu_bvh"}.get(convention,
+                                                                                        "automatic mapping")
+        assert s["mapping_source"] == expected_source, (convention, s["mapping_source"])
+        assert s["mapping_source"] in s["report"], s["report"]
+        assert rig.stored_mapping(obj, skeletons.CMU) == {**{j: "" for j in skeletons.CMU.joint_names},
+                                                          **s["mapping"]}
+        h36m, _, _ = rig.resolve_mapping(obj, skeletons.H36M)
+        assert _needed_joints(skeletons.H36M) <= set(h36m), (convention, _needed_joints(skeletons.H36M) - set(h36m))
+
+
+def check_a_rig_missing_a_limb_is_refused_unless_partial_is_asked_for():
+    """Plain names without the right leg: the default call refuses in one line naming the leg and
+    how to map it, and changes nothing; allow_partial=True extends the bones found."""
+    set_fps(25)
+    spec, _ = rig_conventions.build("plain")
+    spec = [s for s in spec if not s[0].endswith(("Leg_R", "Foot_R", "Toes_R"))]
+    obj = build_rig(spec, "NoRightLeg")
+    found, source, _ = rig.resolve_mapping(obj, skeletons.CMU, allow_partial=True)
+    assert source == "automatic mapping" and "rfemur" not in found and found["lfemur"] == "UpperLeg_L"
+    api.keyframe_clip(obj, cmu_clip()[:40], CMU_MODEL, mapping=found)
+    message = "automatic mapping finds no bones on 'NoRightLeg' for the right leg (rfemur, rtibia, rfoot)"
+    _bad(lambda: api.extend_motion(obj, 10, CMU_MODEL), message)
+    _bad(lambda: api.extend_motion(obj, 10, CMU_MODEL, allow_partial="yes"), "allow_partial must be True or False")
+    _bad(lambda: api.detect_mapping(obj, CMU_MODEL), message)
+    assert not len(obj.pvred_mapping.pairs)
+    s = api.extend_motion(obj, 10, CMU_MODEL, allow_partial=True)
+    assert s["keyed_frames"] == 10 and "rfemur" in s["unmapped_joints"], s
+    assert not mapping.missing_parts(skeletons.H36M, rig.resolve_mapping(
+        build_rig(rig_conventions.build("plain")[0], "Whole"), skeletons.H36M)[0])
+
+
+CHECKS = {name: fn for name, fn in list(globals().items()) if name.startswith("check_")}
+
+if __name__ == "__main__":
+    run_as_script(CHECKS)
