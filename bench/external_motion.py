@@ -1,5 +1,6 @@
 """Extend Motion on external motion (CMU mocap on a Character Creator "CC_Base" rig), in bpy 5.0:
 .venv-bpy50/bin/python bench/external_motion.py [--data DIR] [--windows 8] [--files PATTERN] [--json OUT.json]
+    [--observed N] [--model FILE ...]
 
 The data (../shared/data/external/cc_base_cmu, or $PVRED_DATA/external/cc_base_cmu) is for
 evaluation only: see its README.md. Method:
@@ -19,17 +20,20 @@ evaluation only: see its README.md. Method:
   counts as one of the 22, always 0), then the mean over windows.
 - Methods, each on a fresh copy of the action whose keys after k are deleted (the original action
   and the bones' rotation modes are restored afterwards):
-  1. default call: extend_motion(obj, 1 s of frames) as a user calls it (no model, no mapping);
-     refused today (no preset finds the root), the row prints the refusal.
-  2. CMU model, hand mapping: model="cmu", mapping=CC_BASE_TO_CMU. Mapped (22 joints): root,
+  1. default call: extend_motion(obj, 1 s of frames) as a user calls it (no model, no mapping:
+     the Human3.6M model, automatic mapping); a refusal prints as the row.
+  2. CMU model, automatic mapping: model="cmu", no mapping (it maps the same bones as the hand
+     mapping below, and the upper neck to CC_Base_NeckTwist02). --model FILE adds such a row
+     for another model file.
+  3. CMU model, hand mapping: model="cmu", mapping=CC_BASE_TO_CMU. Mapped (22 joints): root,
      l/r femur, tibia, foot, toes, lowerback, upperback, thorax, lowerneck, head, l/r clavicle,
      humerus, radius, wrist. Unmapped (no CC_Base counterpart or not worth it): hip joints (one
      CC_Base_Pelvis holds both), upperneck, hands, fingers, thumbs, end sites.
-  3. Human3.6M model, hand mapping: model="h36m", mapping=CC_BASE_TO_H36M. Mapped (18 joints):
+  4. Human3.6M model, hand mapping: model="h36m", mapping=CC_BASE_TO_H36M. Mapped (18 joints):
      Hips, Left/Right UpLeg, Leg, Foot, ToeBase, Spine, Spine1, Neck, Head, Left/Right Shoulder,
      Arm, ForeArm, Hand. Unmapped: thumbs, wrist ends, end sites.
-  4. Blender: Linear extrapolation: every F-curve's extrapolation set to LINEAR (no new keys).
-  5. zero-velocity: the truncated copy as is (constant extrapolation holds the pose of frame k).
+  5. Blender: Linear extrapolation: every F-curve's extrapolation set to LINEAR (no new keys).
+  6. zero-velocity: the truncated copy as is (constant extrapolation holds the pose of frame k).
 Tables: the locomotion (walk) files and all files; last column: the 400 ms error divided by
 zero-velocity's.
 """
@@ -83,8 +87,9 @@ for _side, _name in (("l", "Left"), ("r", "Right")):
                             f"{_name}Arm": _cc + "Upperarm", f"{_name}ForeArm": _cc + "Forearm",
                             f"{_name}Hand": _cc + "Hand"})
 
-METHODS = ("default call", "CMU model, hand mapping", "Human3.6M model, hand mapping",
-           "Blender: Linear extrapolation", "zero-velocity")
+AUTOMATIC = ", automatic mapping"
+METHODS = ["default call", "CMU model" + AUTOMATIC, "CMU model, hand mapping", "Human3.6M model, hand mapping",
+           "Blender: Linear extrapolation", "zero-velocity"]  # --model FILE adds "FILE, automatic mapping"
 ZERO_VELOCITY = METHODS[-1]
 
 
@@ -156,6 +161,9 @@ def apply_method(obj, method, observed=None):
     frames = int(round(CONTINUATION_S * scene_fps()))
     if method == "default call":
         api.extend_motion(obj, frames, observed=observed)
+    elif method.endswith(AUTOMATIC):
+        model = method[:-len(AUTOMATIC)]
+        api.extend_motion(obj, frames, model="cmu" if model == "CMU model" else model, observed=observed)
     elif method == "CMU model, hand mapping":
         api.extend_motion(obj, frames, model="cmu", mapping=CC_BASE_TO_CMU, observed=observed)
     elif method == "Human3.6M model, hand mapping":
@@ -269,7 +277,10 @@ def main(argv=None):
     parser.add_argument("--json", help="write all the numbers to this file")
     parser.add_argument("--observed", type=int, default=None,
                         help="the models observe at most this many model frames (25 fps), e.g. 12 for 0.5 s")
+    parser.add_argument("--model", action="append", default=[],
+                        help="also a row for this model file with automatic mapping (repeatable)")
     args = parser.parse_args(argv)
+    METHODS[-2:-2] = [path + AUTOMATIC for path in args.model]
     result = run_benchmark(args.data, args.windows, args.files, args.observed)
     observed = f", models observe at most {args.observed} model frames" if args.observed else ""
     print(f"\nBlender {result['blender']}, {args.data}, at most {args.windows} windows per file{observed}"

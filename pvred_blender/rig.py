@@ -3,7 +3,7 @@ import bpy
 import numpy as np
 
 from .core import mapping as mapping_core
-from .core import retarget
+from .core import retarget, rotations
 from .core.errors import PVREDError
 
 MIN_BONE_LENGTH = 0.02  # metres; Blender deletes zero-length bones
@@ -64,8 +64,25 @@ def create_armature(model_file, name=None, context=None):
     return obj
 
 
+def upright_rotation(obj):
+    """The smallest rotation (quaternion) turning the armature's axes so that the world's up is +Z.
+
+    The model's root rotation is relative to gravity, and the extension works in armature axes:
+    an armature whose space is Y-up inside an object turned 90 degrees about X (how Blender's FBX
+    importer brings Mixamo, Unreal and Character Creator rigs in) would look lying down to the
+    model. Only the tilt is removed, never the heading: a character turned about the vertical
+    (in the object, or in its armature space) is predicted exactly as one facing the other way,
+    and scale only changes units (the retarget's scale follows the rig's size)."""
+    m = np.array(obj.matrix_world.to_3x3(), dtype=np.float64)
+    if abs(np.linalg.det(m)) < 1e-12:
+        raise PVREDError(f"{obj.name!r} has a zero scale: give the armature object a non-zero scale")
+    up = np.linalg.solve(m, [0.0, 0.0, 1.0])  # the world's up, in armature axes
+    return retarget.rotations_between(up, np.array([0.0, 0.0, 1.0]))
+
+
 def rig_rest(obj):
-    """The armature's bones at rest (armature space), parents before children."""
+    """The armature's bones at rest, parents before children, in upright armature axes
+    (armature space turned by upright_rotation: the pose quaternions are unchanged by it)."""
     bones = list(obj.data.bones)
     depth = {b.name: len(b.parent_recursive) for b in bones}
     bones.sort(key=lambda b: depth[b.name])  # stable: keeps Blender's order within a depth
@@ -74,6 +91,9 @@ def rig_rest(obj):
     parents = tuple(where[b.parent.name] if b.parent is not None else -1 for b in bones)
     rest = np.array([tuple(b.matrix_local.to_quaternion()) for b in bones], dtype=np.float64).reshape(-1, 4)
     heads = np.array([tuple(b.head_local) for b in bones], dtype=np.float64).reshape(-1, 3)
+    up = upright_rotation(obj)
+    rest = rotations.quat_multiply(np.broadcast_to(up, rest.shape), rest)
+    heads = heads @ rotations.quat_to_rotmat(up).T
     return retarget.RigRest(names, parents, rest, heads)
 
 

@@ -198,9 +198,9 @@ def test_undo_restores_the_scene_in_one_step(blender_inputs, tmp_path):
 
 
 def test_external_motion_benchmark_runs_fast(tmp_path):
-    """bench/external_motion.py in bpy 5.0 on one walk file, 2 windows: every row present, numbers
-    finite and positive, holding the pose drifts with the horizon, and the CMU model with the hand
-    mapping is close at 80 ms."""
+    """bench/external_motion.py in bpy 5.0 on one walk file, 2 windows: every row present (the
+    default call too: automatic mapping maps CC_Base), numbers finite and positive, holding the
+    pose drifts with the horizon, and the CMU model with the hand mapping is close at 80 ms."""
     import math
     data = os.path.join(SHARED_DATA, "external", "cc_base_cmu")
     if not os.path.isfile(os.path.join(data, "007_04.bvh")):
@@ -214,15 +214,12 @@ def test_external_motion_benchmark_runs_fast(tmp_path):
     table = json.loads(out.read_text())["tables"]["all"]
     assert table["windows"] == 2
     rows = table["rows"]
-    assert set(rows) == {"default call", "CMU model, hand mapping", "Human3.6M model, hand mapping",
-                         "Blender: Linear extrapolation", "zero-velocity"}
-    default = rows["default call"]
-    if default["errors"] is None:  # refused today (no preset maps CC_Base): one line, the reason
-        assert "\n" not in default["refused"] and "map the bones" in default["refused"], default
-    for name, row in rows.items():
-        if row["errors"] is not None:
-            values = list(row["errors"].values()) + [row["vs_zero_velocity"]]
-            assert len(values) == 7 and all(math.isfinite(v) and v > 0 for v in values), (name, row)
+    assert set(rows) == {"default call", "CMU model, automatic mapping", "CMU model, hand mapping",
+                         "Human3.6M model, hand mapping", "Blender: Linear extrapolation", "zero-velocity"}
+    for name, row in rows.items():  # the default call maps CC_Base by itself: no row is refused
+        values = list(row["errors"].values()) + [row["vs_zero_velocity"]]
+        assert len(values) == 7 and all(math.isfinite(v) and v > 0 for v in values), (name, row)
+        assert row["refused_windows"] == 0, (name, row)
     zero, cmu = rows["zero-velocity"]["errors"], rows["CMU model, hand mapping"]["errors"]
     assert zero["80"] < zero["1000"], zero
     assert cmu["80"] < zero["400"], (cmu, zero)

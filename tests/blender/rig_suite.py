@@ -102,6 +102,65 @@ def check_a_rig_missing_a_limb_is_refused_unless_partial_is_asked_for():
         build_rig(rig_conventions.build("plain")[0], "Whole"), skeletons.H36M)[0])
 
 
+def _copy_armature(src, name, turn, scale):
+    """A copy of src's bones whose armature space is turned by `turn` (a 3x3 Matrix) and scaled
+    by 1/scale, inside an object turned back by turn^-1 and scaled by `scale`: the same bones
+    in the world, as Blender's FBX importer makes Y-up rigs (turn = -90 degrees about X, 0.01)."""
+    from mathutils import Matrix
+    arm = bpy.data.armatures.new(name)
+    obj = bpy.data.objects.new(name, arm)
+    bpy.context.scene.collection.objects.link(obj)
+    bpy.context.view_layer.objects.active = obj
+    bpy.ops.object.mode_set(mode="EDIT")
+    for b in src.data.bones:
+        eb = arm.edit_bones.new(b.name)
+        eb.head, eb.tail = (0, 0, 0), (0, 1, 0)
+        rot = turn @ b.matrix_local.to_3x3()
+        eb.matrix = Matrix.Translation(turn @ b.head_local / scale) @ rot.to_4x4()
+        eb.length = b.length / scale
+        if b.parent is not None:
+            eb.parent = arm.edit_bones[b.parent.name]
+    bpy.ops.object.mode_set(mode="OBJECT")
+    obj.matrix_world = turn.inverted().to_4x4() @ Matrix.Diagonal((scale, scale, scale, 1.0))
+    for pb in obj.pose.bones:
+        pb.rotation_mode = "QUATERNION"
+    return obj
+
+
+def _world_heads(obj, frames):
+    out = []
+    for f in frames:
+        bpy.context.scene.frame_set(int(f))
+        out.append([tuple(obj.matrix_world @ pb.head) for pb in obj.pose.bones])
+    return np.array(out)
+
+
+def check_armature_transform_does_not_change_the_prediction():
+    """The CMU armature, a copy built Y-up inside an object turned 90 degrees about X and scaled
+    0.01 (an FBX import), and a copy turned 90 degrees about the vertical and moved: keyed with
+    the same clip and extended, every bone's world position agrees with the plain rig's (turned
+    and moved with the object), before and on the predicted frames, within 1 mm. The Y-up one
+    looked lying down to the model before."""
+    from mathutils import Matrix
+    set_fps(25)
+    clip = cmu_clip()[:60]
+    plain = api.create_armature(CMU_MODEL, "Plain")
+    fbx = _copy_armature(plain, "FBX", Matrix.Rotation(-np.pi / 2, 3, "X"), 0.01)
+    turned = _copy_armature(plain, "Turned", Matrix.Rotation(np.pi / 2, 3, "Z"), 1.0)
+    turned.location = (2.0, -1.0, 0.0)
+    frames = np.arange(50, 86, 5)
+    for obj in (plain, fbx, turned):
+        api.keyframe_clip(obj, clip, CMU_MODEL)
+        bpy.context.view_layer.objects.active = obj
+        api.extend_motion(obj, 25, CMU_MODEL)
+    want = _world_heads(plain, frames)
+    # the turned character walks where it faces: the plain rig's motion turned and moved with it
+    turned_want = want @ np.array(Matrix.Rotation(-np.pi / 2, 3, "Z")).T + np.array([2.0, -1.0, 0.0])
+    for obj, expected in ((fbx, want), (turned, turned_want)):
+        err = np.linalg.norm(_world_heads(obj, frames) - expected, axis=-1)
+        assert err.max() < 1e-3, (obj.name, err.max(), frames[int(err.max(1).argmax())])
+
+
 CHECKS = {name: fn for name, fn in list(globals().items()) if name.startswith("check_")}
 
 if __name__ == "__main__":
