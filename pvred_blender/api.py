@@ -13,7 +13,7 @@ import time
 import bpy
 import numpy as np
 
-from . import anim, compat, rig
+from . import anim, compat, driven, rig
 from .core import extension, fallback, rootmotion, rotations, timing
 from .core import mapping as mapping_core
 from .core.engine import Engine
@@ -22,6 +22,7 @@ from .core.modelfile import ModelFile, load_model
 
 MODELS_DIR = os.path.join(os.path.dirname(os.path.abspath(__file__)), "models")
 BUNDLED = ("h36m", "cmu")
+AUTO = "auto"  # the bundled model that best continues the motion at hand (extension.continuation_score)
 # The shortest observed window, in model frames (0.4 s at 25 fps), for model files that do not
 # say (observed_min): the bundled models beat holding the pose from 12 observed frames on
 # (BENCHMARKS.md, "Short clips").
@@ -38,6 +39,8 @@ def get_model(model="h36m"):
     """A ModelFile from a bundled name, a path, or a ModelFile (loaded once and cached)."""
     if isinstance(model, ModelFile):
         return model
+    if model == AUTO:
+        raise PVREDError("Auto picks a bundled model when motion is extended: pick Human3.6M or CMU here")
     path = os.path.join(MODELS_DIR, model + ".npz") if model in BUNDLED else bpy.path.abspath(str(model))
     if model in BUNDLED and not os.path.isfile(path):
         raise PVREDError(f"the bundled {model} model is not installed ({path})")
@@ -45,6 +48,27 @@ def get_model(model="h36m"):
     if key not in _cache:
         _cache[key] = load_model(path)
     return _cache[key]
+
+
+def choose_model(obj, mapping=None, allow_partial=False, observed=None, start="end"):
+    """(bundled model name, {name: score}) for Model: Auto: each bundled model whose skeleton
+    maps onto the armature predicts the last 0.4 s of the observed motion from the rest; the one
+    closer to the truth (relative to holding the pose) extends it. The first refusal is raised
+    when no model can read the armature."""
+    scores, refusals = {}, []
+    for name in BUNDLED:
+        try:
+            mf = get_model(name)
+            target = rig.retarget_for(obj, mf.skeleton, mapping, allow_partial)
+            step = timing.model_step(scene_fps(bpy.context.scene), mf.meta["fps"])
+            end, n_observed = _observation_end(obj, mf, observed, start, step)
+            window, _ = _read_window(obj, target, timing.window_times(end, n_observed, step), step)
+            scores[name] = extension.continuation_score(get_engine(mf), window)
+        except PVREDError as err:
+            refusals.append(err)
+    if not scores:
+        raise refusals[0]
+    return min(scores, key=lambda n: (scores[n], BUNDLED.index(n))), scores
 
 
 def get_engine(model):
@@ -109,21 +133,43 @@ def _check_object(obj, need_action=True):
 
 def _read_window(obj, target, times, step, future_times=None):
     """An ObservedWindow at scene-frame times (joint 0 the absolute orientation) and the channel
-    reader. future_times: also sample the bones between mapped ones there (for unmapped="keep")."""
+    reader. future_times: also sample the bones between mapped ones there (for unmapped="keep").
+    A driven rig (Rigify) is read from its evaluated deform bones instead of curves."""
     reader = anim.ChannelReader(obj)
+    if target.driven:
+        return _read_driven_window(obj, target, times, step, future_times), reader
     bone_quaternions = _sample_bones(reader, obj, target, target.chain, times)
-    joint_expmaps = target.to_model(bone_quaternions)
     location = anim.sample_location(reader, _root_bone(obj, target), times)
+    initial = _root_before(obj, target, reader, times[0] - step)
+    between = None if future_times is None else _sample_bones(reader, obj, target, target.between, future_times)
+    return _window(target, times, step, bone_quaternions, location, initial, between), reader
+
+
+def _window(target, times, step, bone_quaternions, location, initial, between):
+    """The ObservedWindow of the rig's pose quaternions and root location at `times`."""
+    joint_expmaps = target.to_model(bone_quaternions)
     root_positions = target.root_position(location)
     root_orientations = rotations.expmap_to_rotmat(joint_expmaps[:, 0])
     clip = np.zeros((len(times), target.skeleton.n_columns))
     clip[:, 3:] = joint_expmaps.reshape(len(times), -1)
-    initial = _root_before(obj, target, reader, times[0] - step)
     clip[:, :6] = rootmotion.relative_root(root_positions, root_orientations, target.skeleton, initial)
-    between = None if future_times is None else _sample_bones(reader, obj, target, target.between, future_times)
-    window = extension.ObservedWindow(times, step, scene_fps(bpy.context.scene), clip, joint_expmaps,
-                                      bone_quaternions, root_positions, root_orientations, between)
-    return window, reader
+    return extension.ObservedWindow(times, step, scene_fps(bpy.context.scene), clip, joint_expmaps,
+                                    bone_quaternions, root_positions, root_orientations, between)
+
+
+def _read_driven_window(obj, target, times, step, future_times):
+    """The window of a driven rig: every bone of its deform chain is mapped, none lies between."""
+    first_key = obj.animation_data.action.curve_frame_range[0]
+    before = target.skeleton.root_rotation == "increment" and times[0] - step >= first_key - 1e-6
+    read_at = np.concatenate([[times[0] - step], times]) if before else np.asarray(times)
+    bone_quaternions, location = driven.read(obj, target, read_at)
+    initial = None
+    if before:
+        orientation = rotations.expmap_to_rotmat(target.to_model(bone_quaternions[:1])[:, 0])
+        initial = (target.root_position(location[:1])[0], orientation[0])
+        bone_quaternions, location = bone_quaternions[1:], location[1:]
+    between = None if future_times is None else np.tile([1.0, 0, 0, 0], (len(future_times), len(target.rig.names), 1))
+    return _window(target, times, step, bone_quaternions, location, initial, between)
 
 
 def _root_before(obj, target, reader, time):
@@ -186,6 +232,10 @@ def keyframe_clip(obj, clip, model, start_frame=1, mapping=None):
     between = _sample_bones(anim.ChannelReader(obj), obj, target, target.between, frames)
     bone_quaternions = target.from_model(joint_expmaps, between)
     compat.ensure_action(obj, f"{obj.name}Action")
+    if target.driven:
+        bone_quaternions = rotations.quat_continuity(bone_quaternions, axis=0)
+        driven.write(obj, target, frames, bone_quaternions, target.root_location(positions), frames[0] - 1)
+        return float(frames[-1])
     for b in target.mapped:
         obj.pose.bones[target.rig.names[b]].rotation_mode = "QUATERNION"
     bone_quaternions = rotations.quat_continuity(bone_quaternions[:, target.mapped], axis=0)
@@ -194,11 +244,13 @@ def keyframe_clip(obj, clip, model, start_frame=1, mapping=None):
     return float(frames[-1])
 
 
-def extend_motion(obj, frames, model="h36m", observed=None, start="end", key_every=1, progress=None,
+def extend_motion(obj, frames, model=AUTO, observed=None, start="end", key_every=1, progress=None,
                   mapping=None, unmapped="keep", allow_partial=False):
     """Predict `frames` scene frames after the action's last key (start="end") or after the current
     frame (start="current", replacing later keys of the bones it keys) and key them as quaternions.
 
+    model: "auto" (the bundled model that best continues this motion, see choose_model), a
+    bundled name ("h36m", "cmu"), a model file's path or a loaded ModelFile.
     observed: at most this many model frames of context (default: the model's training length,
     50 = 2 s); a shorter action is observed whole, down to MIN_OBSERVED model frames (0.4 s).
     key_every: key every Nth scene frame. progress: optional callable(fraction).
@@ -216,9 +268,15 @@ def extend_motion(obj, frames, model="h36m", observed=None, start="end", key_eve
     _check_object(obj)
     frames, key_every, observed = _check_arguments(frames, key_every, start, unmapped, observed, progress,
                                                    allow_partial)
+    auto_scores = None
+    if isinstance(model, str) and model == AUTO:
+        model, auto_scores = choose_model(obj, mapping, allow_partial, observed, start)
     mf = get_model(model)
     engine = get_engine(mf)
     target = rig.retarget_for(obj, mf.skeleton, mapping, allow_partial)
+    if target.driven and unmapped != "keep":
+        raise PVREDError(f"{obj.name} is a Rigify rig: its other bones follow its controls, so unmapped must be "
+                         f"'keep', got {unmapped!r}")
     step = timing.model_step(scene_fps(bpy.context.scene), mf.meta["fps"])
     end, n_observed = _observation_end(obj, mf, observed, start, step)
     notify_progress(0.05)
@@ -227,7 +285,7 @@ def extend_motion(obj, frames, model="h36m", observed=None, start="end", key_eve
     n_model = extension.model_frames_needed(frames, step)
     future = extension.source_times(end, step, n_model) if unmapped == "keep" else None
     window, reader = _read_window(obj, target, timing.window_times(end, n_observed, step), step, future)
-    free_bones = _animated_free_bones(obj, target, reader)
+    free_bones = [] if target.driven else _animated_free_bones(obj, target, reader)
     notify_progress(0.2)
     clock.append(time.perf_counter())
     # plan (numpy, core/extension.py)
@@ -237,14 +295,25 @@ def extend_motion(obj, frames, model="h36m", observed=None, start="end", key_eve
     notify_progress(0.7)
     clock.append(time.perf_counter())
     # write: everything is computed, now the file changes
-    converted = _write_plan(obj, target, reader, plan, fallback_keys, replace_after=end if start == "current" else None)
+    switched = []
+    if target.driven:
+        converted, switched = driven.write(obj, target, plan.key_times, plan.bone_quaternions, plan.root_location,
+                                           end)
+    else:
+        converted = _write_plan(obj, target, reader, plan, fallback_keys,
+                                replace_after=end if start == "current" else None)
     # found from names: kept as the sidebar's editable list (where the add-on is registered)
     if mapping is None and target.preset is not None and hasattr(obj, "pvred_mapping"):
         rig.store_mapping(obj, mf.skeleton, target.joint_names_to_bones(), target.preset)
     notify_progress(1.0)
     clock.append(time.perf_counter())
     timings = dict(zip(("read", "infer", "write"), np.diff(clock).tolist()))
-    return _summary(mf, target, plan, frames, n_observed, converted, free_bones, unmapped, timings)
+    summary = _summary(mf, target, plan, frames, n_observed, converted, free_bones, unmapped, timings, switched)
+    if auto_scores is not None:
+        shown = ", ".join(f"{n} {v:.2f}" for n, v in auto_scores.items())
+        summary["auto_scores"] = auto_scores
+        summary["report"] += f"; Auto chose {mf.name} (its error on the last observed 0.4 s over holding's: {shown})"
+    return summary
 
 
 MAX_SECONDS = 3600.0  # the most scene time one call predicts (an hour): more is a typo, not a wish
@@ -322,8 +391,9 @@ def _write_plan(obj, target, reader, plan, fallback_keys, replace_after=None):
     return converted
 
 
-def _summary(mf, target, plan, frames, n_observed, converted, free_bones, unmapped, timings):
-    """The dict extend_motion returns, with the operator's one-line report."""
+def _summary(mf, target, plan, frames, n_observed, converted, free_bones, unmapped, timings, switched=()):
+    """The dict extend_motion returns, with the operator's one-line report. converted: the bones
+    turned to quaternions (on a driven rig: the controls keyed); switched: limbs put into FK."""
     skel = target.skeleton
     seconds = frames / scene_fps(bpy.context.scene)
     n_bones = len(target.mapped)
@@ -331,6 +401,10 @@ def _summary(mf, target, plan, frames, n_observed, converted, free_bones, unmapp
     observed_seconds = n_observed / mf.meta["fps"]
     report = (f"Extended {n_bones} bones by {frames} frames ({seconds:.1f} s) with PVRED {mf.name} ({target.source}) "
               f"from {observed_seconds:.1f} s observed")
+    if target.driven:
+        report += f"; keyed {len(converted)} controls"
+    if switched:
+        report += f"; switched the {', '.join(switched)} from IK to FK at frame {plan.key_times[0]:g}"
     if missing:
         report += f"; {len(missing)} model joints have no bone"
     if free_bones:
@@ -342,7 +416,8 @@ def _summary(mf, target, plan, frames, n_observed, converted, free_bones, unmapp
         "first_frame": float(plan.key_times[0]), "last_frame": float(plan.key_times[-1]),
         "keyed_frames": len(plan.key_times), "observed": n_observed, "observed_seconds": observed_seconds,
         "unmapped_joints": missing,
-        "converted_to_quaternion": converted,
+        "converted_to_quaternion": [] if target.driven else converted,
+        "controls": converted if target.driven else [], "switched_to_fk": list(switched),
         "mapping": target.joint_names_to_bones(),
         "mapping_source": target.source, "unmapped_bones": [pb.name for pb in free_bones],
         "unmapped_mode": unmapped, "timings": timings, "report": report,

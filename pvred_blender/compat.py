@@ -75,9 +75,18 @@ def ensure_action(obj, name):
     """The object's action, created and assigned if it has none."""
     if obj.animation_data is None:
         obj.animation_data_create()
-    if obj.animation_data.action is None:
-        obj.animation_data.action = bpy.data.actions.new(name)
-    return obj.animation_data.action
+    ad = obj.animation_data
+    if ad.action is None:
+        act = bpy.data.actions.new(name)
+        if LAYERED_ACTIONS:
+            # 5.0: an action assigned without a slot to an object that already has animation
+            # data (Rigify's drivers) is not evaluated once a slot appears later: make it first
+            slot = act.slots.new(id_type="OBJECT", name=obj.name)
+            ad.action = act
+            ad.action_slot = slot
+        else:
+            ad.action = act
+    return ad.action
 
 
 def is_editable(action):

@@ -10,6 +10,8 @@ import pvred_blender.api as api
 from pvred_blender.core.errors import PVREDError
 
 MODEL_ITEMS = (
+    ("auto", "Auto", "The bundled model that continues this motion best: each predicts the last 0.4 s observed "
+     "from the rest, the closer one extends it"),
     ("h36m", "Human3.6M (bundled)", "PVRED trained on Human3.6M, 32-joint skeleton"),
     ("cmu", "CMU (bundled)", "PVRED trained on CMU mocap, 38-joint skeleton"),
     ("FILE", "Model file", "A .npz model file made by the project's trainer"),
@@ -38,7 +40,7 @@ def settings_properties(options=frozenset()):
     """The Extend Motion settings, shared by the operator and the sidebar's property group."""
     opts = {"options": set(options)}
     return {
-        "model": EnumProperty(name="Model", items=MODEL_ITEMS, default="h36m", **opts),
+        "model": EnumProperty(name="Model", items=MODEL_ITEMS, default="auto", **opts),
         "model_path": StringProperty(name="Model File", subtype="FILE_PATH", **opts),
         # soft limits only: a typed 0 reaches the API and is refused in one line, not clamped to 1
         "frames": IntProperty(name="Frames", description="Scene frames to predict", default=25, soft_min=1,

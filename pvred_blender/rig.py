@@ -3,7 +3,7 @@ import bpy
 import numpy as np
 
 from .core import mapping as mapping_core
-from .core import retarget, rotations
+from .core import retarget, rigify_layout, rotations
 from .core.errors import PVREDError
 
 MIN_BONE_LENGTH = 0.02  # metres; Blender deletes zero-length bones
@@ -143,10 +143,34 @@ def resolve_mapping(obj, skeleton, mapping=None, allow_partial=False):
     return found, preset_source(preset), preset
 
 
+def deform_rest(rest, skeleton, joint_to_bone):
+    """A RigRest of only the mapped bones, each parented to the bone of its nearest mapped model
+    ancestor: the deforming chain the user sees on a rig whose deform bones are moved by
+    constraints (Rigify's thighs hang from ORG- bones, not from the hips' deform bone)."""
+    order = [(skeleton.joint_names.index(j), b) for j, b in joint_to_bone.items()
+             if b and j in skeleton.joint_names and b in rest.names]
+    order.sort()
+    joint_of = {j: i for i, (j, _) in enumerate(order)}
+    parents = []
+    for j, _ in order:
+        p = skeleton.parents[j]
+        while p >= 0 and p not in joint_of:
+            p = skeleton.parents[p]
+        parents.append(joint_of[p] if p >= 0 else -1)
+    idx = [rest.names.index(b) for _, b in order]
+    return retarget.RigRest(tuple(b for _, b in order), tuple(parents), rest.rest_quats[idx], rest.heads[idx])
+
+
 def retarget_for(obj, skeleton, mapping=None, allow_partial=False):
     """The Retarget driving obj's bones from the model's joints (checked: PVREDError if bad);
-    its `preset` is the preset name where the mapping was found from bone names, else None."""
+    its `preset` is the preset name where the mapping was found from bone names, else None, and
+    `driven` says the mapped bones are a Rigify rig's deform bones, moved through its controls."""
     joint_to_bone, source, preset = resolve_mapping(obj, skeleton, mapping, allow_partial)
-    target = mapping_core.build(skeleton, rig_rest(obj), joint_to_bone, source)
-    target.preset = preset
+    rest = rig_rest(obj)
+    driven = rigify_layout.is_rigify(rest.names) and \
+        all(b.startswith(("ORG-", "DEF-")) for b in joint_to_bone.values() if b)
+    if driven:
+        rest = deform_rest(rest, skeleton, joint_to_bone)
+    target = mapping_core.build(skeleton, rest, joint_to_bone, source)
+    target.preset, target.driven = preset, driven
     return target

@@ -289,6 +289,11 @@ def model_parts(skeleton):
 def automatic_mapping(skeleton, names, parents):
     """({model joint: bone name}, BodyParts of the rig) found from the rig's names and tree."""
     body = find_body_parts(names, parents)
+    return mapping_from_parts(skeleton, names, body), body
+
+
+def mapping_from_parts(skeleton, names, body):
+    """{model joint: bone name} from a rig's BodyParts (bone indices into names)."""
     model = model_parts(skeleton)
     pairs = []
     if body.hips is not None and model.hips is not None:
@@ -303,4 +308,4 @@ def automatic_mapping(skeleton, names, parents):
             if part in body.sides[side]:
                 pairs.append((joint, body.sides[side][part]))
     joints = set(skeleton.joint_names)
-    return {j: names[b] for j, b in pairs if j in joints}, body
+    return {j: names[b] for j, b in pairs if j in joints}

@@ -121,7 +121,8 @@ class Retarget:
 
     def __init__(self, skeleton, rig, joint_bones, source=""):
         self.skeleton, self.rig, self.source = skeleton, rig, source
-        self.preset = None  # the naming preset it was found by, if any (set by the caller)
+        self.preset = None    # the naming preset it was found by, if any (set by the caller)
+        self.driven = False   # True: the bones are deform bones moved through controls (set by the caller)
         self.joint_bones = [None if b is None else int(b) for b in joint_bones]
         self._check()
         self.bone_joint = {b: j for j, b in enumerate(self.joint_bones) if b is not None}
@@ -205,7 +206,7 @@ class Retarget:
     def _followed_segments(self, j):
         if self.joint_bones[j] is None:
             return []
-        seg = [(c, v) for c, _, v, direct in self._segments_to(j) if direct]
+        seg = [(c, u) for c, u, _, direct in self._segments_to(j) if direct]
         crosses = any(self.skeleton.parents[c] != j for c, _ in seg)  # a joint without a bone in between
         return seg if crosses else []
 
@@ -293,22 +294,25 @@ class Retarget:
                 D[:, free] = _qmul(parents[:, free], _qmul(B[free], _qmul(out[:, free], _qinv(B[free]))))
             D[:, plain_bones] = W[:, plain_joints]
             for b, j in turned:
-                D[:, b] = self._follow_segments(j, W[:, j], P)
+                D[:, b] = self._follow_segments(j, W[:, j], Dm[:, j], P)
         mapped = self.mapped  # all mapped bones at once: q_b = B^-1 D_parent^-1 D_b B
         Bm = B[mapped]
         out[:, mapped] = _qmul(_qinv(Bm), _qmul(_qinv(parents[:, mapped]), _qmul(D[:, mapped], Bm)))
         return out
 
-    def _follow_segments(self, j, W, P):
-        """Turn the bone's delta W (T, 4) so that its rig segments point along the model's posed
-        segments. A no-op unless model joints without bones lie on them (e.g. CMU's upper neck
-        on a one-neck rig): their rotation then goes to the mapped bone above them."""
+    def _follow_segments(self, j, W, Dm, P):
+        """Turn the bone's delta W (T, 4) by the turn that the model joints without bones between
+        joint j and the next mapped joints give its segments (e.g. CMU's upper neck on a one-neck
+        rig): their rotation then goes to the mapped bone above them. Only that turn: the model's
+        segments as joint j alone would carry them (its delta Dm (T, 4) on the rest vectors)
+        against the posed ones, so a rest pose unlike the model's (Rigify's hip bone starts
+        below the thighs) adds nothing."""
         seg = self._segment_joints[j]
         if not seg:
             return W
-        rig_dirs = np.einsum("tij,nj->tni", rotations.quat_to_rotmat(W), np.array([v for _, v in seg]))
-        model_dirs = np.stack([P[:, c] - P[:, j] for c, _ in seg], axis=1)
-        return _qmul(best_rotations(rig_dirs, model_dirs), W)
+        rigid = np.einsum("tij,nj->tni", rotations.quat_to_rotmat(Dm), np.array([u for _, u in seg]))
+        posed = np.stack([P[:, c] - P[:, j] for c, _ in seg], axis=1)
+        return _qmul(best_rotations(rigid, posed), W)
 
     def joint_names_to_bones(self):
         """{model joint: bone name} of the mapped joints."""

@@ -1,0 +1,157 @@
+"""Rigs whose deform bones are moved by constraints (Rigify): read what the viewport shows, key the
+controls the animator animates.
+
+Reading: the scene is evaluated at each observed time and the deform bones' armature-space
+rotations (constraints, IK and drivers included) are turned into pose quaternions along the
+deforming chain (rig.deform_rest), as if those bones were parented to one another.
+Writing: per new frame, the controls are set from the top of the tree down: each control is
+turned by the rotation that still separates its deform bone from the prediction (measured after
+the controls above it were set and the rig re-evaluated), then the root control is moved so the
+hips land where predicted. The controls' values are then keyed. Limbs in IK at the last observed
+frame are switched to FK from the first new key (their IK_FK switch keyed, constant), so the
+keyed FK controls show; the report says which.
+"""
+import math
+
+import bpy
+import mathutils
+import numpy as np
+
+from . import anim
+from .core import rigify_layout, rotations
+
+_qmul = rotations.quat_multiply
+_qinv = rotations.quat_conjugate
+
+
+def _evaluate(scene, time):
+    frame = math.floor(time + 1e-9)
+    scene.frame_set(int(frame), subframe=float(time - frame))
+
+
+def _rotation(matrix):
+    return np.array(tuple(matrix.to_3x3().normalized().to_quaternion()))
+
+
+def _rest(obj, names):
+    return np.array([tuple(obj.data.bones[n].matrix_local.to_quaternion()) for n in names])
+
+
+def read(obj, target, times):
+    """(pose quaternions (T, N, 4) of the deform chain, the root bone's `location` (T, 3) in its
+    rest frame) at scene-frame times, from the evaluated pose."""
+    scene = bpy.context.scene
+    frame = scene.frame_current
+    names = target.rig.names
+    B = _rest(obj, names)
+    parents = np.array(target.rig.parents)
+    root = names[target.root_bone]
+    root_rest = obj.data.bones[root]
+    q_arm = np.empty((len(times), len(names), 4))
+    heads = np.empty((len(times), 3))
+    try:
+        for i, t in enumerate(times):
+            _evaluate(scene, t)
+            q_arm[i] = [_rotation(obj.pose.bones[n].matrix) for n in names]
+            heads[i] = tuple(obj.pose.bones[root].head)
+    finally:
+        scene.frame_set(frame)
+    # the pose quaternion each bone would have under its chain parent: B^-1 B_p Q_p^-1 Q (root: B^-1 Q)
+    basis = _qmul(_qinv(B), q_arm)
+    child = parents >= 0
+    p = parents[child]
+    basis[:, child] = _qmul(_qinv(B[child]), _qmul(B[p], _qmul(_qinv(q_arm[:, p]), q_arm[:, child])))
+    location = (heads - np.array(tuple(root_rest.head_local))) @ rotations.quat_to_rotmat(
+        np.array(tuple(root_rest.matrix_local.to_quaternion())))
+    return rotations.quat_continuity(basis), location
+
+
+def _armature_rotations(obj, target, basis):
+    """Armature-space rotations (F, N, 4) of the deform chain from its pose quaternions."""
+    B = _rest(obj, target.rig.names)
+    q = np.empty_like(basis)
+    for idx, par in target._chain_levels:  # Q = Q_p B_p^-1 B q (root: B q)
+        local = _qmul(B[idx], basis[:, idx])
+        has = par >= 0
+        q[:, idx] = local
+        if np.any(has):
+            p = par[has]
+            q[:, idx[has]] = _qmul(q[:, p], _qmul(_qinv(B[p]), local[:, has]))
+    return q
+
+
+def _control_levels(obj, controls):
+    """The controls grouped by their depth in Blender's bone tree, top first."""
+    depth = {c: len(obj.data.bones[c].parent_recursive) for c in controls}
+    return [[c for c in controls if depth[c] == d] for d in sorted(set(depth.values()))]
+
+
+def ik_limbs(obj, time):
+    """The limbs ("left leg", ...) whose IK_FK switch is below 1 (IK, or blended) at `time`."""
+    scene = bpy.context.scene
+    frame = scene.frame_current
+    _evaluate(scene, time)
+    try:
+        return [limb for limb, bone in rigify_layout.LIMB_SWITCHES.items()
+                if bone in obj.pose.bones and float(obj.pose.bones[bone].get(rigify_layout.SWITCH, 1.0)) < 1.0 - 1e-6]
+    finally:
+        scene.frame_set(frame)
+
+
+def write(obj, target, key_times, basis, root_location, end):
+    """Key the controls so the deform chain takes the pose quaternions `basis` (F, N, 4) and the
+    root bone the `location` (F, 3) at key_times. Returns (controls keyed, limbs switched to FK)."""
+    scene = bpy.context.scene
+    frame = scene.frame_current
+    names = target.rig.names
+    want = _armature_rotations(obj, target, basis)
+    root = obj.data.bones[names[target.root_bone]]
+    want_head = np.array(tuple(root.head_local)) + root_location @ rotations.quat_to_rotmat(
+        np.array(tuple(root.matrix_local.to_quaternion()))).T
+    deform_of = {rigify_layout.CONTROL[n]: i for i, n in enumerate(names) if n in rigify_layout.CONTROL}
+    controls = list(deform_of)
+    reader = anim.ChannelReader(obj)
+    for c in controls + [rigify_layout.ROOT_CONTROL]:
+        anim.convert_to_quaternion(obj, reader, obj.pose.bones[c])
+    switched = ik_limbs(obj, end)
+    curves = anim.curve_index(obj)
+    for limb in switched:
+        pb = obj.pose.bones[rigify_layout.LIMB_SWITCHES[limb]]
+        prop = f'["{rigify_layout.SWITCH}"]'
+        now = float(pb.get(rigify_layout.SWITCH))
+        anim.write_keys(obj, pb, prop, [end, key_times[0]], [[now], [1.0]], replace_after=end, curves=curves)
+        for kp in curves[(pb.path_from_id(prop), 0)].keyframe_points:
+            if kp.co[0] >= end - 1e-6:
+                kp.interpolation = "CONSTANT"
+    levels = _control_levels(obj, controls)
+    torso = obj.pose.bones[rigify_layout.ROOT_CONTROL]
+    keyed_q = {c: np.empty((len(key_times), 4)) for c in controls}
+    keyed_loc = np.empty((len(key_times), 3))
+    try:
+        for f, t in enumerate(key_times):
+            _evaluate(scene, t)
+            for level in levels:
+                for c in level:
+                    pb, d = obj.pose.bones[c], obj.pose.bones[names[deform_of[c]]]
+                    err = mathutils.Quaternion(_qmul(want[f, deform_of[c]], _qinv(_rotation(d.matrix))))
+                    # the control turned by err in armature space: only its rotation changes (its
+                    # location and scale channels, usually unkeyed, must not pick up rounding)
+                    now = mathutils.Quaternion(_rotation(pb.matrix))
+                    pb.rotation_quaternion = pb.rotation_quaternion @ (now.inverted() @ err @ now)
+                bpy.context.view_layer.update()
+            got = np.array(tuple(obj.pose.bones[names[target.root_bone]].head))
+            torso.matrix = mathutils.Matrix.Translation(want_head[f] - got) @ torso.matrix
+            bpy.context.view_layer.update()
+            keyed_loc[f] = tuple(torso.location)
+            for c in controls:
+                keyed_q[c][f] = tuple(obj.pose.bones[c].rotation_quaternion)
+    finally:
+        scene.frame_set(frame)
+    reader = anim.ChannelReader(obj)  # the converted controls' quaternion curves
+    for c in controls:
+        pb = obj.pose.bones[c]
+        last = np.array([reader.channel(pb, "rotation_quaternion", i, [end])[0] for i in range(4)])
+        q = rotations.quat_continuity(np.concatenate([last[None], keyed_q[c]]))[1:]
+        anim.write_keys(obj, pb, "rotation_quaternion", key_times, q, replace_after=end, curves=curves)
+    anim.write_keys(obj, torso, "location", key_times, keyed_loc, replace_after=end, curves=curves)
+    return controls + [torso.name], switched
