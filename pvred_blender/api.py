@@ -277,6 +277,7 @@ def extend_motion(obj, frames, model=AUTO, observed=None, start="end", key_every
     if target.driven and unmapped != "keep":
         raise PVREDError(f"{obj.name} is a Rigify rig: its other bones follow its controls, so unmapped must be "
                          f"'keep', got {unmapped!r}")
+    overridden = [] if target.driven else _overridden_bones(obj, target)
     step = timing.model_step(scene_fps(bpy.context.scene), mf.meta["fps"])
     end, n_observed = _observation_end(obj, mf, observed, start, step)
     notify_progress(0.05)
@@ -309,6 +310,11 @@ def extend_motion(obj, frames, model=AUTO, observed=None, start="end", key_every
     clock.append(time.perf_counter())
     timings = dict(zip(("read", "infer", "write"), np.diff(clock).tolist()))
     summary = _summary(mf, target, plan, frames, n_observed, converted, free_bones, unmapped, timings, switched)
+    summary["overridden_bones"] = overridden
+    if overridden:
+        shown = ", ".join(overridden[:4]) + (", ..." if len(overridden) > 4 else "")
+        summary["report"] += (f"; warning: constraints on {len(overridden)} mapped bones may override the new keys "
+                              f"({shown})")
     if auto_scores is not None:
         shown = ", ".join(f"{n} {v:.2f}" for n, v in auto_scores.items())
         summary["auto_scores"] = auto_scores
@@ -367,6 +373,40 @@ def _observation_end(obj, mf, observed, start, step):
                          f"({shortest / fps:.1f} s, {step * (shortest - 1) + 1:.0f} scene frames up to frame {end:g}), "
                          f"the action starts at frame {first_key:g}")
     return end, min(longest, available)
+
+
+# constraints that set a bone's rotation (or its whole transform) from something else
+OVERRIDING_CONSTRAINTS = {"COPY_ROTATION", "COPY_TRANSFORMS", "DAMPED_TRACK", "TRACK_TO", "LOCKED_TRACK",
+                          "CHILD_OF", "ARMATURE", "ACTION", "IK", "SPLINE_IK", "STRETCH_TO", "TRANSFORM",
+                          "PIVOT", "FOLLOW_PATH", "CLAMP_TO", "SHRINKWRAP"}
+
+
+def _overridden_bones(obj, target):
+    """Mapped bones whose shown pose is not their keys: a driver on a rotation or location channel
+    refuses the call (new keys would never show); the names of bones with active constraints
+    that set their rotation are returned, for a warning in the report."""
+    names = [target.rig.names[b] for b in target.mapped]
+    drivers = obj.animation_data.drivers if obj.animation_data is not None else []
+    paths = {}
+    for name in names:
+        pb = obj.pose.bones[name]
+        for prop in ("rotation_quaternion", "rotation_euler", "rotation_axis_angle", "location"):
+            paths[pb.path_from_id(prop)] = name
+    driven_bones = sorted({paths[d.data_path] for d in drivers if d.data_path in paths and not d.mute})
+    if driven_bones:
+        raise PVREDError(f"{obj.name}: drivers set the rotation or location of mapped bones "
+                         f"({', '.join(driven_bones[:4])}), so new keys would not show: remove the drivers or map "
+                         f"other bones")
+    def active(c):
+        return c.type in OVERRIDING_CONSTRAINTS and not c.mute and c.influence > 0
+
+    overridden = {n for n in names if any(active(c) for c in obj.pose.bones[n].constraints)}
+    for pb in obj.pose.bones:  # an IK constraint turns its bone and chain_count - 1 bones above (0: all)
+        for c in pb.constraints:
+            if c.type == "IK" and active(c):
+                chain = [pb] + list(pb.parent_recursive)
+                overridden.update(b.name for b in (chain[:c.chain_count] if c.chain_count else chain))
+    return [n for n in names if n in overridden]
 
 
 def _animated_free_bones(obj, target, reader):

@@ -102,6 +102,27 @@ def check_a_rig_missing_a_limb_is_refused_unless_partial_is_asked_for():
         build_rig(rig_conventions.build("plain")[0], "Whole"), skeletons.H36M)[0])
 
 
+def check_drivers_and_constraints_on_mapped_bones_are_named():
+    """A driver on a mapped bone's rotation refuses the call in one line naming the bone (new keys
+    would never show) and changes nothing; a Copy Rotation constraint and an IK constraint (on
+    the shin, chain of 2: shin and thigh) on mapped bones are named in the report's warning."""
+    set_fps(25)
+    obj = build_rig(rig_conventions.build("plain")[0], "Plain")
+    api.keyframe_clip(obj, cmu_clip()[:40], CMU_MODEL)
+    fc = obj.pose.bones["Hand_L"].driver_add("rotation_quaternion", 1)
+    fc.driver.expression = "0.1"
+    _bad(lambda: api.extend_motion(obj, 10, CMU_MODEL), "drivers set the rotation or location of mapped bones "
+         "(Hand_L), so new keys would not show")
+    obj.pose.bones["Hand_L"].driver_remove("rotation_quaternion", 1)
+    obj.pose.bones["Head"].constraints.new("COPY_ROTATION").target = obj
+    ik = obj.pose.bones["LowerLeg_R"].constraints.new("IK")
+    ik.chain_count = 2
+    s = api.extend_motion(obj, 10, CMU_MODEL)
+    assert s["overridden_bones"] == ["UpperLeg_R", "LowerLeg_R", "Head"], s["overridden_bones"]
+    assert "warning: constraints on 3 mapped bones may override the new keys (UpperLeg_R, LowerLeg_R, Head)" \
+        in s["report"], s["report"]
+
+
 def _copy_armature(src, name, turn, scale):
     """A copy of src's bones whose armature space is turned by `turn` (a 3x3 Matrix) and scaled
     by 1/scale, inside an object turned back by turn^-1 and scaled by `scale`: the same bones
