@@ -22,7 +22,7 @@ from .core.modelfile import ModelFile, load_model
 
 MODELS_DIR = os.path.join(os.path.dirname(os.path.abspath(__file__)), "models")
 BUNDLED = ("h36m", "cmu")
-AUTO = "auto"  # the bundled model that best continues the motion at hand (extension.continuation_score)
+AUTO = "auto"  # the bundled model chosen from the armature (choose_model)
 # The shortest observed window, in model frames (0.4 s at 25 fps), for model files that do not
 # say (observed_min): the bundled models beat holding the pose from 12 observed frames on
 # (BENCHMARKS.md, "Short clips").
@@ -50,25 +50,26 @@ def get_model(model="h36m"):
     return _cache[key]
 
 
-def choose_model(obj, mapping=None, allow_partial=False, observed=None, start="end"):
-    """(bundled model name, {name: score}) for Model: Auto: each bundled model whose skeleton
-    maps onto the armature predicts the last 0.4 s of the observed motion from the rest; the one
-    closer to the truth (relative to holding the pose) extends it. The first refusal is raised
-    when no model can read the armature."""
-    scores, refusals = {}, []
-    for name in BUNDLED:
+def choose_model(obj, mapping=None, allow_partial=False):
+    """(bundled model name, why) for Model: Auto. An armature named like the Human3.6M model's
+    joints (made by Add Model Armature for it) gets that model; every other armature, the CMU
+    model's own and foreign rigs alike, gets the CMU model, which continues motion it was not
+    trained on better (BENCHMARKS.md "External motion": on a Character Creator rig it is 0.90x of
+    holding the pose at 400 ms where the Human3.6M model is 1.41x). If the chosen model's
+    skeleton cannot be mapped onto the armature, the other is tried."""
+    names = [b.name for b in obj.data.bones]
+    h36m = get_model("h36m").skeleton
+    own = mapping is None and not mapping_core.missing_parts(h36m, mapping_core.preset_mapping(h36m, "dataset", names))
+    order = ("h36m", "cmu") if own else ("cmu", "h36m")
+    why = "the armature has its joint names" if own else "the armature is not the Human3.6M one"
+    refusal = None
+    for name in order:
         try:
-            mf = get_model(name)
-            target = rig.retarget_for(obj, mf.skeleton, mapping, allow_partial)
-            step = timing.model_step(scene_fps(bpy.context.scene), mf.meta["fps"])
-            end, n_observed = _observation_end(obj, mf, observed, start, step)
-            window, _ = _read_window(obj, target, timing.window_times(end, n_observed, step), step)
-            scores[name] = extension.continuation_score(get_engine(mf), window)
+            rig.retarget_for(obj, get_model(name).skeleton, mapping, allow_partial)
+            return name, why if name == order[0] else f"the {order[0]} skeleton does not map onto the armature"
         except PVREDError as err:
-            refusals.append(err)
-    if not scores:
-        raise refusals[0]
-    return min(scores, key=lambda n: (scores[n], BUNDLED.index(n))), scores
+            refusal = refusal or err
+    raise refusal
 
 
 def get_engine(model):
@@ -85,8 +86,9 @@ def scene_fps(scene):
 
 
 def create_armature(model="h36m", name=None):
-    """An armature object matching the model's skeleton (rest pose from its offsets)."""
-    return rig.create_armature(get_model(model), name)
+    """An armature object matching the model's skeleton (rest pose from its offsets); "auto"
+    (the sidebar's default) makes the Human3.6M one."""
+    return rig.create_armature(get_model("h36m" if model == AUTO else model), name)
 
 
 def detect_mapping(obj, model="h36m", preset=None, allow_partial=False):
@@ -95,6 +97,8 @@ def detect_mapping(obj, model="h36m", preset=None, allow_partial=False):
     name. Checked before it is stored: the torso, head, arms and legs must be mapped unless
     allow_partial."""
     _check_object(obj, need_action=False)
+    if model == AUTO:  # the model Auto would extend this armature's motion with
+        model = choose_model(obj, None if preset is None else preset, allow_partial)[0]
     skel = get_model(model).skeleton
     rest = rig.rig_rest(obj)
     if preset is None:
@@ -249,7 +253,7 @@ def extend_motion(obj, frames, model=AUTO, observed=None, start="end", key_every
     """Predict `frames` scene frames after the action's last key (start="end") or after the current
     frame (start="current", replacing later keys of the bones it keys) and key them as quaternions.
 
-    model: "auto" (the bundled model that best continues this motion, see choose_model), a
+    model: "auto" (the bundled model chosen from the armature, see choose_model), a
     bundled name ("h36m", "cmu"), a model file's path or a loaded ModelFile.
     observed: at most this many model frames of context (default: the model's training length,
     50 = 2 s); a shorter action is observed whole, down to MIN_OBSERVED model frames (0.4 s).
@@ -268,9 +272,9 @@ def extend_motion(obj, frames, model=AUTO, observed=None, start="end", key_every
     _check_object(obj)
     frames, key_every, observed = _check_arguments(frames, key_every, start, unmapped, observed, progress,
                                                    allow_partial)
-    auto_scores = None
+    auto_reason = None
     if isinstance(model, str) and model == AUTO:
-        model, auto_scores = choose_model(obj, mapping, allow_partial, observed, start)
+        model, auto_reason = choose_model(obj, mapping, allow_partial)
     mf = get_model(model)
     engine = get_engine(mf)
     target = rig.retarget_for(obj, mf.skeleton, mapping, allow_partial)
@@ -315,10 +319,9 @@ def extend_motion(obj, frames, model=AUTO, observed=None, start="end", key_every
         shown = ", ".join(overridden[:4]) + (", ..." if len(overridden) > 4 else "")
         summary["report"] += (f"; warning: constraints on {len(overridden)} mapped bones may override the new keys "
                               f"({shown})")
-    if auto_scores is not None:
-        shown = ", ".join(f"{n} {v:.2f}" for n, v in auto_scores.items())
-        summary["auto_scores"] = auto_scores
-        summary["report"] += f"; Auto chose {mf.name} (its error on the last observed 0.4 s over holding's: {shown})"
+    if auto_reason is not None:
+        summary["auto_reason"] = auto_reason
+        summary["report"] += f"; Auto chose {mf.name}: {auto_reason}"
     return summary
 
 

@@ -10,8 +10,8 @@ import pvred_blender.api as api
 from pvred_blender.core.errors import PVREDError
 
 MODEL_ITEMS = (
-    ("auto", "Auto", "The bundled model that continues this motion best: each predicts the last 0.4 s observed "
-     "from the rest, the closer one extends it"),
+    ("auto", "Auto", "Human3.6M on the Human3.6M armature, CMU on every other rig (it continues motion it was "
+     "not trained on better)"),
     ("h36m", "Human3.6M (bundled)", "PVRED trained on Human3.6M, 32-joint skeleton"),
     ("cmu", "CMU (bundled)", "PVRED trained on CMU mocap, 38-joint skeleton"),
     ("FILE", "Model file", "A .npz model file made by the project's trainer"),

@@ -115,17 +115,3 @@ def plan_extension(engine, target, window, n_scene_frames, key_every=1, unmapped
     new_quaternions = np.where(flip[None, :, None], -new_quaternions, new_quaternions)
     return ExtensionPlan(keys_at, new_quaternions, target.root_location(new_positions))
 
-
-def continuation_score(engine, window, held_out=10):
-    """How well a model continues this very motion: the mean absolute error of its prediction of
-    the window's last `held_out` model frames (from the frames before them) over holding the
-    pose's, on the joint exp maps after the root (lower is better; inf when the window is too
-    short to hold any frames out). Model: Auto picks the bundled model with the lower score."""
-    n = len(window.clip)
-    h = min(held_out, n // 3)
-    if h < 1 or n - h < 2:
-        return math.inf
-    truth = window.clip[n - h:, 6:]
-    predicted = engine.predict_clip(window.clip[:n - h], h)[:, 6:]
-    held = np.abs(truth - window.clip[n - h - 1, 6:]).mean()
-    return float(np.abs(predicted - truth).mean() / max(held, 1e-9))

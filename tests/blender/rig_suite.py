@@ -123,6 +123,31 @@ def check_drivers_and_constraints_on_mapped_bones_are_named():
         in s["report"], s["report"]
 
 
+def check_auto_picks_each_dataset_model_on_its_own_armature():
+    """Model Auto (the default) on the bundled models' own armatures playing their own data picks
+    that model (a real S11 walk on the Human3.6M armature, the CMU sample walk on the CMU one);
+    on a foreign rig (Unreal names) it picks the CMU model; the report says why."""
+    from pvred_blender.core import clips
+    from tests.blender.suite import H36M_CLIP
+    set_fps(25)
+    cases = [("cmu", cmu_clip()[:60], None)]
+    if H36M_CLIP:
+        cases.append(("h36m", clips.read_clip(H36M_CLIP, skeletons.H36M.n_columns)[::2][:60], None))
+    cases.append(("foreign", cmu_clip()[:60], rig_conventions.build("unreal")[0]))
+    for model, clip, spec in cases:
+        if spec is None:
+            obj = api.create_armature(model, f"{model}_armature")
+            api.keyframe_clip(obj, clip, model)
+        else:
+            obj = build_rig(spec, "Mannequin")
+            api.keyframe_clip(obj, clip, "cmu")
+        bpy.context.view_layer.objects.active = obj
+        s = api.extend_motion(obj, 10)
+        assert s["model"] == ("cmu" if spec is not None else model), (model, s["report"])
+        reason = "the armature has its joint names" if model == "h36m" else "the armature is not the Human3.6M one"
+        assert s["report"].endswith(f"; Auto chose {s['model']}: {reason}"), s["report"]
+
+
 def _copy_armature(src, name, turn, scale):
     """A copy of src's bones whose armature space is turned by `turn` (a 3x3 Matrix) and scaled
     by 1/scale, inside an object turned back by turn^-1 and scaled by `scale`: the same bones
