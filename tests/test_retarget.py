@@ -141,9 +141,10 @@ def test_a_partial_preset_gives_way_to_automatic_mapping_which_names_what_is_mis
 @pytest.mark.parametrize("edit, message", [
     (lambda m: m.update({"LeftForeArm": m["LeftArm"]}), "mapped from two joints"),
     (lambda m: m.update({"LeftArm": "mixamorig:Nope"}), "does not have"),
-    (lambda m: m.update({"Elbow": "mixamorig:Hips"}), "model does not have"),
-    (lambda m: m.update({"LeftArm": m["LeftHand"], "LeftHand": m["LeftArm"]}), "cycle"),
-    (lambda m: m.update({"LeftHand": "mixamorig:RightArm", "RightArm": ""}), "not below"),
+    (lambda m: m.update({"Elbow": "mixamorig:Hips"}), r"model does not have \(its joints: Hips, RightUpLeg, "),
+    (lambda m: m.update({"LeftArm": m["LeftHand"], "LeftHand": m["LeftArm"]}), "would make a cycle: that bone"),
+    (lambda m: m.update({"LeftHand": "mixamorig:RightArm", "RightArm": ""}),
+     "'LeftHand' -> 'mixamorig:RightArm' is refused: that bone is not below 'mixamorig:LeftForeArm'"),
     (lambda m: m.pop("Hips"), "root"),
 ])
 def test_bad_mappings_are_refused_with_one_line(rng, edit, message):

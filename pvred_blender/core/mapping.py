@@ -145,7 +145,8 @@ def build(skeleton, rig, mapping, source=""):
     joint_bones = [None] * skeleton.n_joints
     for joint, bone in mapping.items():
         if joint not in skeleton.joint_names:
-            raise PVREDError(f"the mapping names joint {joint!r}, which the {skeleton.name} model does not have")
+            raise PVREDError(f"the mapping names joint {joint!r}, which the {skeleton.name} model does not have "
+                             f"(its joints: {', '.join(skeleton.joint_names)})")
         if not bone:
             continue
         b = rig.index(bone)

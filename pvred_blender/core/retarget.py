@@ -175,8 +175,9 @@ class Retarget:
             a = jb[p]
             if a in rig.ancestors(b):
                 continue
-            why = "a cycle: it lies above" if b in rig.ancestors(a) else "it is not below"
-            raise PVREDError(f"mapping {skel.joint_names[j]!r} -> {rig.names[b]!r} makes {why} {rig.names[a]!r}, "
+            why = "would make a cycle: that bone lies above" if b in rig.ancestors(a) else \
+                "is refused: that bone is not below"
+            raise PVREDError(f"mapping {skel.joint_names[j]!r} -> {rig.names[b]!r} {why} {rig.names[a]!r}, "
                              f"the bone of its model parent {skel.joint_names[p]!r}")
 
     # -- rest alignment -----------------------------------------------------------------------
