@@ -1,8 +1,11 @@
 """pvred_blender: extend a character's motion with PVRED (Wang et al., IEEE TIP 2021).
 
 An extension (Blender 4.2+, blender_manifest.toml) that also loads as a legacy add-on (3.4+,
-bl_info). The numpy core (pvred_blender.core) never imports bpy; the Blender modules are
-imported only when Blender registers the add-on, so the core works in any Python.
+through the add-on info dictionary below). The numpy core (pvred_blender.core) never imports
+bpy; the Blender modules are imported only when Blender registers the add-on, so the core works
+in any Python. (No docstring or comment line may start with the dictionary's name: Blender 3.4
+reads the add-on's info from the first line that does, and lists the add-on as missing when
+that line is not the dictionary.)
 """
 bl_info = {
     "name": "PVRED Extend Motion",

@@ -133,6 +133,12 @@ def test_install_zip_and_run(build, built_zip, blender_inputs, tmp_path):
     res = json.loads(out.read_text())
     assert res["ok"], res.get("error")
     assert res["api_error"] == "no active object: select an armature"
+    # Preferences > Add-ons lists it (3.4 reads bl_info from the file: a docstring line starting
+    # with "bl_info" made it print a syntax error and list "Missing script files")
+    printed = r.stdout + r.stderr
+    assert "Syntax error" not in printed and "Missing script files" not in printed, printed[-2000:]
+    if build == "blender-3.4":
+        assert res["listed"] == {"name": "PVRED Extend Motion", "category": "Animation"}, res
 
 
 @pytest.mark.parametrize("early", ["", "early"], ids=["imported-after-install", "imported-before-install"])

@@ -41,6 +41,11 @@ def main(zip_path, model, out, early=""):
             r = bpy.ops.preferences.addon_install(filepath=zip_path, overwrite=True)
             bpy.ops.preferences.addon_enable(module="pvred_blender")
             module = "pvred_blender"
+            import addon_utils  # what Preferences > Add-ons lists: the info Blender reads from the file
+            listed = {m.__name__: m for m in addon_utils.modules(refresh=True)}
+            assert "pvred_blender" in listed, sorted(listed)
+            info = addon_utils.module_bl_info(listed["pvred_blender"])
+            result["listed"] = {"name": info["name"], "category": info["category"]}
         assert r == {"FINISHED"}, r
         assert module in bpy.context.preferences.addons, list(bpy.context.preferences.addons.keys())
         installed = sys.modules[module]
