@@ -196,7 +196,7 @@ def _rewrite(src, dst, change):
      "2 <= observed_min <= observed_length, got 60 and 50"),
     ("observed_min not a number", lambda m, a: m.__setitem__("observed_min", "ten"), "observed lengths must be"),
     ("observed_length not a whole number", lambda m, a: m.__setitem__("observed_length", 50.5),
-     "observed lengths must be"),
+     "metadata observed_length must be a whole number from 2"),
 ])
 def test_model_file_errors(tmp_path, what, change, message):
     good = tmp_path / "good.npz"

@@ -11,6 +11,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from . import fallback, rootmotion, rotations, timing
+from .errors import PVREDError
 
 
 @dataclass
@@ -99,7 +100,11 @@ def plan_extension(engine, target, window, n_scene_frames, key_every=1, unmapped
     """The keys Extend Motion writes (an ExtensionPlan), from an ObservedWindow."""
     skeleton = target.skeleton
     n_model = model_frames_needed(n_scene_frames, window.step)
-    prediction = engine.predict_clip(window.clip, n_model)
+    with np.errstate(all="ignore"):  # a broken model's overflow is reported below, in one line
+        prediction = engine.predict_clip(window.clip, n_model)
+    if not np.all(np.isfinite(prediction)):
+        raise PVREDError(f"the model {engine.model.path or engine.model.name} predicted NaN or infinite values: "
+                         f"its file is broken (weights or metadata), nothing was keyed")
     positions, expmaps = predicted_root_and_joints(prediction, skeleton, window, engine.model.meta["fps"])
     times = source_times(window.end, window.step, n_model)
     between = between_bones_future(target, window, times, unmapped)

@@ -7,6 +7,7 @@ which validates everything and raises PVREDError with a single line naming the f
 import json
 import os
 import zipfile
+import zlib
 
 import numpy as np
 
@@ -53,22 +54,68 @@ class ModelFile:
         return self.meta.get("name") or os.path.splitext(os.path.basename(self.path or "model"))[0]
 
 
+# read limits, checked from the archive's directory before anything is decompressed: the largest
+# member of a hidden-2048 model is 2 * 2048 * 2048 float32 = 32 MB
+MAX_MEMBER_BYTES = 128 * 2 ** 20
+MAX_TOTAL_BYTES = 256 * 2 ** 20
+MAX_META_BYTES = 2 ** 20
+MAX_HIDDEN = 4096
+MAX_FPS = 1000.0
+MAX_LENGTH = 10000  # frames
+
+
+def _whole(value, lo, hi):
+    return isinstance(value, int) and not isinstance(value, bool) and lo <= value <= hi
+
+
+def _number(value, lo, hi):
+    return isinstance(value, (int, float)) and not isinstance(value, bool) and np.isfinite(value) and \
+        lo <= value <= hi
+
+
+def _check_fields(meta, where):
+    """Each metadata field's type and range, before any is used (one line per problem)."""
+    checks = (
+        ("hidden_size", lambda v: _whole(v, 1, MAX_HIDDEN), f"a whole number from 1 to {MAX_HIDDEN}"),
+        ("pose_dim", lambda v: _whole(v, 1, 3 * MAX_LENGTH), "a whole number from 1"),
+        ("fps", lambda v: _number(v, 1.0, MAX_FPS), f"a number from 1 to {MAX_FPS:g}"),
+        ("observed_length", lambda v: _whole(v, 2, MAX_LENGTH), f"a whole number from 2 to {MAX_LENGTH}"),
+        ("predicted_length", lambda v: _whole(v, 1, MAX_LENGTH), f"a whole number from 1 to {MAX_LENGTH}"),
+        ("switches", lambda v: isinstance(v, dict) and all(isinstance(v.get(k), bool)
+                                                           for k in ("velocity", "position", "qt")),
+         "an object with velocity, position and qt true or false"),
+        ("input_columns", lambda v: isinstance(v, list) and all(_whole(c, 0, 10 ** 6) for c in v),
+         "a list of column numbers"),
+        ("output_columns", lambda v: isinstance(v, list) and all(_whole(c, 0, 10 ** 6) for c in v),
+         "a list of column numbers"),
+        ("skeleton", lambda v: isinstance(v, dict), "an object"),
+        ("training", lambda v: isinstance(v, dict), "an object"),
+        ("validation", lambda v: isinstance(v, dict), "an object"),
+    )
+    for key, ok, what in checks:
+        if not ok(meta[key]):
+            shown = repr(meta[key])
+            raise PVREDError(f"{where}: metadata {key} must be {what}, got {shown[:60]}")
+    if "name" in meta and not isinstance(meta["name"], str):
+        raise PVREDError(f"{where}: metadata name must be text, got {meta['name']!r:.60}")
+    if "dropout" in meta and not _number(meta["dropout"], 0.0, 1.0):  # recorded, unused at inference
+        raise PVREDError(f"{where}: metadata dropout must be a number from 0 to 1, got {meta['dropout']!r:.60}")
+
+
 def _validate(meta, weights, where):
     if not isinstance(meta, dict):
         raise PVREDError(f"{where}: metadata is not a JSON object")
     if meta.get("format") != FORMAT:
         raise PVREDError(f"{where}: not a pvred_blender model file (format {meta.get('format')!r})")
-    if meta.get("format_version") != FORMAT_VERSION:
+    if meta.get("format_version") != FORMAT_VERSION or isinstance(meta.get("format_version"), bool):
         raise PVREDError(f"{where}: unknown model format version {meta.get('format_version')!r} "
                          f"(this version reads {FORMAT_VERSION})")
     missing = [k for k in REQUIRED_META if k not in meta]
     if missing:
         raise PVREDError(f"{where}: metadata is missing {', '.join(missing)}")
     if meta["architecture"] != "pvred":
-        raise PVREDError(f"{where}: unknown architecture {meta['architecture']!r}")
-    for k in ("velocity", "position", "qt"):
-        if k not in meta["switches"]:
-            raise PVREDError(f"{where}: metadata switches lack {k!r}")
+        raise PVREDError(f"{where}: unknown architecture {meta['architecture']!r:.60}")
+    _check_fields(meta, where)
     D = meta["pose_dim"]
     if len(meta["input_columns"]) != D or len(meta["output_columns"]) != D:
         raise PVREDError(f"{where}: pose_dim {D} but {len(meta['input_columns'])} input and "
@@ -86,9 +133,15 @@ def _validate(meta, weights, where):
                                               for k, v in inference.items()):
         raise PVREDError(f"{where}: bad inference settings {inference!r} "
                          f"(known: {', '.join(INFERENCE_KEYS)}, true or false)")
-    cols = np.asarray(meta["input_columns"])
-    if cols.min() < 0 or cols.max() >= skel.n_columns:
-        raise PVREDError(f"{where}: input columns outside the skeleton's {skel.n_columns} data columns")
+    for which in ("input_columns", "output_columns"):
+        cols = np.asarray(meta[which], dtype=np.int64)
+        if len(cols) and cols.max() >= skel.n_columns:
+            raise PVREDError(f"{where}: {which.replace('_', ' ')} outside the skeleton's {skel.n_columns} data columns")
+        if len(set(cols.tolist())) != len(cols):
+            raise PVREDError(f"{where}: {which.replace('_', ' ')} repeat a column")
+    unknown = sorted(set(weights) - set(expected_shapes(meta)))
+    if unknown:
+        raise PVREDError(f"{where}: unexpected member {unknown[0]!r:.60} (not a weight of a PVRED model)")
     for name, shape in expected_shapes(meta).items():
         if name not in weights:
             raise PVREDError(f"{where}: missing weight {name}")
@@ -114,26 +167,53 @@ def save_model(path, weights, meta, dtype="float32"):
     return path
 
 
+def _check_archive(path):
+    """The archive's directory, before anything is decompressed: a zip of .npy members whose
+    sizes stay under the caps (a header may claim any size; nothing is inflated to find out)."""
+    if not zipfile.is_zipfile(path):
+        raise PVREDError(f"{path}: not an .npz model file (not a zip archive; a renamed .npy, or truncated?)")
+    try:
+        with zipfile.ZipFile(path) as z:
+            members = z.infolist()
+    except (zipfile.BadZipFile, OSError, ValueError) as err:
+        raise PVREDError(f"{path}: not a readable .npz model file ({err})") from None
+    total = 0
+    for m in members:
+        cap = MAX_META_BYTES if m.filename == "meta.npy" else MAX_MEMBER_BYTES
+        if m.file_size > cap:
+            raise PVREDError(f"{path}: member {m.filename!r:.60} claims {m.file_size / 2 ** 20:.0f} MB, "
+                             f"more than a model file holds ({cap // 2 ** 20} MB)")
+        total += m.file_size
+    if total > MAX_TOTAL_BYTES:
+        raise PVREDError(f"{path}: members claim {total / 2 ** 20:.0f} MB in all, "
+                         f"more than a model file holds ({MAX_TOTAL_BYTES // 2 ** 20} MB)")
+
+
 def load_model(path):
     path = os.fspath(path)
     if not os.path.isfile(path):
         raise PVREDError(f"{path}: no such model file")
+    _check_archive(path)
     try:
         with np.load(path, allow_pickle=False) as z:
             arrays = {k: z[k] for k in z.files}
-    except (zipfile.BadZipFile, EOFError) as err:
-        raise PVREDError(f"{path}: not a readable .npz model file ({err}); is it truncated?") from None
+    except (zipfile.BadZipFile, EOFError, zlib.error) as err:
+        raise PVREDError(f"{path}: not a readable .npz model file ({str(err)[:80]}); is it truncated or damaged?") \
+            from None
     except ValueError as err:
         why = "not an .npz archive of plain arrays" if "pickle" in str(err) else str(err).splitlines()[0]
         raise PVREDError(f"{path}: not a pvred_blender model file ({why})") from None
-    except (OSError, zipfile.LargeZipFile) as err:
-        raise PVREDError(f"{path}: cannot be read as a model file ({err})") from None
+    except (OSError, zipfile.LargeZipFile, MemoryError) as err:
+        raise PVREDError(f"{path}: cannot be read as a model file ({str(err)[:80]})") from None
     if "meta" not in arrays:
         raise PVREDError(f"{path}: not a pvred_blender model file (no metadata)")
+    meta_array = arrays.pop("meta")
+    if meta_array.shape != () or meta_array.dtype.kind != "U":
+        raise PVREDError(f"{path}: not a pvred_blender model file (its metadata is not one text)")
     try:
-        meta = json.loads(str(arrays.pop("meta")))
-    except (json.JSONDecodeError, TypeError) as err:
-        raise PVREDError(f"{path}: metadata is not valid JSON ({err})") from None
+        meta = json.loads(str(meta_array))
+    except (json.JSONDecodeError, TypeError, RecursionError) as err:
+        raise PVREDError(f"{path}: metadata is not valid JSON ({str(err)[:80]})") from None
     _validate(meta, arrays, path)
     weights = {k: v.astype(np.float32) for k, v in arrays.items()}
     return ModelFile(meta, weights, path)

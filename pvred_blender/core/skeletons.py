@@ -157,11 +157,20 @@ class Skeleton:
         missing = [k for k in FORMAT_KEYS if k not in d]
         if missing:
             raise ValueError("skeleton is missing " + ", ".join(missing))
-        names = tuple(str(n) for n in d["joint_names"])
-        parents = tuple(int(p) for p in d["parents"])
+        texts = [d["name"], d["up_axis"], d.get("root_rotation", "absolute")]
+        if not all(isinstance(t, str) for t in texts) or not isinstance(d["joint_names"], list) or \
+                not all(isinstance(n, str) for n in d["joint_names"]):
+            raise ValueError("skeleton name, up_axis, root_rotation and joint_names must be text")
+        if not isinstance(d["parents"], list) or not all(isinstance(p, int) and not isinstance(p, bool)
+                                                         for p in d["parents"]):
+            raise ValueError("skeleton parents must be a list of whole numbers")
+        units = d["units_to_meters"]
+        if isinstance(units, bool) or not isinstance(units, (int, float)):
+            raise ValueError(f"skeleton units_to_meters must be a number, got {units!r:.40}")
+        names = tuple(d["joint_names"])
+        parents = tuple(d["parents"])
         offsets = np.asarray(d["offsets"], dtype=np.float64)
-        skel = cls(str(d["name"]), names, parents, offsets, float(d["units_to_meters"]), str(d["up_axis"]),
-                   str(d.get("root_rotation", "absolute")))
+        skel = cls(d["name"], names, parents, offsets, float(units), d["up_axis"], texts[2])
         skel.validate()
         return skel
 
@@ -178,6 +187,9 @@ class Skeleton:
                                  "parents must precede children, root first")
         if not np.all(np.isfinite(self.offsets)):
             raise ValueError("skeleton offsets are not finite")
+        if not (np.isfinite(self.units_to_meters) and 1e-6 <= self.units_to_meters <= 1e3):
+            raise ValueError(f"skeleton units_to_meters must be a finite number in [1e-6, 1000], "
+                             f"got {self.units_to_meters!r}")
         if self.root_rotation not in ROOT_ROTATIONS or self.up_axis != "y":
             raise ValueError(f"skeleton root_rotation {self.root_rotation!r} / up_axis {self.up_axis!r} not supported")
 

@@ -431,6 +431,28 @@ def check_bad_input_changes_nothing():
     _bad(lambda: op(frames=10), "bone ltibia")
 
 
+def check_corrupted_model_files_through_the_api_and_the_operator():
+    """Corrupted model files (tests/fuzz_model_files.py) given to extend_motion and to the
+    operator: one line naming the file, and nothing changes; a file whose prediction overflows
+    is refused before the first key."""
+    from tests import fuzz_model_files
+    obj, _ = cmu_rig(60)
+    work = os.path.join(TMP, "fuzz_cases")
+    os.makedirs(work, exist_ok=True)
+    picked = {"truncated at 0.53", "bit flips 3", "meta hidden_size = 'abc'", "meta fps = 0",
+              "meta output_columns = [1, 'x']", "skeleton units_to_meters = 0", "velocity_out.bias huge values",
+              "metadata not JSON", "a .npy renamed .npz", "a 300 MB member", "a member claiming 4 GB",
+              "cell.gate_weights.weight wrong shape"}
+    cases = [(n, p) for n, p in fuzz_model_files.cases(CMU_MODEL, work) if n in picked]
+    assert len(cases) == len(picked), sorted(picked - {n for n, _ in cases})
+    for _, path in cases:
+        stem = os.path.splitext(os.path.basename(path))[0]
+        _bad(lambda p=path: api.extend_motion(obj, 10, p), stem)
+        _bad(lambda p=path: bpy.ops.pvred.extend_motion(model="FILE", model_path=p, frames=10), stem)
+    overflow = dict(cases)["velocity_out.bias huge values"]
+    _bad(lambda: api.extend_motion(obj, 10, overflow), "predicted NaN or infinite values")
+
+
 def check_linked_action_is_refused():
     obj, last = cmu_rig(70)
     lib_path = os.path.join(TMP, f"lib_{bpy.app.version[0]}{bpy.app.version[1]}.blend")
