@@ -91,19 +91,28 @@ def curve_index(obj):
     return {(fc.data_path, fc.array_index): fc for fc in compat.action_fcurves(obj)}
 
 
-def write_keys(obj, pose_bone, prop, frames, values, replace_after=None, replace_range=None, curves=None):
+def write_keys(obj, pose_bone, prop, frames, values, replace_after=None, replace_range=None, curves=None,
+               hold_at=None):
     """Keys for each component of pose_bone.<prop>: values (F, size) at frames, in bulk.
 
     replace_after: remove this channel's keys after that frame first;
     replace_range: (lo, hi) remove keys inside it first.
     curves: a curve_index() to look channels up in (kept up to date with created curves).
+    hold_at: the frame up to which the channel must look as before (the observed window's end):
+    a channel without keys, or whose keys end earlier, first gets a key there holding what it
+    showed (the segment up to it made constant), and the last old key's automatic handles are
+    frozen, so the new keys cannot reshape any earlier frame.
     """
     frames = np.asarray(frames, dtype=np.float64)
     values = np.asarray(values, dtype=np.float64)
     path = pose_bone.path_from_id(prop)
     curves = curve_index(obj) if curves is None else curves
+    static = list(pose_bone.path_resolve(prop)) if hold_at is not None else None
     for i in range(values.shape[1]):
         fc = curves.get((path, i))
+        channel_frames, channel_values = frames, values[:, i]
+        if hold_at is not None:
+            held = float(fc.evaluate(hold_at)) if fc is not None and len(fc.keyframe_points) else float(static[i])
         if fc is None:
             fc = curves[(path, i)] = compat.new_fcurve(obj, path, i, pose_bone.name)
         kp = fc.keyframe_points
@@ -116,13 +125,45 @@ def write_keys(obj, pose_bone, prop, frames, values, replace_after=None, replace
             for k in np.flatnonzero(doomed)[::-1]:  # the API removes one key at a time
                 kp.remove(kp[int(k)], fast=True)
         n_old = len(kp)
-        kp.add(len(frames))
-        co = np.empty(2 * (n_old + len(frames)), dtype=np.float32)
+        if hold_at is not None and n_old:
+            last = kp[n_old - 1]
+            for side in ("handle_left_type", "handle_right_type"):
+                if getattr(last, side) in ("AUTO", "AUTO_CLAMPED"):
+                    setattr(last, side, "ALIGNED")  # keeps where the handle is; fc.update() no longer moves it
+            if last.co[0] < hold_at - 1e-6:
+                last.interpolation = "CONSTANT"  # it held its value up to hold_at: keep that
+        if hold_at is not None and (not n_old or kp[n_old - 1].co[0] < hold_at - 1e-6) and frames[0] > hold_at:
+            channel_frames = np.concatenate([[hold_at], frames])
+            channel_values = np.concatenate([[held], values[:, i]])
+        kp.add(len(channel_frames))
+        co = np.empty(2 * (n_old + len(channel_frames)), dtype=np.float32)
         kp.foreach_get("co", co)
-        co[2 * n_old::2] = frames
-        co[2 * n_old + 1::2] = values[:, i]
+        co[2 * n_old::2] = channel_frames
+        co[2 * n_old + 1::2] = channel_values
         kp.foreach_set("co", co)
         fc.update()  # recompute the new keys' auto handles (every version has it)
+
+
+def rotation_values(pose_bone, q, previous):
+    """Quaternions (F, 4) as values of the bone's own rotation channel: (property, (F, size)).
+    Euler bones stay Euler (each frame's angles the closest to the previous frame's, starting from
+    `previous`, the channel's value before the first), axis-angle bones axis-angle, so every other
+    action of the armature, which keys the bone in that mode, keeps playing."""
+    prop, size = rotation_property(pose_bone)
+    mode = pose_bone.rotation_mode
+    if mode == "QUATERNION":
+        return prop, np.asarray(q)
+    out = np.empty((len(q), size))
+    compat_euler = mathutils.Euler(tuple(previous), mode) if mode not in ("AXIS_ANGLE",) else None
+    for f, quat in enumerate(q):
+        quat = mathutils.Quaternion(tuple(quat))
+        if mode == "AXIS_ANGLE":
+            axis, angle = quat.to_axis_angle()
+            out[f] = (angle, *axis)
+        else:
+            compat_euler = quat.to_euler(mode, compat_euler)
+            out[f] = tuple(compat_euler)
+    return prop, out
 
 
 def remove_channel(obj, pose_bone, prop, size):

@@ -133,6 +133,24 @@ def _check_object(obj, need_action=True):
         if not compat.is_editable(ad.action):
             where = ad.action.library.filepath if ad.action.library is not None else "a missing library"
             raise PVREDError(f"action {ad.action.name} is linked from {where}: make it local first")
+        _check_what_plays(obj)
+
+
+def _check_what_plays(obj):
+    """Refuse where new keys in the object's action would change frames before the prediction:
+    NLA strips under it (the action's new curves override them on every frame), an action
+    shared with other objects (they would move too), an action without a slot for this object."""
+    ad = obj.animation_data
+    if ad.use_tweak_mode or any(not t.mute and len(t.strips) for t in ad.nla_tracks):
+        raise PVREDError(f"{obj.name} plays NLA strips: keys added to its action would override them on earlier "
+                         f"frames too; bake the NLA (or push the action down and extend a strip's action on its own)")
+    shared = compat.objects_sharing_curves(obj)
+    if shared:
+        raise PVREDError(f"action {ad.action.name} also animates {', '.join(shared[:3])}: extending it would move "
+                         f"them too; make the action single-user first (the number beside its name)")
+    if not compat.has_slot(obj):
+        raise PVREDError(f"action {ad.action.name} has no slot for {obj.name} (it was made for another object): "
+                         f"pick {obj.name}'s slot or give it an action of its own")
 
 
 def _read_window(obj, target, times, step, future_times=None):
@@ -283,7 +301,7 @@ def extend_motion(obj, frames, model=AUTO, observed=None, start="end", key_every
                          f"'keep', got {unmapped!r}")
     overridden = [] if target.driven else _overridden_bones(obj, target)
     step = timing.model_step(scene_fps(bpy.context.scene), mf.meta["fps"])
-    end, n_observed = _observation_end(obj, mf, observed, start, step)
+    end, n_observed = _observation_end(obj, target, mf, observed, start, step)
     notify_progress(0.05)
     # read
     clock = [time.perf_counter()]
@@ -305,7 +323,7 @@ def extend_motion(obj, frames, model=AUTO, observed=None, start="end", key_every
         converted, switched = driven.write(obj, target, plan.key_times, plan.bone_quaternions, plan.root_location,
                                            end)
     else:
-        converted = _write_plan(obj, target, reader, plan, fallback_keys,
+        converted = _write_plan(obj, target, reader, plan, fallback_keys, end,
                                 replace_after=end if start == "current" else None)
     # found from names: kept as the sidebar's editable list (where the add-on is registered)
     if mapping is None and target.preset is not None and hasattr(obj, "pvred_mapping"):
@@ -359,15 +377,34 @@ def _check_arguments(frames, key_every, start, unmapped, observed, progress, all
     return frames, key_every, observed
 
 
-def _observation_end(obj, mf, observed, start, step):
+def _keyed_range(obj, target):
+    """(first, last) key frame of the mapped bones' own rotation and location curves (a driven
+    rig: of the whole action): a stale curve, an object key or another bone's late key neither
+    starts the prediction late nor makes it observe a frozen pose."""
+    if target.driven:
+        return tuple(obj.animation_data.action.curve_frame_range)
+    reader = anim.ChannelReader(obj)
+    ranges = [reader.keyed_range(pb, [anim.rotation_property(pb), ("location", 3)])
+              for pb in (obj.pose.bones[target.rig.names[b]] for b in target.mapped)]
+    ranges = [r for r in ranges if r is not None]
+    if not ranges:
+        raise PVREDError(f"{obj.name}: none of the {len(target.mapped)} mapped bones has keys to extend")
+    first, last = min(r[0] for r in ranges), max(r[1] for r in ranges)
+    if not (math.isfinite(first) and math.isfinite(last)):
+        raise PVREDError(f"{obj.name}: a mapped bone has a key at a frame that is not a finite number")
+    return first, last
+
+
+def _observation_end(obj, target, mf, observed, start, step):
     """(the scene frame of the last observed frame, the number of observed model frames).
 
     observed (None: the model's training length) is the most the call observes; an action that
     holds less is observed whole, down to the model's shortest length (its file's observed_min,
-    else MIN_OBSERVED), below which the call is refused."""
+    else MIN_OBSERVED), below which the call is refused. The action's extent is that of the
+    mapped bones' keys."""
     longest = int(mf.meta["observed_length"]) if observed is None else observed
     shortest = min(longest, int(mf.meta.get("observed_min", MIN_OBSERVED)))
-    first_key, last_key = obj.animation_data.action.curve_frame_range
+    first_key, last_key = _keyed_range(obj, target)
     end = float(last_key) if start == "end" else float(bpy.context.scene.frame_current)
     available = int(math.floor((end - first_key) / step + 1e-6)) + 1
     if available < shortest:
@@ -419,19 +456,21 @@ def _animated_free_bones(obj, target, reader):
             and any(reader.is_animated(pb, prop, size) for prop, size in _channels(pb))]
 
 
-def _write_plan(obj, target, reader, plan, fallback_keys, replace_after=None):
-    """Key the plan (mapped bones converted to quaternions first); returns the converted bone names."""
-    converted = []
-    for b in target.mapped:
-        pose_bone = obj.pose.bones[target.rig.names[b]]
-        if anim.convert_to_quaternion(obj, reader, pose_bone):
-            converted.append(pose_bone.name)
-    _write_quaternions(obj, target, plan.key_times, plan.bone_quaternions, plan.root_location,
-                       replace_after=replace_after)
+def _write_plan(obj, target, reader, plan, fallback_keys, end, replace_after=None):
+    """Key the plan, each mapped bone in its own rotation mode; every channel keyed holds what it
+    showed up to `end` (anim.write_keys' hold_at). Returns [] (no bone changes its mode)."""
     curves = anim.curve_index(obj)
+    for i, b in enumerate(target.mapped):
+        pb = obj.pose.bones[target.rig.names[b]]
+        prop, size = anim.rotation_property(pb)
+        previous = [reader.channel(pb, prop, k, [end])[0] for k in range(size)]
+        prop, values = anim.rotation_values(pb, plan.bone_quaternions[:, i], previous)
+        anim.write_keys(obj, pb, prop, plan.key_times, values, replace_after, None, curves, hold_at=end)
+    anim.write_keys(obj, _root_bone(obj, target), "location", plan.key_times, plan.root_location, replace_after,
+                    None, curves, hold_at=end)
     for pose_bone, prop, values in fallback_keys:
-        anim.write_keys(obj, pose_bone, prop, plan.key_times, values, replace_after, None, curves)
-    return converted
+        anim.write_keys(obj, pose_bone, prop, plan.key_times, values, replace_after, None, curves, hold_at=end)
+    return []
 
 
 def _summary(mf, target, plan, frames, n_observed, converted, free_bones, unmapped, timings, switched=()):

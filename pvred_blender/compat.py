@@ -92,3 +92,26 @@ def ensure_action(obj, name):
 def is_editable(action):
     """False for an action linked from another file (not made local or overridden)."""
     return action.library is None and not getattr(action, "is_missing", False)
+
+
+def has_slot(obj):
+    """4.4+: whether the object plays a slot of its action (an action assigned to it without one
+    plays nothing; keys written would create a slot and change what it shows)."""
+    ad = obj.animation_data
+    return not (LAYERED_ACTIONS and getattr(ad.action, "is_action_layered", False) and ad.action_slot is None) \
+        if ad is not None and ad.action is not None else True
+
+
+def objects_sharing_curves(obj):
+    """Other objects played by the same F-curves as obj: its action, and from 4.4 the same slot."""
+    act = obj.animation_data.action
+    slot = getattr(obj.animation_data, "action_slot", None)
+    out = []
+    for other in bpy.data.objects:
+        ad = other.animation_data
+        if other is obj or ad is None or ad.action != act:
+            continue
+        layered = LAYERED_ACTIONS and getattr(act, "is_action_layered", False)
+        if not layered or (slot is not None and ad.action_slot == slot):
+            out.append(other.name)
+    return out

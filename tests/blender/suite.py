@@ -265,21 +265,33 @@ def _euler_and_axis_angle_rig():
 
 
 def check_euler_and_axis_angle_bones_keep_their_motion():
+    """Euler and axis-angle bones are keyed in their own mode (every other action of the armature
+    keys them so): their earlier frames do not change, they keep their mode, and their new frames
+    show what the same rig with those bones in quaternions shows."""
     obj, last = _euler_and_axis_angle_rig()
-    frames = range(1, int(last) + 1)
+    twin = obj.copy()
+    twin.animation_data.action = obj.animation_data.action.copy()
+    bpy.context.scene.collection.objects.link(twin)
+    reader = anim.ChannelReader(twin)
+    for name in ("lfemur", "rtibia", "lhumerus", "thorax"):
+        anim.convert_to_quaternion(twin, reader, twin.pose.bones[name])
 
-    def matrices():
+    def matrices(o, frames):
         out = []
         for f in frames:
             bpy.context.scene.frame_set(f)
-            out.append([np.array(obj.matrix_world @ pb.matrix) for pb in obj.pose.bones])
+            out.append([np.array(o.matrix_world @ pb.matrix) for pb in o.pose.bones])
         return np.array(out)
-    before = matrices()
+    old = range(1, int(last) + 1)
+    before = matrices(obj, old)
     s = api.extend_motion(obj, 10, CMU_MODEL)
-    assert set(s["converted_to_quaternion"]) == {"lfemur", "rtibia", "lhumerus", "thorax"}
-    after = matrices()
-    assert np.abs(after - before).max() < 1e-5, np.abs(after - before).max()
-    assert obj.pose.bones["rtibia"].rotation_mode == "QUATERNION"
+    api.extend_motion(twin, 10, CMU_MODEL)
+    assert s["converted_to_quaternion"] == [], s["converted_to_quaternion"]
+    assert np.abs(matrices(obj, old) - before).max() < 1e-5
+    modes = {n: obj.pose.bones[n].rotation_mode for n in ("lfemur", "rtibia", "lhumerus", "thorax")}
+    assert modes == {"lfemur": "XYZ", "rtibia": "ZXY", "lhumerus": "AXIS_ANGLE", "thorax": "YZX"}, modes
+    new = range(int(last) + 1, int(last) + 11)
+    assert np.abs(matrices(obj, new) - matrices(twin, new)).max() < 1e-4
 
 
 def check_start_at_current_frame_replaces_later_keys_only_on_mapped_bones():
