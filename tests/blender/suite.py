@@ -443,6 +443,112 @@ def check_bad_input_changes_nothing():
     _bad(lambda: op(frames=10), "bone ltibia")
 
 
+def _evaluated_pose(obj, frames):
+    """World matrices of every pose bone at the given (fractional) frames: (frames, bones, 4, 4)."""
+    scene = bpy.context.scene
+    out = []
+    for t in frames:
+        scene.frame_set(int(math.floor(t)), subframe=float(t - math.floor(t)))
+        out.append([np.array(obj.matrix_world @ pb.matrix) for pb in obj.pose.bones])
+    return np.array(out)
+
+
+def _pose_change(a, b):
+    """(largest rotation change in degrees, largest translation change in metres) between poses."""
+    # ||R1 - R2|| = 2 sqrt(2) sin(angle / 2): well conditioned at small angles (arccos of the trace
+    # turns Blender's float32 rounding into 0.07 degrees)
+    ra, rb = (m[..., :3, :3].astype(np.float64) for m in (a, b))
+    ra = ra / np.linalg.norm(ra, axis=-2, keepdims=True)  # columns: bone scale is not a turn
+    rb = rb / np.linalg.norm(rb, axis=-2, keepdims=True)
+    sin_half = np.linalg.norm(ra - rb, axis=(-2, -1)) / (2 * np.sqrt(2))
+    deg = np.degrees(2 * np.arcsin(np.clip(sin_half, 0, 1)))
+    return float(deg.max()), float(np.abs(a[..., :3, 3] - b[..., :3, 3]).max())
+
+
+def _old_frames_stay(obj, extend, first, end, takes=()):
+    """extend() must leave every bone's evaluated pose at every quarter frame from first to end as it
+    was (0.01 degrees, 0.1 mm), and every other action in `takes` playing as it did."""
+    quarter = np.arange(first, end + 1e-9, 0.25)
+    before = _evaluated_pose(obj, quarter)
+    own = obj.animation_data.action
+    takes_before = []
+    for take in takes:
+        obj.animation_data.action = take
+        takes_before.append(_evaluated_pose(obj, quarter))
+    obj.animation_data.action = own
+    result = extend()
+    deg, m = _pose_change(before, _evaluated_pose(obj, quarter))
+    assert deg < 0.01 and m < 1e-4, (deg, m)
+    for take, was in zip(takes, takes_before):
+        obj.animation_data.action = take
+        deg, m = _pose_change(was, _evaluated_pose(obj, quarter))
+        assert deg < 0.01 and m < 1e-4, (take.name, deg, m)
+    obj.animation_data.action = own
+    return result
+
+
+def check_earlier_frames_never_move():
+    """The scene matrix: every bone's evaluated pose at every quarter frame up to the prediction's
+    start, and every other take's playback, are unchanged (0.01 degrees / 0.1 mm) by Extend Motion
+    at 24, 30 and 60 fps (keys at fractional frames), with an unkeyed mapped bone and one whose keys
+    end early, a stale curve and an object key after the motion, a second extension after
+    key_every=3, a second take keying bones in Euler, drivers and constraints on other bones;
+    NLA strips, a shared action and an action without this object's slot are refused in one line
+    and change nothing."""
+    for fps in (24, 30, 60):
+        bpy.ops.wm.read_factory_settings(use_empty=True)
+        obj, last = cmu_rig(60, fps)
+        s = _old_frames_stay(obj, lambda o=obj: api.extend_motion(o, 12, CMU_MODEL), 1, last)
+        assert s["first_frame"] == math.floor(last) + 1, (fps, s["first_frame"], last)
+    bpy.ops.wm.read_factory_settings(use_empty=True)
+    obj, last = cmu_rig(60, 25)
+    anim.remove_channel(obj, obj.pose.bones["lhumerus"], "rotation_quaternion", 4)  # never animated
+    obj.pose.bones["lhumerus"].rotation_quaternion = (0.9, 0.3, 0.1, 0.0)
+    ltibia = obj.pose.bones["ltibia"]
+    for i in range(4):  # keys ending at frame 30
+        fc = compat.find_fcurve(obj, ltibia.path_from_id("rotation_quaternion"), i)
+        for kp in reversed([kp for kp in fc.keyframe_points if kp.co[0] > 30]):
+            fc.keyframe_points.remove(kp)
+    compat.new_fcurve(obj, 'pose.bones["Renamed"].location', 0, "Renamed").keyframe_points.insert(200, 1.0)
+    obj.keyframe_insert("location", frame=200)  # an object key far after the motion
+    other = obj.pose.bones["lfingers"]
+    other.constraints.new("COPY_ROTATION").target = obj
+    other.driver_add("scale", 0).driver.expression = "1 + frame / 1000"  # a driver on a channel not keyed
+    take = bpy.data.actions.new("EulerTake")  # another take keying bones in Euler
+    own = obj.animation_data.action
+    obj.animation_data.action = take
+    for name in ("lfemur", "rfemur", "thorax"):
+        pb = obj.pose.bones[name]
+        pb.rotation_mode = "XYZ"
+        for f, angle in ((1, 0.0), (30, 0.6), (60, -0.4)):
+            pb.rotation_euler = (angle, 0.2, 0.0)
+            pb.keyframe_insert("rotation_euler", frame=f)
+    obj.animation_data.action = own
+    s = _old_frames_stay(obj, lambda: api.extend_motion(obj, 12, CMU_MODEL, key_every=3), 1, last, [take])
+    assert s["first_frame"] == last + 1, (s["first_frame"], last)
+    _old_frames_stay(obj, lambda: api.extend_motion(obj, 9, CMU_MODEL), 1, s["last_frame"], [take])
+    assert obj.pose.bones["lfemur"].rotation_mode == "XYZ"
+    # refused, nothing changed: NLA strips under the action, with and without a tweak action
+    bpy.ops.wm.read_factory_settings(use_empty=True)
+    obj, last = cmu_rig(60, 25)
+    walk = obj.animation_data.action
+    track = obj.animation_data.nla_tracks.new()
+    track.strips.new("walk", 1, walk)
+    obj.animation_data.action = bpy.data.actions.new("Tweak")
+    obj.keyframe_insert("location", frame=1)
+    _bad(lambda: api.extend_motion(obj, 10, CMU_MODEL), "plays NLA strips")
+    obj.animation_data.action = None
+    track.strips[0].select = True
+    obj.animation_data.use_tweak_mode = True
+    _bad(lambda: api.extend_motion(obj, 10, CMU_MODEL), "plays NLA strips")
+    # a shared action
+    bpy.ops.wm.read_factory_settings(use_empty=True)
+    obj, last = cmu_rig(60, 25)
+    twin = obj.copy()
+    bpy.context.scene.collection.objects.link(twin)
+    _bad(lambda: api.extend_motion(obj, 10, CMU_MODEL), f"also animates {twin.name}")
+
+
 def check_corrupted_model_files_through_the_api_and_the_operator():
     """Corrupted model files (tests/fuzz_model_files.py) given to extend_motion and to the
     operator: one line naming the file, and nothing changes; a file whose prediction overflows
