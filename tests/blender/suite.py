@@ -541,12 +541,25 @@ def check_earlier_frames_never_move():
     track.strips[0].select = True
     obj.animation_data.use_tweak_mode = True
     _bad(lambda: api.extend_motion(obj, 10, CMU_MODEL), "plays NLA strips")
-    # a shared action
+    # a shared action; 4.4+: an action assigned to an armature without a slot for it
     bpy.ops.wm.read_factory_settings(use_empty=True)
     obj, last = cmu_rig(60, 25)
     twin = obj.copy()
     bpy.context.scene.collection.objects.link(twin)
     _bad(lambda: api.extend_motion(obj, 10, CMU_MODEL), f"also animates {twin.name}")
+    bpy.data.objects.remove(twin)
+    if compat.LAYERED_ACTIONS:
+        other = api.create_armature(CMU_MODEL, "Other")
+        other.animation_data_create()
+        other.animation_data.action = obj.animation_data.action
+        _bad(lambda: api.extend_motion(other, 10, CMU_MODEL), "has no slot for Other")
+    # a key at a frame that is not a number
+    for value in (float("nan"), float("inf")):
+        bpy.ops.wm.read_factory_settings(use_empty=True)
+        obj, last = cmu_rig(60, 25)
+        fc = compat.find_fcurve(obj, obj.pose.bones["ltibia"].path_from_id("rotation_quaternion"), 1)
+        fc.keyframe_points[10].co[0] = value
+        _bad(lambda o=obj: api.extend_motion(o, 10, CMU_MODEL), "bone ltibia: a key of its rotation_quaternion curve")
 
 
 def check_corrupted_model_files_through_the_api_and_the_operator():
