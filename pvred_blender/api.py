@@ -344,7 +344,9 @@ def extend_motion(obj, frames, model=AUTO, observed=None, start="end", key_every
 
 
 MAX_FRAME = 1048574  # Blender's last frame (MAXFRAME)
-MAX_SECONDS = 3600.0  # the most scene time one call predicts (an hour): more is a typo, not a wish
+# the most scene time one call predicts: two minutes is about 1.15 million keys on a 40-bone rig at
+# 60 fps (Blender holds each in about 72 bytes); an hour at 25 fps took 1.6 GB in bpy 5.0 (measured)
+MAX_SECONDS = 120.0
 
 
 def _whole_number(value, what, lowest, highest=None):

@@ -229,3 +229,16 @@ def test_external_motion_benchmark_runs_fast(tmp_path):
     zero, cmu = rows["zero-velocity"]["errors"], rows["CMU model, hand mapping"]["errors"]
     assert zero["80"] < zero["1000"], zero
     assert cmu["80"] < zero["400"], (cmu, zero)
+
+
+def test_the_longest_extension_stays_under_500_mb(tmp_path):
+    """The most one call accepts (two minutes at 60 fps on the 38-bone CMU armature), in bpy 5.0:
+    peak memory of the whole process under 500 MB (an hour at 25 fps took 1.6 GB)."""
+    out = tmp_path / "longest.json"
+    cmd = [os.path.join(ROOT, ".venv-bpy50", "bin", "python"), os.path.join(ROOT, "bench", "longest_call.py"), str(out)]
+    r = subprocess.run(cmd, env=blender_env(str(tmp_path)), capture_output=True, text=True, timeout=300,
+                       cwd=str(tmp_path))
+    assert out.is_file(), r.stdout[-2000:] + r.stderr[-2000:]
+    result = json.loads(out.read_text())
+    assert result["keyed_frames"] == result["frames"] == 7200 and result["bones"] == 38, result
+    assert result["peak_rss_mb"] < 500, result

@@ -389,9 +389,9 @@ def check_bad_input_changes_nothing():
     _bad(lambda: op(frames=0), "frames to predict must be between 1 and")  # refused, not clamped to 1
     _bad(lambda: op(frames=10, key_every=0), "key every must be at least 1, got 0")
     # arguments of the wrong type or out of range: one line each, nothing changed
-    an_hour = int(3600 * api.scene_fps(bpy.context.scene))
+    longest = int(api.MAX_SECONDS * api.scene_fps(bpy.context.scene))  # two minutes
     for call, message in (
-            (lambda: api.extend_motion(obj, an_hour + 1, CMU_MODEL), f"between 1 and {an_hour}, got {an_hour + 1}"),
+            (lambda: api.extend_motion(obj, longest + 1, CMU_MODEL), f"between 1 and {longest}, got {longest + 1}"),
             (lambda: api.extend_motion(obj, float("inf"), CMU_MODEL), "frames to predict must be a whole number"),
             (lambda: api.extend_motion(obj, "ten", CMU_MODEL), "frames to predict must be a whole number"),
             (lambda: api.extend_motion(obj, 10, CMU_MODEL, key_every="abc"), "key every must be a whole number"),
