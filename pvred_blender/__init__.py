@@ -12,7 +12,7 @@ bl_info = {
     "author": "pvred_blender developers",
     "version": (0, 1, 0),
     "blender": (3, 4, 0),
-    "location": "Dope Sheet / Graph Editor > Key > Extend Motion; Sidebar > PVRED",
+    "location": "Dope Sheet / Graph Editor > Key, 3D Viewport > Pose > Extend Motion; Sidebar > PVRED",
     "description": "Extend an armature's motion with the PVRED motion-prediction network",
     "category": "Animation",
 }

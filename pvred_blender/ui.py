@@ -79,6 +79,7 @@ def _panel(space, class_name):
 
 PVRED_PT_dopesheet = _panel("DOPESHEET_EDITOR", "PVRED_PT_dopesheet")
 PVRED_PT_graph = _panel("GRAPH_EDITOR", "PVRED_PT_graph")
+PVRED_PT_view3d = _panel("VIEW_3D", "PVRED_PT_view3d")  # animators mostly work in the viewport
 
 
 def menu_entry(self, context):
@@ -86,8 +87,10 @@ def menu_entry(self, context):
     self.layout.operator(PVRED_OT_extend_motion.bl_idname, icon="ANIM")
 
 
-MENUS = ("DOPESHEET_MT_key", "GRAPH_MT_key")
-classes = (PVREDSettings, PVREDJointBone, PVREDMapping, PVRED_UL_mapping, PVRED_PT_dopesheet, PVRED_PT_graph)
+# Key menus of the Dope Sheet and Graph Editor; the 3D viewport's Pose menu and its right-click menu
+MENUS = ("DOPESHEET_MT_key", "GRAPH_MT_key", "VIEW3D_MT_pose", "VIEW3D_MT_pose_context_menu")
+classes = (PVREDSettings, PVREDJointBone, PVREDMapping, PVRED_UL_mapping, PVRED_PT_dopesheet, PVRED_PT_graph,
+           PVRED_PT_view3d)
 
 
 def register_extras():

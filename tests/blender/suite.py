@@ -341,7 +341,8 @@ def check_operator_and_ui():
     assert hasattr(bpy.types, "PVRED_OT_extend_motion") and hasattr(bpy.types, "PVRED_PT_dopesheet")
     assert hasattr(bpy.types, "PVRED_PT_graph") and hasattr(bpy.types, "PVRED_UL_mapping")
     assert hasattr(bpy.types, "PVRED_OT_detect_mapping") and hasattr(bpy.types, "PVRED_OT_clear_mapping")
-    for menu in ("DOPESHEET_MT_key", "GRAPH_MT_key"):
+    assert bpy.types.PVRED_PT_view3d.bl_space_type == "VIEW_3D"  # the sidebar in the 3D viewport too
+    for menu in ("DOPESHEET_MT_key", "GRAPH_MT_key", "VIEW3D_MT_pose", "VIEW3D_MT_pose_context_menu"):
         funcs = getattr(bpy.types, menu)._dyn_ui_initialize()
         assert any(getattr(f, "__name__", "") == "menu_entry" for f in funcs), menu
     obj, last = cmu_rig(70)
