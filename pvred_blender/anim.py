@@ -101,7 +101,9 @@ def write_keys(obj, pose_bone, prop, frames, values, replace_after=None, replace
     hold_at: the frame up to which the channel must look as before (the observed window's end):
     a channel without keys, or whose keys end earlier, first gets a key there holding what it
     showed (the segment up to it made constant), and the last old key's automatic handles are
-    frozen, so the new keys cannot reshape any earlier frame.
+    frozen, so the new keys cannot reshape any earlier frame. (Where keys after hold_at were
+    removed first, start="current", the segment up to hold_at ends at its old value there but is
+    re-interpolated in between.)
     """
     frames = np.asarray(frames, dtype=np.float64)
     values = np.asarray(values, dtype=np.float64)
@@ -111,6 +113,7 @@ def write_keys(obj, pose_bone, prop, frames, values, replace_after=None, replace
     for i in range(values.shape[1]):
         fc = curves.get((path, i))
         channel_frames, channel_values = frames, values[:, i]
+        removed = False  # keys after the window were removed (start at the current frame)
         if hold_at is not None:
             held = float(fc.evaluate(hold_at)) if fc is not None and len(fc.keyframe_points) else float(static[i])
         if fc is None:
@@ -124,13 +127,14 @@ def write_keys(obj, pose_bone, prop, frames, values, replace_after=None, replace
                 (t >= replace_range[0] - 1e-6) & (t <= replace_range[1] + 1e-6)
             for k in np.flatnonzero(doomed)[::-1]:  # the API removes one key at a time
                 kp.remove(kp[int(k)], fast=True)
+            removed = bool(np.any(doomed))
         n_old = len(kp)
         if hold_at is not None and n_old:
             last = kp[n_old - 1]
             for side in ("handle_left_type", "handle_right_type"):
                 if getattr(last, side) in ("AUTO", "AUTO_CLAMPED"):
                     setattr(last, side, "ALIGNED")  # keeps where the handle is; fc.update() no longer moves it
-            if last.co[0] < hold_at - 1e-6:
+            if last.co[0] < hold_at - 1e-6 and not removed:
                 last.interpolation = "CONSTANT"  # it held its value up to hold_at: keep that
         if hold_at is not None and (not n_old or kp[n_old - 1].co[0] < hold_at - 1e-6) and frames[0] > hold_at:
             channel_frames = np.concatenate([[hold_at], frames])

@@ -256,7 +256,8 @@ def keyframe_clip(obj, clip, model, start_frame=1, mapping=None):
     compat.ensure_action(obj, f"{obj.name}Action")
     if target.driven:
         bone_quaternions = rotations.quat_continuity(bone_quaternions, axis=0)
-        driven.write(obj, target, frames, bone_quaternions, target.root_location(positions), frames[0] - 1)
+        driven.write(obj, target, frames, bone_quaternions, target.root_location(positions), frames[0] - 1,
+                     hold=False)
         return float(frames[-1])
     for b in target.mapped:
         obj.pose.bones[target.rig.names[b]].rotation_mode = "QUATERNION"

@@ -87,20 +87,24 @@ def _control_levels(obj, controls):
 
 
 def ik_limbs(obj, time):
-    """The limbs ("left leg", ...) whose IK_FK switch is below 1 (IK, or blended) at `time`."""
+    """{limb ("left leg", ...): its IK_FK value} of the limbs whose switch is below 1 (IK, or
+    blended) at `time`."""
     scene = bpy.context.scene
     frame = scene.frame_current
     _evaluate(scene, time)
     try:
-        return [limb for limb, bone in rigify_layout.LIMB_SWITCHES.items()
-                if bone in obj.pose.bones and float(obj.pose.bones[bone].get(rigify_layout.SWITCH, 1.0)) < 1.0 - 1e-6]
+        values = {limb: float(obj.pose.bones[bone].get(rigify_layout.SWITCH, 1.0))
+                  for limb, bone in rigify_layout.LIMB_SWITCHES.items() if bone in obj.pose.bones}
+        return {limb: v for limb, v in values.items() if v < 1.0 - 1e-6}
     finally:
         scene.frame_set(frame)
 
 
-def write(obj, target, key_times, basis, root_location, end):
+def write(obj, target, key_times, basis, root_location, end, hold=True):
     """Key the controls so the deform chain takes the pose quaternions `basis` (F, N, 4) and the
-    root bone the `location` (F, 3) at key_times. Returns (controls keyed, limbs switched to FK)."""
+    root bone the `location` (F, 3) at key_times. hold: every keyed channel keeps what it showed up
+    to `end` (anim.write_keys' hold_at; off when a clip is keyed from scratch). Returns (controls
+    keyed, limbs switched to FK)."""
     scene = bpy.context.scene
     frame = scene.frame_current
     names = target.rig.names
@@ -115,11 +119,10 @@ def write(obj, target, key_times, basis, root_location, end):
         anim.convert_to_quaternion(obj, reader, obj.pose.bones[c])
     switched = ik_limbs(obj, end)
     curves = anim.curve_index(obj)
-    for limb in switched:
+    for limb, at_end in switched.items():
         pb = obj.pose.bones[rigify_layout.LIMB_SWITCHES[limb]]
         prop = f'["{rigify_layout.SWITCH}"]'
-        now = float(pb.get(rigify_layout.SWITCH))
-        anim.write_keys(obj, pb, prop, [end, key_times[0]], [[now], [1.0]], replace_after=end, curves=curves)
+        anim.write_keys(obj, pb, prop, [end, key_times[0]], [[at_end], [1.0]], replace_after=end, curves=curves)
         for kp in curves[(pb.path_from_id(prop), 0)].keyframe_points:
             if kp.co[0] >= end - 1e-6:
                 kp.interpolation = "CONSTANT"
@@ -140,7 +143,9 @@ def write(obj, target, key_times, basis, root_location, end):
                     pb.rotation_quaternion = pb.rotation_quaternion @ (now.inverted() @ err @ now)
                 bpy.context.view_layer.update()
             got = np.array(tuple(obj.pose.bones[names[target.root_bone]].head))
+            rotation, scale = torso.rotation_quaternion.copy(), torso.scale.copy()
             torso.matrix = mathutils.Matrix.Translation(want_head[f] - got) @ torso.matrix
+            torso.rotation_quaternion, torso.scale = rotation, scale  # only its location moves
             bpy.context.view_layer.update()
             keyed_loc[f] = tuple(torso.location)
             for c in controls:
@@ -152,6 +157,8 @@ def write(obj, target, key_times, basis, root_location, end):
         pb = obj.pose.bones[c]
         last = np.array([reader.channel(pb, "rotation_quaternion", i, [end])[0] for i in range(4)])
         q = rotations.quat_continuity(np.concatenate([last[None], keyed_q[c]]))[1:]
-        anim.write_keys(obj, pb, "rotation_quaternion", key_times, q, replace_after=end, curves=curves)
-    anim.write_keys(obj, torso, "location", key_times, keyed_loc, replace_after=end, curves=curves)
-    return controls + [torso.name], switched
+        anim.write_keys(obj, pb, "rotation_quaternion", key_times, q, replace_after=end, curves=curves,
+                        hold_at=end if hold else None)
+    anim.write_keys(obj, torso, "location", key_times, keyed_loc, replace_after=end, curves=curves,
+                    hold_at=end if hold else None)
+    return controls + [torso.name], list(switched)

@@ -167,8 +167,8 @@ def retarget_for(obj, skeleton, mapping=None, allow_partial=False):
     `driven` says the mapped bones are a Rigify rig's deform bones, moved through its controls."""
     joint_to_bone, source, preset = resolve_mapping(obj, skeleton, mapping, allow_partial)
     rest = rig_rest(obj)
-    driven = rigify_layout.is_rigify(rest.names) and \
-        all(b.startswith(("ORG-", "DEF-")) for b in joint_to_bone.values() if b)
+    mapped = [b for b in joint_to_bone.values() if b]
+    driven = rigify_layout.is_rigify(rest.names) and bool(mapped) and all(b in rigify_layout.READ_BONES for b in mapped)
     if driven:
         rest = deform_rest(rest, skeleton, joint_to_bone)
     target = mapping_core.build(skeleton, rest, joint_to_bone, source)

@@ -27,6 +27,8 @@ CONTROL = {"ORG-spine": "spine_fk", "ORG-spine.002": "spine_fk.002",
                ("ORG-forearm.{s}", "forearm_fk.{s}"), ("ORG-hand.{s}", "hand_fk.{s}"),
                ("ORG-thigh.{s}", "thigh_fk.{s}"), ("ORG-shin.{s}", "shin_fk.{s}"), ("ORG-foot.{s}", "foot_fk.{s}"),
                ("ORG-toe.{s}", "toe_fk.{s}"))}}
+READ_BONES = frozenset([READ["hips"], READ["head"], *READ["spine"], *READ["neck"],
+                        *(d.format(s=s) for s in "LR" for d in READ["sided"].values())])
 ROOT_CONTROL = "torso"  # moves the whole body: the root's position is keyed on it
 # the bones holding each limb's IK_FK switch
 LIMB_SWITCHES = {f"{word} {limb}": f"{bone}_parent.{s}" for s, word in (("L", "left"), ("R", "right"))

@@ -288,6 +288,10 @@ def check_rigify_rig_is_extended_through_its_controls():
     assert err[:, driven_joints].max() < 1.0, (err.max(0), joints)
     bpy.data.objects.remove(ref)
     bpy.context.view_layer.objects.active = obj
+    # a control the animator never keyed (held where it is: it must not move earlier frames either)
+    from pvred_blender import anim
+    anim.remove_channel(obj, obj.pose.bones["shoulder.L"], "rotation_quaternion", 4)
+    obj.pose.bones["shoulder.L"].rotation_quaternion = (0.98, 0.0, 0.2, 0.0)
     s, ratio, moved = _continues_the_walk(obj, 55)
     assert s["mapping_source"] == "preset rigify" and "thigh_fk.L" in s["controls"], s
     assert "keyed" in s["report"] and "IK to FK" not in s["report"], s["report"]
