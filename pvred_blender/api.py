@@ -51,12 +51,12 @@ def get_model(model="h36m"):
 
 
 def choose_model(obj, mapping=None, allow_partial=False):
-    """(bundled model name, why) for Model: Auto. An armature named like the Human3.6M model's
-    joints (made by Add Model Armature for it) gets that model; every other armature, the CMU
-    model's own and foreign rigs alike, gets the CMU model, which continues motion it was not
-    trained on better (BENCHMARKS.md "External motion": on a Character Creator rig it is 0.90x of
-    holding the pose at 400 ms where the Human3.6M model is 1.41x). If the chosen model's
-    skeleton cannot be mapped onto the armature, the other is tried."""
+    """(bundled model name, why, its Retarget onto the armature) for Model: Auto. An armature
+    named like the Human3.6M model's joints (made by Add Model Armature for it) gets that model;
+    every other armature, the CMU model's own and foreign rigs alike, gets the CMU model, which
+    continues motion it was not trained on better (BENCHMARKS.md "External motion": on a
+    Character Creator rig 0.93x of holding the pose at 400 ms where the Human3.6M model is 1.41x).
+    If the chosen model's skeleton cannot be mapped onto the armature, the other is tried."""
     names = [b.name for b in obj.data.bones]
     h36m = get_model("h36m").skeleton
     own = mapping is None and not mapping_core.missing_parts(h36m, mapping_core.preset_mapping(h36m, "dataset", names))
@@ -65,8 +65,8 @@ def choose_model(obj, mapping=None, allow_partial=False):
     refusal = None
     for name in order:
         try:
-            rig.retarget_for(obj, get_model(name).skeleton, mapping, allow_partial)
-            return name, why if name == order[0] else f"the {order[0]} skeleton does not map onto the armature"
+            target = rig.retarget_for(obj, get_model(name).skeleton, mapping, allow_partial)
+            return name, why if name == order[0] else f"the {order[0]} skeleton does not map onto the armature", target
         except PVREDError as err:
             refusal = refusal or err
     raise refusal
@@ -291,12 +291,12 @@ def extend_motion(obj, frames, model=AUTO, observed=None, start="end", key_every
     _check_object(obj)
     frames, key_every, observed = _check_arguments(frames, key_every, start, unmapped, observed, progress,
                                                    allow_partial)
-    auto_reason = None
+    auto_reason = target = None
     if isinstance(model, str) and model == AUTO:
-        model, auto_reason = choose_model(obj, mapping, allow_partial)
+        model, auto_reason, target = choose_model(obj, mapping, allow_partial)
     mf = get_model(model)
     engine = get_engine(mf)
-    target = rig.retarget_for(obj, mf.skeleton, mapping, allow_partial)
+    target = target or rig.retarget_for(obj, mf.skeleton, mapping, allow_partial)
     if target.driven and unmapped != "keep":
         raise PVREDError(f"{obj.name} is a Rigify rig: its other bones follow its controls, so unmapped must be "
                          f"'keep', got {unmapped!r}")

@@ -13,6 +13,11 @@ LAYERED_ACTIONS = VERSION >= (4, 4, 0)
 HAS_LEGACY_FCURVES = VERSION < (5, 0, 0)
 
 
+def _layered(action):
+    """4.4+ layered action (F-curves in slots' channelbags)."""
+    return LAYERED_ACTIONS and getattr(action, "is_action_layered", False)
+
+
 def _channelbag(obj, create=False):
     ad = obj.animation_data
     if ad is None or ad.action is None:
@@ -36,7 +41,7 @@ def action_fcurves(obj):
     ad = obj.animation_data
     if ad is None or ad.action is None:
         return []
-    if LAYERED_ACTIONS and getattr(ad.action, "is_action_layered", False):
+    if _layered(ad.action):
         bag = _channelbag(obj)
         return list(bag.fcurves) if bag is not None else []
     return list(ad.action.fcurves) if HAS_LEGACY_FCURVES else []
@@ -65,7 +70,7 @@ def new_fcurve(obj, data_path, index, group):
 
 def remove_fcurve(obj, fc):
     act = obj.animation_data.action
-    if LAYERED_ACTIONS and getattr(act, "is_action_layered", False):
+    if _layered(act):
         _channelbag(obj).fcurves.remove(fc)
     else:
         act.fcurves.remove(fc)
@@ -98,8 +103,7 @@ def has_slot(obj):
     """4.4+: whether the object plays a slot of its action (an action assigned to it without one
     plays nothing; keys written would create a slot and change what it shows)."""
     ad = obj.animation_data
-    return not (LAYERED_ACTIONS and getattr(ad.action, "is_action_layered", False) and ad.action_slot is None) \
-        if ad is not None and ad.action is not None else True
+    return not (_layered(ad.action) and ad.action_slot is None) if ad is not None and ad.action is not None else True
 
 
 def objects_sharing_curves(obj):
@@ -111,7 +115,6 @@ def objects_sharing_curves(obj):
         ad = other.animation_data
         if other is obj or ad is None or ad.action != act:
             continue
-        layered = LAYERED_ACTIONS and getattr(act, "is_action_layered", False)
-        if not layered or (slot is not None and ad.action_slot == slot):
+        if not _layered(act) or (slot is not None and ad.action_slot == slot):
             out.append(other.name)
     return out

@@ -17,7 +17,7 @@ import bpy
 import mathutils
 import numpy as np
 
-from . import anim
+from . import anim, rig
 from .core import rigify_layout, rotations
 
 _qmul = rotations.quat_multiply
@@ -67,17 +67,12 @@ def read(obj, target, times):
 
 
 def _armature_rotations(obj, target, basis):
-    """Armature-space rotations (F, N, 4) of the deform chain from its pose quaternions."""
-    B = _rest(obj, target.rig.names)
-    q = np.empty_like(basis)
-    for idx, par in target._chain_levels:  # Q = Q_p B_p^-1 B q (root: B q)
-        local = _qmul(B[idx], basis[:, idx])
-        has = par >= 0
-        q[:, idx] = local
-        if np.any(has):
-            p = par[has]
-            q[:, idx[has]] = _qmul(q[:, p], _qmul(_qinv(B[p]), local[:, has]))
-    return q
+    """Armature-space rotations (F, N, 4) of the deform chain from its pose quaternions: the
+    retarget's deltas (in upright axes, rig.upright_rotation) turned back into the armature's
+    axes, times each bone's rest rotation."""
+    up = rig.upright_rotation(obj)
+    deltas = _qmul(_qinv(up), _qmul(target.bone_deltas(basis), up))
+    return _qmul(deltas, _rest(obj, target.rig.names))
 
 
 def _control_levels(obj, controls):

@@ -120,13 +120,13 @@ def preset_source(preset):
     return "automatic mapping" if preset == "auto" else f"preset {preset}"
 
 
-def resolve_mapping(obj, skeleton, mapping=None, allow_partial=False):
+def resolve_mapping(obj, skeleton, mapping=None, allow_partial=False, rest=None):
     """({joint: bone}, where it came from, the preset name or None). mapping: None (the object's stored list, else the
     naming preset that maps the whole body, else automatic mapping), a preset name, or a
     {joint: bone} dict. A mapping found from names (None without a stored list, or a preset
     name) must map the torso, head, arms and legs unless allow_partial; a stored list or a
-    dict is the user's own choice and is taken as it is."""
-    rest = rig_rest(obj)
+    dict is the user's own choice and is taken as it is. rest: the armature's rig_rest, if read."""
+    rest = rest or rig_rest(obj)
     if mapping is None:
         stored = stored_mapping(obj, skeleton)
         if stored is not None:
@@ -165,8 +165,8 @@ def retarget_for(obj, skeleton, mapping=None, allow_partial=False):
     """The Retarget driving obj's bones from the model's joints (checked: PVREDError if bad);
     its `preset` is the preset name where the mapping was found from bone names, else None, and
     `driven` says the mapped bones are a Rigify rig's deform bones, moved through its controls."""
-    joint_to_bone, source, preset = resolve_mapping(obj, skeleton, mapping, allow_partial)
     rest = rig_rest(obj)
+    joint_to_bone, source, preset = resolve_mapping(obj, skeleton, mapping, allow_partial, rest)
     mapped = [b for b in joint_to_bone.values() if b]
     driven = rigify_layout.is_rigify(rest.names) and bool(mapped) and all(b in rigify_layout.READ_BONES for b in mapped)
     if driven:

@@ -243,7 +243,7 @@ class Retarget:
         return idx[joint < 0], idx[plain], joint[plain], list(zip(idx[turned], joint[turned]))
 
     # -- conversions --------------------------------------------------------------------------
-    def _bone_deltas(self, basis):
+    def bone_deltas(self, basis):
         """Armature-space deltas (T, N, 4) of the chain bones from their pose quaternions."""
         B = self.rig.rest_quats
         D = np.tile(IDENTITY, basis.shape[:-1] + (1,))
@@ -256,7 +256,7 @@ class Retarget:
         """Rig pose quaternions (T, N, 4) -> the model's exp maps (T, J, 3), joint 0 absolute."""
         basis = np.asarray(basis, dtype=np.float64)
         basis = basis / np.linalg.norm(basis, axis=-1, keepdims=True)
-        D = self._bone_deltas(basis)
+        D = self.bone_deltas(basis)
         skel, mj = self.skeleton, self._mapped_joints
         # mapped joints: the model's delta Dm_j = D_b A_j^-1; a joint without a bone moves with
         # the nearest mapped joint above it (its local rotation is the identity)

@@ -15,7 +15,7 @@ import numpy as np
 from pvred_blender import api, rig
 from pvred_blender.core import automap, mapping, rigify_layout, skeletons
 from tests import rig_conventions
-from tests.blender.suite import CMU_MODEL, _bad, build_rig, cmu_clip, run_as_script, set_fps
+from tests.blender.suite import CMU_MODEL, _bad, angles_between, build_rig, cmu_clip, run_as_script, set_fps
 
 
 def _needed_joints(skeleton):
@@ -45,8 +45,7 @@ def turn_errors(ref, obj, skeleton, frames):
     for (m, b) in turns[1:]:
         dm = m @ np.swapaxes(turns[0][0], -1, -2)
         db = b @ np.swapaxes(turns[0][1], -1, -2)
-        rel = dm @ np.swapaxes(db, -1, -2)
-        out.append(np.degrees(np.arccos(np.clip((np.trace(rel, axis1=-2, axis2=-1) - 1) / 2, -1, 1))))
+        out.append(angles_between(dm, db))
     return np.array(out), model_names
 
 

@@ -454,15 +454,20 @@ def _evaluated_pose(obj, frames):
     return np.array(out)
 
 
-def _pose_change(a, b):
-    """(largest rotation change in degrees, largest translation change in metres) between poses."""
-    # ||R1 - R2|| = 2 sqrt(2) sin(angle / 2): well conditioned at small angles (arccos of the trace
-    # turns Blender's float32 rounding into 0.07 degrees)
-    ra, rb = (m[..., :3, :3].astype(np.float64) for m in (a, b))
-    ra = ra / np.linalg.norm(ra, axis=-2, keepdims=True)  # columns: bone scale is not a turn
+def angles_between(ra, rb):
+    """Degrees between rotation matrices (..., 3, 3), columns normalised (bone scale is not a
+    turn). ||R1 - R2|| = 2 sqrt(2) sin(angle / 2) is well conditioned at small angles, where the
+    arccos of the trace turns Blender's float32 rounding into 0.07 degrees."""
+    ra, rb = (np.asarray(m, np.float64) for m in (ra, rb))
+    ra = ra / np.linalg.norm(ra, axis=-2, keepdims=True)
     rb = rb / np.linalg.norm(rb, axis=-2, keepdims=True)
     sin_half = np.linalg.norm(ra - rb, axis=(-2, -1)) / (2 * np.sqrt(2))
-    deg = np.degrees(2 * np.arcsin(np.clip(sin_half, 0, 1)))
+    return np.degrees(2 * np.arcsin(np.clip(sin_half, 0, 1)))
+
+
+def _pose_change(a, b):
+    """(largest rotation change in degrees, largest translation change in metres) between poses."""
+    deg = angles_between(a[..., :3, :3], b[..., :3, :3])
     return float(deg.max()), float(np.abs(a[..., :3, 3] - b[..., :3, 3]).max())
 
 
