@@ -1,8 +1,9 @@
 """The main job's Blender part: build the sample scene and extend it.
 
-blender -b --factory-startup --python demo/sample_scene.py -- OUT_DIR [--model cmu] [--frames 25]
+blender -b --factory-startup --python demo/sample_scene.py -- OUT_DIR [--model cmu] [--frames N]
 
-Makes a CMU armature, keys the first 3.6 s of the shipped CMU walking clip at 25 fps, presses
+Makes a CMU armature, keys the first 90 frames (1.5 s) of the shipped CMU walking clip in a scene
+at the model's frame rate (60 fps for the CMU model: one key per model frame), presses
 Extend Motion (through the operator, as a user would), saves OUT_DIR/sample_extended.blend and
 writes OUT_DIR/sample_extended.npz (the keyed clip read back, the real continuation, the frame
 where the prediction starts) for the picture drawn by `python demo/score_sample.py`.
@@ -22,21 +23,23 @@ from pvred_blender import api
 from pvred_blender.core import clips
 
 SAMPLE = os.path.join(ROOT, "pvred_blender", "samples", "cmu_walking_5.txt.gz")
-OBSERVED_FRAMES = 90  # keyed context (3.6 s); the model looks at the last 50 of them
+OBSERVED_FRAMES = 90  # keyed context; the model looks at the last 50 of them
 
 
 def main(argv):
     p = argparse.ArgumentParser(prog="sample_scene.py")
     p.add_argument("out")
     p.add_argument("--model", default="cmu")
-    p.add_argument("--frames", type=int, default=25)
+    p.add_argument("--frames", type=int, help="frames to extend (default: one second)")
     a = p.parse_args(argv)
     a.out = os.path.abspath(a.out)  # Blender's save operator wants an absolute path
     os.makedirs(a.out, exist_ok=True)
     pvred_blender.register()
     bpy.ops.wm.read_factory_settings(use_empty=True)
     scene = bpy.context.scene
-    scene.render.fps, scene.render.fps_base = 25, 1.0
+    fps = api.get_model(a.model).meta["fps"]
+    scene.render.fps, scene.render.fps_base = int(round(fps)), 1.0
+    a.frames = a.frames or int(round(fps))
     clip = clips.read_clip(SAMPLE, 117)[::2]
     obj = api.create_armature(a.model, name="Armature")
     bpy.context.view_layer.objects.active = obj
@@ -51,7 +54,7 @@ def main(argv):
     keyed = api.read_clip(obj, a.model, 1, last + a.frames)
     real = clip[:OBSERVED_FRAMES + a.frames]
     np.savez(os.path.join(a.out, "sample_extended.npz"), keyed=keyed, real=real, first_predicted=OBSERVED_FRAMES,
-             model=np.array(api.get_model(a.model).name), blender=np.array(bpy.app.version_string))
+             fps=fps, model=np.array(api.get_model(a.model).name), blender=np.array(bpy.app.version_string))
     print(f"saved {blend}")
 
 

@@ -20,13 +20,20 @@ from pvred_blender.core import skeletons
 from pvred_blender.core.errors import PVREDError
 
 
-def error_rows(model, predicted, real_future, observed):
-    """{row label: errors at the report columns} of the keyed prediction and of each baseline."""
+def report_frames(n, fps):
+    """(milliseconds, 0-based frames) of the standard 80 ... 1000 ms columns that n frames reach."""
+    columns = [(ms, int(round(ms * fps / 1000)) - 1) for ms in protocol.REPORT_MS]
+    columns = [(ms, f) for ms, f in columns if f < n]
+    return [ms for ms, _ in columns], [f for _, f in columns]
+
+
+def error_rows(model, predicted, real_future, observed, frames):
+    """{row label: errors at the report frames} of the keyed prediction and of each baseline."""
     n_future = len(real_future)
     predictions = {"PVRED " + model: predicted}
     for name in protocol.BASELINES:
         predictions[name] = protocol.baseline_predictor(name)(observed[None], n_future)[0]
-    return {name: protocol.at_report_frames(protocol.euler_error(p[None], real_future[None], "srnn"))
+    return {name: protocol.at_report_frames(protocol.euler_error(p[None], real_future[None], "srnn"), frames)
             for name, p in predictions.items()}
 
 
@@ -40,17 +47,19 @@ def main(argv=None):
     with np.load(path, allow_pickle=False) as z:
         keyed, real, first = z["keyed"], z["real"], int(z["first_predicted"])
         model, blender = str(z["model"]), str(z["blender"])
+        fps = float(z["fps"])
     n = len(real) - first
-    print(f"Blender {blender}: sample clip extended by {n} frames ({n / 25:.1f} s) with PVRED {model}")
+    print(f"Blender {blender}: sample clip extended by {n} frames ({n / fps:.1f} s at {fps:g} fps) with PVRED {model}")
     print("error against the real continuation (SRNN Euler, radians)")
-    rows = error_rows(model, keyed[first:first + n], real[first:], real[:first])
-    print(render_table(rows, protocol.report_columns(n, horizon=False)[0], corner="", label_width=22))
-    lead = 16
+    ms, frames = report_frames(n, fps)
+    rows = error_rows(model, keyed[first:first + n], real[first:], real[:first], frames)
+    print(render_table(rows, ms, corner="", label_width=22))
+    lead, every = int(round(0.64 * fps)), int(round(0.16 * fps))
     png = os.path.join(a.out, "sample_filmstrip.png")
     strip = [("real", real[first - lead:], "black"),
              ("extended (red: predicted)", keyed[first - lead:first + n], "tab:red")]
-    filmstrip(png, skeletons.CMU, strip, every=4, first_predicted=lead,
-              title=f"PVRED {model} in Blender {blender}: the last 0.6 s observed, then {n / 25:.1f} s predicted")
+    filmstrip(png, skeletons.CMU, strip, every=every, first_predicted=lead,
+              title=f"PVRED {model} in Blender {blender}: the last 0.6 s observed, then {n / fps:.1f} s predicted")
     print(f"wrote {png}")
     return 0
 

@@ -2,9 +2,10 @@
 .venv-bpy50/bin/python experiments/rigify_walk.py
 
 The scenes of tests/blender/rig_suite.py's Rigify checks (limbs in FK; then the legs in IK with
-their IK controls keyed from the FK walk): the walk's first 55 frames kept, extended by 25, and
-the hip-relative positions of the deform chain compared with the real frames. Prints the error
-over holding the pose's at 160, 320, 400, 560 ms, and the largest change of any earlier frame.
+their IK controls keyed from the FK walk): the walk keyed at the CMU model's 60 fps, its first 60
+frames kept, extended by 34 (560 ms), and the hip-relative positions of the deform chain compared
+with the real frames. Prints the error over holding the pose's at 160, 320, 400, 560 ms, and the
+largest change of any earlier frame.
 """
 import os
 import sys
@@ -23,13 +24,13 @@ from tests.blender import rig_suite
 pvred_blender.register()
 for legs_in_ik in (False, True):
     bpy.ops.wm.read_factory_settings(use_empty=True)
-    rig_suite.set_fps(25)
+    rig_suite.set_fps(rig_suite.cmu_fps())
     obj = rig_suite._rigify_rig()
     rig_suite._set_switches(obj, 1.0)
-    api.keyframe_clip(obj, rig_suite.cmu_clip()[:80], rig_suite.CMU_MODEL)
+    api.keyframe_clip(obj, rig_suite.cmu_clip()[:100], rig_suite.CMU_MODEL)
     if legs_in_ik:
-        rig_suite._key_leg_ik_from_fk(obj, np.arange(1, 81))
-    summary, ratio, moved = rig_suite._continues_the_walk(obj, 55)
+        rig_suite._key_leg_ik_from_fk(obj, np.arange(1, 101))
+    summary, ratio, moved = rig_suite._continues_the_walk(obj, 60, 34)
     print(f"{'legs in IK' if legs_in_ik else 'limbs in FK'}: error / holding's at 160, 320, 400, 560 ms "
           f"{' '.join(f'{r:.2f}' for r in ratio)}; earlier frames moved at most {moved[0]:.1e} m")
     print(f"  {summary['report']}")

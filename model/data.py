@@ -1,10 +1,18 @@
-"""Human3.6M and CMU data sets: file discovery, 25 fps sequences, training windows.
+"""Human3.6M and CMU data sets: file discovery, downsampled sequences, training windows.
 
 Layouts: h3.6m/dataset/S{n}/{action}_{subact}.txt[.gz] (Human3.6M, 15 actions, subactions 1 and 2,
 50 fps, 99 columns: root translation, then the exp maps of 32 joints) and
 cmu_mocap/{train,test}/{action}/{action}_{n}.txt[.gz] (CMU, 8 actions, 117 columns: root position,
-then the exp maps of 38 joints); both keep every second frame for 25 fps. Missing files are skipped
-with a warning, as the public copies lack some.
+then the exp maps of 38 joints); both keep every second frame (the protocol's downsampling).
+Missing files are skipped with a warning, as the public copies lack some.
+
+Frame rates after that downsampling (FPS): Human3.6M 25 fps. CMU **60 fps**, not 25: the CMU
+database is captured at 120 Hz and the published exp-map files keep every frame. Measured: a walk's
+gait cycle (the first autocorrelation peak of lfemur) spans 64-74 kept frames in 4 of the 5 CMU
+walking files (the fifth: 145, two cycles), 1.1-1.2 s at 60 fps, as long as Human3.6M S11's 30
+frames at 25 fps (tests/test_data.py checks the shipped sample). The protocol and the paper count
+CMU horizons in frames (its "80 ms" is 2 frames); a model's file records the real rate, so Blender
+plays its frames at the speed they were captured.
 """
 import hashlib
 import os
@@ -26,13 +34,14 @@ H36M_TEST_SUBJECT = 5
 CMU_ACTIONS = ("basketball", "basketball_signal", "directing_traffic", "jumping", "running",
                "soccer", "walking", "washwindow")
 DATASETS = ("h36m", "cmu", "bvh")
+FPS = {"h36m": 25.0, "cmu": 60.0}  # after keeping every second frame (module docstring)
 
 
 @dataclass
 class Sequence:
     name: str            # e.g. "S1/walking_1/even"
     action: str
-    frames: np.ndarray   # (T, columns) at 25 fps, float64
+    frames: np.ndarray   # (T, columns) at the data set's FPS, float64
 
 
 def _find(path_without_ext):

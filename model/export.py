@@ -80,9 +80,14 @@ def main(argv=None):
     p.add_argument("--clip", help="a data file of the model's skeleton to measure on")
     p.add_argument("--mirror-average", action=argparse.BooleanOptionalAction, default=None,
                    help="store whether the engine averages with the mirrored prediction of the mirrored clip")
+    p.add_argument("--fps", type=float,
+                   help="the model's frame rate, where its file recorded it wrong (CMU models trained before "
+                        "the data set's 60 fps was known were marked 25)")
     a = p.parse_args(argv)
     mf = modelfile.load_model(a.src)
     meta = dict(mf.meta)
+    if a.fps is not None:
+        meta["fps"] = a.fps
     if a.mirror_average is not None:
         meta["inference"] = {**meta.get("inference", {}), "mirror_average": a.mirror_average}
         if a.mirror_average:

@@ -58,9 +58,9 @@ def load_training_data(cfg):
         subjects = [int(s) for s in str(cfg.train_subjects).split(",") if s.strip()]
         if cfg.val_subject in subjects:
             print(f"warning: validation subject S{cfg.val_subject} is also a training subject", file=sys.stderr)
-        return data.load_h36m(cfg.data_dir, subjects, phases=phases), skeletons.H36M, 25.0, None
+        return data.load_h36m(cfg.data_dir, subjects, phases=phases), skeletons.H36M, data.FPS["h36m"], None
     if cfg.dataset == "cmu":
-        return data.load_cmu(cfg.data_dir, "train", phases=phases), skeletons.CMU, 25.0, None
+        return data.load_cmu(cfg.data_dir, "train", phases=phases), skeletons.CMU, data.FPS["cmu"], None
     raise PVREDError(f"unknown dataset {cfg.dataset!r} ({', '.join(data.DATASETS)})")
 
 
@@ -345,7 +345,8 @@ def describe_data(cfg, sequences):
     else:
         desc = (f"Human3.6M subjects {cfg.train_subjects}" if cfg.dataset == "h36m" else
                 "CMU mocap training files except the highest-numbered file of each action")
-        desc += ", even and odd 25 fps phases" if cfg.odd_frames else ", even 25 fps phase"
+        fps = data.FPS[cfg.dataset]
+        desc += f", even and odd {fps:g} fps phases" if cfg.odd_frames else f", even {fps:g} fps phase"
     return {"description": desc + mirrored,
             "sequences": len(sequences), "frames": int(sum(len(s.frames) for s in sequences))}
 

@@ -180,14 +180,14 @@ def test_main_job_scene_and_batch_mode(build, tmp_path):
     expr = ("import bpy, pvred_blender.api as p; s = p.extend_motion(bpy.data.objects['Armature'], 10, model='cmu'); "
             "print('SUMMARY', s['report']); bpy.ops.wm.save_mainfile()")
     r = subprocess.run(_python_expr_cmd(build, str(blend), expr), env=env, capture_output=True, text=True, timeout=300)
-    assert "SUMMARY Extended 38 bones by 10 frames (0.4 s) with PVRED cmu" in r.stdout, (
+    assert "SUMMARY Extended 38 bones by 10 frames (0.2 s) with PVRED cmu" in r.stdout, (
         r.stdout[-2000:] + r.stderr[-2000:])
     check = ("import bpy; ad = bpy.data.objects['Armature'].animation_data; import pvred_blender.compat as c; "
              "fc = c.find_fcurve(bpy.data.objects['Armature'], 'pose.bones[\"root\"].location', 0); "
              "print('LAST', fc.keyframe_points[-1].co[0])")
     r = subprocess.run(_python_expr_cmd(build, str(blend), check), env=env, capture_output=True, text=True, timeout=300)
-    # 90 keyed frames, 25 from the sample scene, 10 from the batch call
-    assert "LAST 125.0" in r.stdout, r.stdout[-2000:] + r.stderr[-2000:]
+    # 90 keyed frames, 60 (one second at the CMU model's 60 fps) from the sample scene, 10 from the batch call
+    assert "LAST 160.0" in r.stdout, r.stdout[-2000:] + r.stderr[-2000:]
 
 
 def test_undo_restores_the_scene_in_one_step(blender_inputs, tmp_path):

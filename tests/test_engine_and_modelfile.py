@@ -167,7 +167,7 @@ def test_model_file_round_trip(tmp_path):
     assert mf.meta["format_version"] == modelfile.FORMAT_VERSION
     assert mf.skeleton.joint_names == skeletons.CMU.joint_names
     np.testing.assert_allclose(mf.skeleton.offsets, skeletons.CMU.offsets, atol=1e-6)
-    assert mf.meta["fps"] == 25 and mf.meta["observed_length"] == 50
+    assert mf.meta["fps"] == 60 and mf.meta["observed_length"] == 50  # a CMU model: the data set's 60 fps
     assert mf.meta["input_columns"] == list(range(3, 117))
     with np.load(tmp_path / "m.npz", allow_pickle=False) as z:  # loadable without pickle
         assert "meta" in z.files

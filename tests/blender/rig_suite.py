@@ -15,7 +15,7 @@ import numpy as np
 from pvred_blender import api, rig
 from pvred_blender.core import automap, mapping, rigify_layout, skeletons
 from tests import rig_conventions
-from tests.blender.suite import CMU_MODEL, _bad, angles_between, build_rig, cmu_clip, run_as_script, set_fps
+from tests.blender.suite import CMU_MODEL, _bad, angles_between, build_rig, cmu_clip, cmu_fps, run_as_script, set_fps
 
 
 def _needed_joints(skeleton):
@@ -56,7 +56,7 @@ def check_every_convention_is_mapped_and_driven_without_a_hand_mapping():
     legs with clavicles and toes), each mapped bone turns as its joint on the dataset armature
     (within 2 degrees),
     and the mapping found is stored as the armature's bone list."""
-    set_fps(25)
+    set_fps(cmu_fps())
     clip = cmu_clip()[:60]
     ref = api.create_armature(CMU_MODEL, "Reference")
     api.keyframe_clip(ref, clip, CMU_MODEL)
@@ -83,7 +83,7 @@ def check_every_convention_is_mapped_and_driven_without_a_hand_mapping():
 def check_a_rig_missing_a_limb_is_refused_unless_partial_is_asked_for():
     """Plain names without the right leg: the default call refuses in one line naming the leg and
     how to map it, and changes nothing; allow_partial=True extends the bones found."""
-    set_fps(25)
+    set_fps(cmu_fps())
     spec, _ = rig_conventions.build("plain")
     spec = [s for s in spec if not s[0].endswith(("Leg_R", "Foot_R", "Toes_R"))]
     obj = build_rig(spec, "NoRightLeg")
@@ -105,7 +105,7 @@ def check_drivers_and_constraints_on_mapped_bones_are_named():
     """A driver on a mapped bone's rotation refuses the call in one line naming the bone (new keys
     would never show) and changes nothing; a Copy Rotation constraint and an IK constraint (on
     the shin, chain of 2: shin and thigh) on mapped bones are named in the report's warning."""
-    set_fps(25)
+    set_fps(cmu_fps())
     obj = build_rig(rig_conventions.build("plain")[0], "Plain")
     api.keyframe_clip(obj, cmu_clip()[:40], CMU_MODEL)
     fc = obj.pose.bones["Hand_L"].driver_add("rotation_quaternion", 1)
@@ -128,7 +128,7 @@ def check_auto_picks_each_dataset_model_on_its_own_armature():
     on a foreign rig (Unreal names) it picks the CMU model; the report says why."""
     from pvred_blender.core import clips
     from tests.blender.suite import H36M_CLIP
-    set_fps(25)
+    set_fps(cmu_fps())
     cases = [("cmu", cmu_clip()[:60], None)]
     if H36M_CLIP:
         cases.append(("h36m", clips.read_clip(H36M_CLIP, skeletons.H36M.n_columns)[::2][:60], None))
@@ -187,7 +187,7 @@ def check_armature_transform_does_not_change_the_prediction():
     and moved with the object), before and on the predicted frames, within 1 mm. The Y-up one
     looked lying down to the model before."""
     from mathutils import Matrix
-    set_fps(25)
+    set_fps(cmu_fps())
     clip = cmu_clip()[:60]
     plain = api.create_armature(CMU_MODEL, "Plain")
     fbx = _copy_armature(plain, "FBX", Matrix.Rotation(-np.pi / 2, 3, "X"), 0.01)
@@ -259,7 +259,8 @@ def _continues_the_walk(obj, last, n=25):
     moved = (float(change.max()), f"frame {worst[0] + 1}", rig.retarget_for(obj, skeletons.H36M).rig.names[worst[1]])
     got, held = _deform_heads(obj, frames), before[-1:]
     rel = [x - x[:, :1] for x in (truth, got, held)]
-    at = [4 - 1, 8 - 1, 10 - 1, 14 - 1]  # 160, 320, 400, 560 ms at 25 fps
+    fps = api.scene_fps(bpy.context.scene)
+    at = [int(round(ms * fps / 1000)) - 1 for ms in (160, 320, 400, 560)]
     err = np.linalg.norm(rel[1] - rel[0], axis=-1).mean(axis=1)[at]
     hold = np.linalg.norm(rel[2] - rel[0], axis=-1).mean(axis=1)[at]
     return s, err / hold, moved
@@ -270,8 +271,8 @@ def check_rigify_rig_is_extended_through_its_controls():
     controls through the deform bones: the deform bones turn as the dataset armature's joints;
     the default call continues the deform bones' walk (hip-relative error at 160-560 ms at most
     0.7 of holding the pose), keys the controls, and no earlier frame moves."""
-    set_fps(25)
-    clip = cmu_clip()[:80]
+    set_fps(cmu_fps())
+    clip = cmu_clip()[:100]
     obj = _rigify_rig()
     _set_switches(obj, 1.0)
     found, source, _ = rig.resolve_mapping(obj, skeletons.CMU)
@@ -291,7 +292,7 @@ def check_rigify_rig_is_extended_through_its_controls():
     from pvred_blender import anim
     anim.remove_channel(obj, obj.pose.bones["shoulder.L"], "rotation_quaternion", 4)
     obj.pose.bones["shoulder.L"].rotation_quaternion = (0.98, 0.0, 0.2, 0.0)
-    s, ratio, moved = _continues_the_walk(obj, 55)
+    s, ratio, moved = _continues_the_walk(obj, 60, 34)
     assert s["mapping_source"] == "preset rigify" and "thigh_fk.L" in s["controls"], s
     assert "keyed" in s["report"] and "IK to FK" not in s["report"], s["report"]
     assert ratio.max() <= 0.7, ratio
@@ -322,23 +323,23 @@ def check_rigify_legs_in_ik_are_switched_to_fk():
     """The same walk with the legs in IK (their IK controls keyed from the FK walk): the default
     call continues it as well, switches the legs to FK at its first key (IK_FK keyed, constant)
     and says so; no earlier frame moves."""
-    set_fps(25)
+    set_fps(cmu_fps())
     obj = _rigify_rig()
     _set_switches(obj, 1.0)
-    api.keyframe_clip(obj, cmu_clip()[:80], CMU_MODEL)
+    api.keyframe_clip(obj, cmu_clip()[:100], CMU_MODEL)
     fk = _deform_heads(obj, np.arange(1, 81, 5))
-    _key_leg_ik_from_fk(obj, np.arange(1, 81))
+    _key_leg_ik_from_fk(obj, np.arange(1, 101))
     ik = _deform_heads(obj, np.arange(1, 81, 5))
     # the same walk to within a few cm (the IK plane follows the thigh control, not the knee)
     assert np.linalg.norm(ik - fk, axis=-1).max() < 0.1, np.linalg.norm(ik - fk, axis=-1).max()
-    s, ratio, moved = _continues_the_walk(obj, 55)
+    s, ratio, moved = _continues_the_walk(obj, 60, 34)
     assert s["switched_to_fk"] == ["left leg", "right leg"], s["switched_to_fk"]
-    assert "switched the left leg, right leg from IK to FK at frame 56" in s["report"], s["report"]
+    assert "switched the left leg, right leg from IK to FK at frame 61" in s["report"], s["report"]
     assert ratio.max() <= 0.7, ratio
     assert moved[0] < 1e-5, moved
-    bpy.context.scene.frame_set(60)
+    bpy.context.scene.frame_set(65)
     assert obj.pose.bones["thigh_parent.L"]["IK_FK"] == 1.0
-    bpy.context.scene.frame_set(55)
+    bpy.context.scene.frame_set(60)
     assert obj.pose.bones["thigh_parent.L"]["IK_FK"] == 0.0
 
 

@@ -43,16 +43,22 @@ class Skip(Exception):
 
 
 def cmu_clip():
+    """The shipped CMU walk as the loaders keep it: every second frame, at the CMU model's fps."""
     return clips.read_clip(SAMPLE, 117)[::2]
 
 
+def cmu_fps():
+    """The CMU model's frame rate (60): a scene at this rate keys one model frame per scene frame."""
+    return api.get_model(CMU_MODEL).meta["fps"]
+
+
 def set_fps(fps):
-    bpy.context.scene.render.fps = fps
+    bpy.context.scene.render.fps = int(round(fps))
     bpy.context.scene.render.fps_base = 1.0
 
 
-def cmu_rig(n=80, fps=25):
-    set_fps(fps)
+def cmu_rig(n=80, fps=None):
+    set_fps(fps or cmu_fps())
     obj = api.create_armature(CMU_MODEL)
     bpy.context.view_layer.objects.active = obj
     last = api.keyframe_clip(obj, cmu_clip()[:n], CMU_MODEL, start_frame=1)
@@ -87,7 +93,7 @@ def world_heads(obj, bone_names):
 def _fk_check(model, clip, step=7):
     mf = api.get_model(model)
     skel = mf.skeleton
-    set_fps(25)  # one key per scene frame
+    set_fps(mf.meta["fps"])  # one key per scene frame
     obj = api.create_armature(model)
     api.keyframe_clip(obj, clip, model, start_frame=1)
     pos, G = rootmotion.absolute_root(clip[:, :6], skel)
@@ -160,10 +166,11 @@ def check_extend_motion_keys_prediction():
     seen = []
     s = api.extend_motion(obj, 25, CMU_MODEL, progress=seen.append)
     assert seen == sorted(seen) and seen[0] > 0 and seen[-1] == 1.0 and len(seen) >= 4, seen
-    assert s["report"].startswith("Extended 38 bones by 25 frames (1.0 s) with PVRED"), s["report"]
-    assert "from 2.0 s observed" in s["report"] and s["observed"] == 50, s["report"]
+    fps = cmu_fps()
+    assert s["report"].startswith(f"Extended 38 bones by 25 frames ({25 / fps:.1f} s) with PVRED"), s["report"]
+    assert f"from {50 / fps:.1f} s observed" in s["report"] and s["observed"] == 50, s["report"]
     assert s["first_frame"] == math.floor(last) + 1 and s["keyed_frames"] == 25
-    # at 25 fps the new keys are the engine's prediction from the last 50 frames, exactly
+    # at the model's fps the new keys are the engine's prediction from the last 50 frames, exactly
     pred = Engine(api.get_model(CMU_MODEL)).predict_clip(clip[-50:], 26)
     got = api.read_clip(obj, CMU_MODEL, s["first_frame"], s["last_frame"])
     quat_close(rotations.expmap_to_quat(got[:, 6:].reshape(len(got), -1, 3)),
@@ -176,14 +183,14 @@ def check_extend_motion_keys_prediction():
 
 
 def check_short_clip_is_observed_whole():
-    """A 0.5 s clip (12 model frames) is extended from all of it, and the report says so."""
-    set_fps(25)
+    """A clip of 12 model frames is extended from all of it, and the report says so."""
+    set_fps(cmu_fps())
     obj = api.create_armature(CMU_MODEL, name="ShortClip")
     clip = cmu_clip()[:12]
     api.keyframe_clip(obj, clip, CMU_MODEL)
     bpy.context.view_layer.objects.active = obj
     s = api.extend_motion(obj, 10, CMU_MODEL)
-    assert s["observed"] == 12 and "from 0.5 s observed" in s["report"], s["report"]
+    assert s["observed"] == 12 and f"from {12 / cmu_fps():.1f} s observed" in s["report"], s["report"]
     pred = Engine(api.get_model(CMU_MODEL)).predict_clip(clip, 11)
     got = api.read_clip(obj, CMU_MODEL, s["first_frame"], s["last_frame"])
     quat_close(rotations.expmap_to_quat(got[:, 6:].reshape(len(got), -1, 3)),
@@ -196,7 +203,7 @@ def check_frame_rates():
     for fps in (24, 25, 30, 50, 60):
         bpy.ops.wm.read_factory_settings(use_empty=True)
         obj, last = cmu_rig(90, fps)
-        step = fps / 25.0
+        step = fps / cmu_fps()
         # the observed window is read at fractional frames: it equals the clip it was keyed from
         clip = cmu_clip()[:90]
         window = api.read_clip(obj, CMU_MODEL, 1 + step * 40, last)
@@ -415,11 +422,11 @@ def check_bad_input_changes_nothing():
     _bad(lambda: bpy.ops.pvred.extend_motion(model="FILE", model_path=broken, frames=10), "truncated")
     # too few observed frames
     short, _ = None, None
-    set_fps(25)
+    set_fps(cmu_fps())
     short = api.create_armature(CMU_MODEL, name="Short")
     api.keyframe_clip(short, cmu_clip()[:8], CMU_MODEL)
     bpy.context.view_layer.objects.active = short
-    _bad(lambda: op(frames=10), "needs at least 10 observed frames at 25 fps (0.4 s")
+    _bad(lambda: op(frames=10), f"needs at least 10 observed frames at {cmu_fps():g} fps ({10 / cmu_fps():.1f} s")
     # no action
     bare = api.create_armature(CMU_MODEL, name="Bare")
     bpy.context.view_layer.objects.active = bare
@@ -507,7 +514,7 @@ def check_earlier_frames_never_move():
         s = _old_frames_stay(obj, lambda o=obj: api.extend_motion(o, 12, CMU_MODEL), 1, last)
         assert s["first_frame"] == math.floor(last) + 1, (fps, s["first_frame"], last)
     bpy.ops.wm.read_factory_settings(use_empty=True)
-    obj, last = cmu_rig(60, 25)
+    obj, last = cmu_rig(60)
     anim.remove_channel(obj, obj.pose.bones["lhumerus"], "rotation_quaternion", 4)  # never animated
     obj.pose.bones["lhumerus"].rotation_quaternion = (0.9, 0.3, 0.1, 0.0)
     ltibia = obj.pose.bones["ltibia"]
@@ -536,7 +543,7 @@ def check_earlier_frames_never_move():
     assert obj.pose.bones["lfemur"].rotation_mode == "XYZ"
     # refused, nothing changed: NLA strips under the action, with and without a tweak action
     bpy.ops.wm.read_factory_settings(use_empty=True)
-    obj, last = cmu_rig(60, 25)
+    obj, last = cmu_rig(60)
     walk = obj.animation_data.action
     track = obj.animation_data.nla_tracks.new()
     track.strips.new("walk", 1, walk)
@@ -549,7 +556,7 @@ def check_earlier_frames_never_move():
     _bad(lambda: api.extend_motion(obj, 10, CMU_MODEL), "plays NLA strips")
     # a shared action; 4.4+: an action assigned to an armature without a slot for it
     bpy.ops.wm.read_factory_settings(use_empty=True)
-    obj, last = cmu_rig(60, 25)
+    obj, last = cmu_rig(60)
     twin = obj.copy()
     bpy.context.scene.collection.objects.link(twin)
     _bad(lambda: api.extend_motion(obj, 10, CMU_MODEL), f"also animates {twin.name}")
@@ -562,7 +569,7 @@ def check_earlier_frames_never_move():
     # a key at a frame that is not a number
     for value in (float("nan"), float("inf")):
         bpy.ops.wm.read_factory_settings(use_empty=True)
-        obj, last = cmu_rig(60, 25)
+        obj, last = cmu_rig(60)
         fc = compat.find_fcurve(obj, obj.pose.bones["ltibia"].path_from_id("rotation_quaternion"), 1)
         fc.keyframe_points[10].co[0] = value
         _bad(lambda o=obj: api.extend_motion(o, 10, CMU_MODEL), "bone ltibia: a key of its rotation_quaternion curve")
@@ -672,7 +679,7 @@ def check_retargeted_rig_follows_the_dataset_armature():
     """Another rest pose (A-pose arms, bent knee and spine, turned 90 degrees), random bone rolls,
     Mixamo names, an unmapped bone between mapped ones: per-frame world directions of the mapped
     segments agree with the dataset armature within 2 degrees, when keyed and when extended."""
-    set_fps(25)
+    set_fps(cmu_fps())
     clip = cmu_clip()[:80]
     ref = api.create_armature(CMU_MODEL)
     api.keyframe_clip(ref, clip, CMU_MODEL)
@@ -705,7 +712,8 @@ def check_retargeted_rig_follows_the_dataset_armature():
 
 
 def check_unmapped_bones_damped_or_left_alone():
-    set_fps(25)
+    fps = cmu_fps()
+    set_fps(fps)
     spec, _ = rigs.mixamo_like_rig(skeletons.CMU)
     obj = build_rig(spec)
     api.keyframe_clip(obj, cmu_clip()[:80], CMU_MODEL)
@@ -720,17 +728,18 @@ def check_unmapped_bones_damped_or_left_alone():
     obj2 = build_rig(spec, "Rig2")
     api.keyframe_clip(obj2, cmu_clip()[:80], CMU_MODEL)
     _key_free_bones(obj2, ["mixamorig:Prop"], [60, 70, 80])
-    api.extend_motion(obj2, 50, CMU_MODEL, unmapped="damped")
+    api.extend_motion(obj2, 2 * fps, CMU_MODEL, unmapped="damped")  # two seconds
     reader = anim.ChannelReader(obj2)
-    x = reader.channel(obj2.pose.bones["mixamorig:Prop"], "rotation_euler", 0, [80.0, 81.0, 90.0, 130.0])
-    speed = 0.02 / 10 * 25  # radians per second, from its last keys
-    assert x[1] - x[0] > 0.8 * speed / 25, x    # keeps moving at first
+    x = reader.channel(obj2.pose.bones["mixamorig:Prop"], "rotation_euler", 0,
+                       [80.0, 81.0, 80.0 + 0.4 * fps, 80.0 + 2 * fps])  # 0, 1 frame, 0.4 s, 2 s after its last key
+    speed = 0.02 / 10 * fps  # radians per second, from its last keys
+    assert x[1] - x[0] > 0.8 * speed / fps, x    # keeps moving at first
     assert x[3] - x[2] < 0.5 * (x[2] - x[0]), x  # and slows down
     assert x[3] - x[0] < 1.01 * speed * fallback.HALF_LIFE / math.log(2.0), x  # to a stop
 
 
 def check_bad_mappings_change_nothing():
-    set_fps(25)
+    set_fps(cmu_fps())
     spec, good = rigs.mixamo_like_rig(skeletons.CMU)
     obj = build_rig(spec)
     api.keyframe_clip(obj, cmu_clip()[:80], CMU_MODEL)
@@ -756,7 +765,10 @@ def check_bad_mappings_change_nothing():
 
 def check_bvh_import_is_extended_with_the_bundled_cmu_model():
     obj = import_bvh(SAMPLE_BVH)
-    assert bpy.context.scene.render.fps == 25
+    assert bpy.context.scene.render.fps == api.get_model("cmu").meta["fps"] == 60  # the sample plays at its rate
+    # its Frame Time (8 decimals) gives fps_base 1.0000002; exactly 1, so that keyframe_clip keys the
+    # reference on the same whole frames as the importer
+    set_fps(60)
     assert {pb.rotation_mode for pb in obj.pose.bones} == {"ZYX"}  # Euler bones as the importer makes them
     clip = cmu_clip()
     ref = api.create_armature("cmu")
@@ -764,6 +776,11 @@ def check_bvh_import_is_extended_with_the_bundled_cmu_model():
     last = len(clip)
     err = direction_errors(ref, obj, skeletons.CMU, np.arange(1, last + 1, 8))
     assert err.max() < 2.0, err.max()
+    # extending: the BVH has no bones for some model joints (thumbs, fingers), so the model sees
+    # those at rest; a dataset armature keyed with what the model reads from the BVH sees the same
+    bpy.data.objects.remove(ref)
+    ref = api.create_armature("cmu")
+    api.keyframe_clip(ref, api.read_clip(obj, "cmu", 1, last), "cmu")
     bpy.context.view_layer.objects.active = obj
     s = api.extend_motion(obj, 25, "cmu")
     api.extend_motion(ref, 25, "cmu")
