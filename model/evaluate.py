@@ -27,7 +27,8 @@ MIRROR_AVERAGE = {"model": None, "on": True, "off": False}
 
 
 def model_label(path, engine):
-    return os.path.basename(path) + (" (mirror-averaged)" if engine.mirror_average else "")
+    return os.path.basename(path) + (" (mirror-averaged)" if engine.mirror_average else "") + \
+        (f" (seam {engine.seam_frames:g} frames)" if engine.seam_frames else "")
 
 
 def parse_subject(text):
@@ -83,6 +84,9 @@ def build_parser():
     p.add_argument("--mirror-average", choices=("model", "on", "off"), default="model",
                    help="average with the mirrored prediction of the mirrored clip: as the model file says "
                         "(default), on, off")
+    p.add_argument("--seam-frames", type=float, default=None,
+                   help="turn the first predicted frames towards the observed velocity over this many frames "
+                        "(pvred_blender/core/seam.py; 0 = the paper's PVRED; default: as the model file says)")
     return p
 
 
@@ -90,7 +94,7 @@ def make_predictor(a):
     """(predict(observed, n_future), label) of --model (the numpy engine) or --baseline."""
     if not a.model:
         return protocol.baseline_predictor(a.baseline), a.baseline
-    engine = Engine(a.model, mirror_average=MIRROR_AVERAGE[a.mirror_average])
+    engine = Engine(a.model, mirror_average=MIRROR_AVERAGE[a.mirror_average], seam_frames=a.seam_frames)
     if engine.model.skeleton.name != a.dataset:
         raise PVREDError(f"{a.model}: a model of the {engine.model.skeleton.name} skeleton cannot be evaluated "
                          f"on {a.dataset}")

@@ -80,6 +80,8 @@ def main(argv=None):
     p.add_argument("--clip", help="a data file of the model's skeleton to measure on")
     p.add_argument("--mirror-average", action=argparse.BooleanOptionalAction, default=None,
                    help="store whether the engine averages with the mirrored prediction of the mirrored clip")
+    p.add_argument("--seam-frames", type=float,
+                   help="store the seam blend's frames as an inference setting (core/seam.py; 0 = off)")
     p.add_argument("--fps", type=float,
                    help="the model's frame rate, where its file recorded it wrong (CMU models trained before "
                         "the data set's 60 fps was known were marked 25)")
@@ -88,6 +90,8 @@ def main(argv=None):
     meta = dict(mf.meta)
     if a.fps is not None:
         meta["fps"] = a.fps
+    if a.seam_frames is not None:
+        meta["inference"] = {**meta.get("inference", {}), "seam_frames": a.seam_frames}
     if a.mirror_average is not None:
         meta["inference"] = {**meta.get("inference", {}), "mirror_average": a.mirror_average}
         if a.mirror_average:
@@ -101,7 +105,7 @@ def main(argv=None):
         obs = np.stack([frames[s:s + 50] for s in starts])
         # both with the written file's inference setting, so only the float16 rounding differs
         e16 = Engine(a.dst)
-        e32 = Engine(mf, mirror_average=e16.mirror_average)
+        e32 = Engine(mf, mirror_average=e16.mirror_average, seam_frames=e16.seam_frames)
         d = max(np.abs(e32.predict_clip(o, 25) - e16.predict_clip(o, 25)).max() for o in obs)
         print(f"max |float16 - float32| of 25 predicted frames on 8 windows of {os.path.basename(a.clip)}: {d:.2e}")
     print(f"wrote {a.dst} ({os.path.getsize(a.dst) / 1e6:.1f} MB)")

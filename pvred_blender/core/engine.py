@@ -4,7 +4,7 @@ Used by the Blender extension; tested against the PyTorch model in eval mode to 
 """
 import numpy as np
 
-from . import blas, mirror
+from . import blas, mirror, seam
 from .errors import PVREDError
 from .modelfile import ModelFile, load_model
 
@@ -42,10 +42,12 @@ def _sigmoid(x):
 class Engine:
     """Predicts future pose vectors from observed ones with a loaded model file."""
 
-    def __init__(self, model, dtype=np.float32, mirror_average=None):
+    def __init__(self, model, dtype=np.float32, mirror_average=None, seam_frames=None):
         """model: a ModelFile or a path. dtype: float32 (fast, as trained) or float64.
         mirror_average: predict_clip averages the prediction with the mirrored prediction of the
-        mirrored clip (see predict_clip); None = as the model file's "inference" settings say."""
+        mirrored clip (see predict_clip); seam_frames: predict_clip turns its first frames towards
+        the observed velocity (core/seam.py; 0 = off); None = as the model file's "inference"
+        settings say."""
         if not isinstance(model, ModelFile):
             model = load_model(model)
         self.model = model
@@ -54,6 +56,9 @@ class Engine:
         if mirror_average is None:
             mirror_average = bool(meta.get("inference", {}).get("mirror_average", False))
         self.mirror_average = bool(mirror_average)
+        if seam_frames is None:
+            seam_frames = meta.get("inference", {}).get("seam_frames", 0)
+        self.seam_frames = float(seam_frames)
         # raises, naming the skeleton, when its left and right sides do not mirror
         self._mirror_perm = mirror.mirror_permutation(model.skeleton) if self.mirror_average else None
         self.pose_dim = int(meta["pose_dim"])
@@ -138,7 +143,7 @@ class Engine:
             raise PVREDError(f"clip has shape {frames.shape}, expected (frames, {n_cols}) "
                              f"for skeleton {self.model.skeleton.name}")
         if not self.mirror_average:
-            return self._predict_clip(frames, n_future)
+            return seam.blend(frames, self._predict_clip(frames, n_future), self.model.skeleton, self.seam_frames)
         # mirror averaging (not in the paper): the clip and its mirror image run as one batch; the
         # mirror image's prediction, mirrored back, is averaged with the clip's, joint by joint.
         # Two views of one motion average out part of each one's drift at long horizons.
@@ -146,7 +151,8 @@ class Engine:
         stacked = np.stack([frames, mirror.mirror_frames(skel, frames, perm)])
         both = self._predict_clip(stacked.reshape((-1,) + frames.shape[-2:]), n_future)
         both = both.reshape((2,) + frames.shape[:-2] + both.shape[-2:])
-        return mirror.average_frames(both[0], mirror.mirror_frames(skel, both[1], perm))
+        averaged = mirror.average_frames(both[0], mirror.mirror_frames(skel, both[1], perm))
+        return seam.blend(frames, averaged, skel, self.seam_frames)
 
     def _predict_clip(self, frames, n_future):
         pred = self.predict(frames[..., self.input_columns], n_future)

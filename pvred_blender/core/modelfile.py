@@ -17,8 +17,10 @@ from .skeletons import Skeleton
 
 FORMAT = "pvred_blender.model"
 FORMAT_VERSION = 1
-# optional metadata "inference": {"mirror_average": bool} (engine.Engine.predict_clip)
-INFERENCE_KEYS = ("mirror_average",)
+# optional metadata "inference": {"mirror_average": bool, "seam_frames": number 0..MAX_SEAM_FRAMES}
+# (engine.Engine.predict_clip)
+INFERENCE_KEYS = ("mirror_average", "seam_frames")
+MAX_SEAM_FRAMES = 1000
 REQUIRED_META = ("format", "format_version", "architecture", "switches", "hidden_size", "pose_dim",
                  "input_columns", "output_columns", "fps", "observed_length", "predicted_length",
                  "skeleton", "training", "validation")
@@ -129,10 +131,11 @@ def _validate(meta, weights, where):
         raise PVREDError(f"{where}: observed lengths must be whole numbers with 2 <= observed_min <= observed_length, "
                          f"got {n_min!r} and {n_obs!r}")
     inference = meta.get("inference", {})
-    if not isinstance(inference, dict) or any(k not in INFERENCE_KEYS or not isinstance(v, bool)
-                                              for k, v in inference.items()):
-        raise PVREDError(f"{where}: bad inference settings {inference!r} "
-                         f"(known: {', '.join(INFERENCE_KEYS)}, true or false)")
+    if not isinstance(inference, dict) or any(k not in INFERENCE_KEYS for k in inference) or \
+            not isinstance(inference.get("mirror_average", False), bool) or \
+            not _number(inference.get("seam_frames", 0), 0.0, MAX_SEAM_FRAMES):
+        raise PVREDError(f"{where}: bad inference settings {inference!r} (known: mirror_average true or false, "
+                         f"seam_frames a number from 0 to {MAX_SEAM_FRAMES})")
     for which in ("input_columns", "output_columns"):
         cols = np.asarray(meta[which], dtype=np.int64)
         if len(cols) and cols.max() >= skel.n_columns:

@@ -1,0 +1,50 @@
+"""Velocity at the seam (not in the paper): the first predicted frames turned towards the motion's
+own constant-velocity continuation (numpy, no bpy).
+
+PVRED's first predicted frames move slower than the motion it observed (measured: BENCHMARKS.md,
+"Velocity at the seam"). With seam_frames = s > 0 each predicted joint rotation q_t (t = 1, 2, ...
+model frames after the last observed one) becomes slerp(q_t, c_t, exp(-t / s)), where c_t keeps
+the angular velocity of the last two observed frames, c_t = (q_0 q_-1^-1)^t q_0. Joint 0 of a
+skeleton storing the root as increments (Human3.6M) already is a velocity: it is held, c_t = q_0.
+Root positions (not predicted by the network) are left as they are. s = 0 is the paper's PVRED.
+"""
+import numpy as np
+
+from . import rotations
+
+_qmul = rotations.quat_multiply
+_qinv = rotations.quat_conjugate
+
+
+def _power(q, t):
+    """q^t for unit quaternions (..., 4) and exponents t broadcasting against q[..., 0]."""
+    return rotations.expmap_to_quat(rotations.quat_to_expmap(q) * np.asarray(t)[..., None])
+
+
+def slerp(a, b, w):
+    """Rotations (..., 4) from a (w = 0) to b (w = 1) along the shorter arc."""
+    return _qmul(a, _power(_qmul(_qinv(a), b), w))
+
+
+def blend(observed, predicted, skeleton, seam_frames):
+    """Dataset-layout frames: observed (..., M >= 2, columns), predicted (..., n, columns) -> the
+    predicted frames with the seam blend of the module docstring (a new array)."""
+    predicted = np.array(predicted, dtype=np.float64)
+    if not seam_frames:
+        return predicted
+    J, n = skeleton.n_joints, predicted.shape[-2]
+
+    def joints(frames):  # (..., T, columns) -> joint quaternions (..., T, J, 4)
+        return rotations.expmap_to_quat(frames[..., 3:].reshape(frames.shape[:-1] + (J, 3)))
+
+    last_two = joints(np.asarray(observed, dtype=np.float64)[..., -2:, :])
+    q_prev, q_last = last_two[..., 0, :, :], last_two[..., 1, :, :]
+    step = _qmul(q_last, _qinv(q_prev))  # (..., J, 4): one frame of the last observed velocity
+    if skeleton.root_rotation == "increment":
+        step[..., 0, :] = (1.0, 0.0, 0.0, 0.0)
+    t = np.arange(1, n + 1, dtype=np.float64)[:, None]  # (n, 1): frames after the last observed
+    steady = _qmul(_power(step[..., None, :, :], t), q_last[..., None, :, :])  # (..., n, J, 4)
+    weight = np.broadcast_to(np.exp(-t / float(seam_frames)), steady.shape[:-1])
+    q = slerp(joints(predicted), steady, weight)
+    predicted[..., 3:] = rotations.quat_to_expmap(q).reshape(predicted.shape[:-1] + (3 * J,))
+    return predicted
