@@ -92,7 +92,7 @@ def curve_index(obj):
 
 
 def write_keys(obj, pose_bone, prop, frames, values, replace_after=None, replace_range=None, curves=None,
-               hold_at=None):
+               hold_at=None, key_type=None):
     """Keys for each component of pose_bone.<prop>: values (F, size) at frames, in bulk.
 
     replace_after: remove this channel's keys after that frame first;
@@ -104,6 +104,7 @@ def write_keys(obj, pose_bone, prop, frames, values, replace_after=None, replace
     frozen, so the new keys cannot reshape any earlier frame. (Where keys after hold_at were
     removed first, start="current", the segment up to hold_at ends at its old value there but is
     re-interpolated in between.)
+    key_type: the keyframe type of the new keys at `frames` (the hold key stays a plain keyframe).
     """
     frames = np.asarray(frames, dtype=np.float64)
     values = np.asarray(values, dtype=np.float64)
@@ -145,6 +146,9 @@ def write_keys(obj, pose_bone, prop, frames, values, replace_after=None, replace
         co[2 * n_old::2] = channel_frames
         co[2 * n_old + 1::2] = channel_values
         kp.foreach_set("co", co)
+        if key_type is not None:
+            for k in range(len(kp) - len(frames), len(kp)):
+                kp[k].type = key_type
         fc.update()  # recompute the new keys' auto handles (every version has it)
 
 
@@ -197,3 +201,48 @@ def convert_to_quaternion(obj, reader, pose_bone):
     pose_bone.rotation_mode = "QUATERNION"
     write_keys(obj, pose_bone, "rotation_quaternion", frames, q)
     return True
+
+
+def _rotation_angles(pose_bone, prop, a, b):
+    """Degrees between rotations given as values of the bone's own rotation channel, (F, size) each."""
+    def quaternions(values):
+        if prop == "rotation_quaternion":
+            q = np.asarray(values, dtype=np.float64)
+            return q / np.linalg.norm(q, axis=-1, keepdims=True)
+        if prop == "rotation_axis_angle":
+            return np.array([tuple(mathutils.Quaternion(v[1:], v[0])) for v in values])
+        return np.array([tuple(mathutils.Euler(v, pose_bone.rotation_mode).to_quaternion()) for v in values])
+    dot = np.abs(np.sum(quaternions(a) * quaternions(b), axis=-1))
+    return np.degrees(2.0 * np.arccos(np.clip(dot, 0.0, 1.0)))
+
+
+def reduce_keys(obj, pose_bone, prop, frames, values, tolerance, curves=None, key_type=None):
+    """Keep only the keys at `frames` (just written with `values`, (F, size)) that Blender's Bezier
+    curves need to play them within `tolerance` (degrees for a rotation, Blender units for a
+    location): the first and the last, then, one at a time, the frame the curves miss most, until
+    none is missed by more (the curves evaluated by Blender itself, auto-clamped handles). Returns
+    the number of keys kept."""
+    frames = np.asarray(frames, dtype=np.float64)
+    values = np.asarray(values, dtype=np.float64)
+    path = pose_bone.path_from_id(prop)
+    curves = curve_index(obj) if curves is None else curves
+    fcs = [curves[(path, i)] for i in range(values.shape[1])]
+    keep = sorted({0, len(frames) - 1})
+    while True:
+        for i, fc in enumerate(fcs):
+            kp = fc.keyframe_points
+            for k in range(len(kp) - 1, -1, -1):  # the new keys out, the kept ones back in
+                if kp[k].co[0] >= frames[0] - 1e-6:
+                    kp.remove(kp[k], fast=True)
+            for j in keep:
+                kp.insert(frames[j], values[j, i], options={"FAST"}, keyframe_type=key_type or "KEYFRAME")
+            fc.update()
+        played = np.array([[fc.evaluate(f) for fc in fcs] for f in frames])
+        if prop == "location":
+            miss = np.linalg.norm(played - values, axis=-1)
+        else:
+            miss = _rotation_angles(pose_bone, prop, played, values)
+        worst = int(np.argmax(miss))
+        if miss[worst] <= tolerance or worst in keep:
+            return len(keep)
+        keep = sorted(keep + [worst])

@@ -268,7 +268,8 @@ def keyframe_clip(obj, clip, model, start_frame=1, mapping=None):
 
 
 def extend_motion(obj, frames, model=AUTO, observed=None, start="end", key_every=1, progress=None,
-                  mapping=None, unmapped="keep", allow_partial=False):
+                  mapping=None, unmapped="keep", allow_partial=False, bones=None, observe_range=None,
+                  root_motion="continue", blend=0.0, mark=True, reduce=None):
     """Predict `frames` scene frames after the action's last key (start="end") or after the current
     frame (start="current", replacing later keys of the bones it keys) and key them as quaternions.
 
@@ -284,6 +285,16 @@ def extend_motion(obj, frames, model=AUTO, observed=None, start="end", key_every
     what is missing; allow_partial=True extends only the bones found. unmapped: what animated
     bones outside the mapping do: "keep" (left alone), "hold" (keyed at their last value) or
     "damped" (damped constant velocity).
+    bones: key only these mapped bones (names; the model still reads the whole body), None = all.
+    observe_range: (first, last) scene frames: observe the keys in that range only and predict
+    after `last`, replacing the mapped bones' later keys (instead of `start`).
+    root_motion: "continue" (the root walks on) or "in_place" (its ground position held, its bob kept).
+    blend: seconds over which the new keys go from the old motion (what the curves play there now)
+    into the prediction (smoothstep; 0 = none).
+    mark: the new keys get the keyframe type compat.PREDICTED_KEY_TYPE and a timeline marker
+    "PVRED" sits on the first new frame.
+    reduce: a tolerance in degrees: each bone keeps only the keys its Bezier curves need to play
+    the prediction within it (the root's location within REDUCE_LOCATION units); None = every frame.
     Returns a summary dict; summary["report"] is the line the operator shows.
     """
     notify_progress = progress or (lambda fraction: None)
@@ -291,6 +302,7 @@ def extend_motion(obj, frames, model=AUTO, observed=None, start="end", key_every
     _check_object(obj)
     frames, key_every, observed = _check_arguments(frames, key_every, start, unmapped, observed, progress,
                                                    allow_partial)
+    observe_range, blend_frames = _check_options(obj, start, observe_range, root_motion, blend, mark, reduce)
     auto_reason = target = None
     if isinstance(model, str) and model == AUTO:
         model, auto_reason, target = choose_model(obj, mapping, allow_partial)
@@ -300,9 +312,11 @@ def extend_motion(obj, frames, model=AUTO, observed=None, start="end", key_every
     if target.driven and unmapped != "keep":
         raise PVREDError(f"{obj.name} is a Rigify rig: its other bones follow its controls, so unmapped must be "
                          f"'keep', got {unmapped!r}")
+    keyed = _bones_to_key(obj, target, bones, blend_frames, reduce)
     overridden = [] if target.driven else _overridden_bones(obj, target)
     step = timing.model_step(scene_fps(bpy.context.scene), mf.meta["fps"])
-    end, n_observed = _observation_end(obj, target, mf, observed, start, step)
+    end, n_observed = _observation_end(obj, target, mf, observed, start, step, observe_range)
+    replace_after = end if start == "current" or observe_range is not None else None
     notify_progress(0.05)
     # read
     clock = [time.perf_counter()]
@@ -313,19 +327,24 @@ def extend_motion(obj, frames, model=AUTO, observed=None, start="end", key_every
     notify_progress(0.2)
     clock.append(time.perf_counter())
     # plan (numpy, core/extension.py)
-    plan = extension.plan_extension(engine, target, window, frames, key_every, unmapped)
+    plan = extension.plan_extension(engine, target, window, frames, key_every, unmapped, root_motion)
+    if blend_frames:
+        plan = _blended(obj, target, reader, plan, end, blend_frames)
     fallback_keys = [] if unmapped == "keep" else \
         _fallback_keys(reader, free_bones, window.times[-2:], plan.key_times, window.scene_fps, unmapped)
     notify_progress(0.7)
     clock.append(time.perf_counter())
     # write: everything is computed, now the file changes
     switched = []
+    key_type = compat.PREDICTED_KEY_TYPE if mark else None
     if target.driven:
         converted, switched = driven.write(obj, target, plan.key_times, plan.bone_quaternions, plan.root_location,
-                                           end)
+                                           end, key_type=key_type)
     else:
-        converted = _write_plan(obj, target, reader, plan, fallback_keys, end,
-                                replace_after=end if start == "current" else None)
+        reduction = _write_plan(obj, target, reader, plan, fallback_keys, end, replace_after, keyed, key_type, reduce)
+        converted = []  # every bone keeps its rotation mode
+    if mark:
+        bpy.context.scene.timeline_markers.new("PVRED", frame=int(plan.key_times[0]))
     # found from names: kept as the sidebar's editable list (where the add-on is registered)
     if mapping is None and target.preset is not None and hasattr(obj, "pvred_mapping"):
         rig.store_mapping(obj, mf.skeleton, target.joint_names_to_bones(), target.preset)
@@ -333,6 +352,18 @@ def extend_motion(obj, frames, model=AUTO, observed=None, start="end", key_every
     clock.append(time.perf_counter())
     timings = dict(zip(("read", "infer", "write"), np.diff(clock).tolist()))
     summary = _summary(mf, target, plan, frames, n_observed, converted, free_bones, unmapped, timings, switched)
+    summary["keyed_bones"] = [target.rig.names[b] for b in keyed]
+    summary.update(root_motion=root_motion, blend=blend, marked=mark)
+    if len(keyed) < len(target.mapped):
+        summary["report"] += f"; keyed {len(keyed)} of the {len(target.mapped)} bones (the others left alone)"
+    if root_motion == "in_place":
+        summary["report"] += "; root kept in place"
+    if blend_frames:
+        summary["report"] += f"; blended in over {blend:g} s"
+    if reduce and not target.driven:
+        kept, written = reduction
+        summary["reduced_keys"] = {"kept": kept, "of": written, "tolerance_degrees": reduce}
+        summary["report"] += f"; kept {kept} of {written} rotation keys (within {reduce:g} degrees)"
     summary["overridden_bones"] = overridden
     if overridden:
         shown = ", ".join(overridden[:4]) + (", ..." if len(overridden) > 4 else "")
@@ -348,6 +379,7 @@ MAX_FRAME = 1048574  # Blender's last frame (MAXFRAME)
 # the most scene time one call predicts: two minutes is about 1.15 million keys on a 40-bone rig at
 # 60 fps (Blender holds each in about 72 bytes); an hour at 25 fps took 1.6 GB in bpy 5.0 (measured)
 MAX_SECONDS = 120.0
+REDUCE_LOCATION = 1e-3  # the root's location tolerance when keys are reduced: 1 mm on a metre-scale rig
 
 
 def _whole_number(value, what, lowest, highest=None):
@@ -381,6 +413,62 @@ def _check_arguments(frames, key_every, start, unmapped, observed, progress, all
     return frames, key_every, observed
 
 
+def _check_options(obj, start, observe_range, root_motion, blend, mark, reduce=None):
+    """(observe_range as two floats or None, blend in scene frames); PVREDError with one line."""
+    if reduce is not None and (isinstance(reduce, bool) or not isinstance(reduce, (int, float)) or
+                               not math.isfinite(reduce) or not 0.0 < reduce <= 180.0):
+        raise PVREDError(f"reduce must be a tolerance in degrees above 0 and at most 180, or None, got {reduce!r}")
+    if root_motion not in extension.ROOT_MOTION:
+        raise PVREDError(f"root_motion must be one of {', '.join(extension.ROOT_MOTION)}, got {root_motion!r}")
+    if not isinstance(mark, bool):
+        raise PVREDError(f"mark must be True or False, got {mark!r}")
+    if isinstance(blend, bool) or not isinstance(blend, (int, float)) or not math.isfinite(blend) or \
+            not 0.0 <= blend <= MAX_SECONDS:
+        raise PVREDError(f"blend must be a number of seconds from 0 to {MAX_SECONDS:g}, got {blend!r}")
+    if observe_range is not None:
+        try:
+            first, last = (float(x) for x in observe_range)
+        except (TypeError, ValueError):
+            raise PVREDError(f"observe_range must be two frame numbers (first, last), got {observe_range!r}") from None
+        if not (math.isfinite(first) and math.isfinite(last) and first < last):
+            raise PVREDError(f"observe_range must be two finite frames, the first before the last, "
+                             f"got {observe_range!r}")
+        if start != "end":
+            raise PVREDError("give either observe_range or start='current': the prediction starts after the range's "
+                             "last frame")
+        observe_range = (first, last)
+    return observe_range, blend * scene_fps(bpy.context.scene)
+
+
+def _bones_to_key(obj, target, bones, blend_frames, reduce=None):
+    """The mapped rig bones (indices) that get keys: all of them, or the named ones."""
+    if target.driven and (bones is not None or blend_frames or reduce):
+        raise PVREDError(f"{obj.name} is a Rigify rig: its controls are keyed together, so keying only some bones, "
+                         f"blending and key reduction are not available on it")
+    if bones is None:
+        return list(target.mapped)
+    if isinstance(bones, str) or not all(isinstance(b, str) for b in bones):
+        raise PVREDError(f"bones must be a list of bone names, got {bones!r}")
+    names = {target.rig.names[b]: b for b in target.mapped}
+    unknown = [b for b in bones if b not in names]
+    if unknown:
+        raise PVREDError(f"{', '.join(unknown[:4])}: not among the bones that follow the model's joints "
+                         f"({len(names)} bones, e.g. {', '.join(list(names)[:3])})")
+    if not bones:
+        raise PVREDError("no bones to key: select some of the mapped bones, or key all of them")
+    return sorted(names[b] for b in bones)
+
+
+def _blended(obj, target, reader, plan, end, blend_frames):
+    """The plan's keys blended from what the curves play at the key times now (extension.blend_from_old)."""
+    pose_bones = [obj.pose.bones[target.rig.names[b]] for b in target.mapped]
+    old_q = anim.sample_bone_rotations(reader, pose_bones, plan.key_times)
+    old_loc = anim.sample_location(reader, _root_bone(obj, target), plan.key_times)
+    q, location = extension.blend_from_old(plan.key_times, end, blend_frames, old_q, plan.bone_quaternions,
+                                           old_loc, plan.root_location)
+    return extension.ExtensionPlan(plan.key_times, q, location)
+
+
 def _keyed_range(obj, target):
     """(first, last) key frame of the mapped bones' own rotation and location curves (a driven
     rig: of the whole action): a stale curve, an object key or another bone's late key neither
@@ -410,7 +498,7 @@ def _keyed_range(obj, target):
     return first, last
 
 
-def _observation_end(obj, target, mf, observed, start, step):
+def _observation_end(obj, target, mf, observed, start, step, observe_range=None):
     """(the scene frame of the last observed frame, the number of observed model frames).
 
     observed (None: the model's training length) is the most the call observes; an action that
@@ -421,6 +509,8 @@ def _observation_end(obj, target, mf, observed, start, step):
     shortest = min(longest, int(mf.meta.get("observed_min", MIN_OBSERVED)))
     first_key, last_key = _keyed_range(obj, target)
     end = float(last_key) if start == "end" else float(bpy.context.scene.frame_current)
+    if observe_range is not None:  # only the range's keys are observed
+        first_key, end = max(first_key, observe_range[0]), observe_range[1]
     available = int(math.floor((end - first_key) / step + 1e-6)) + 1
     if available < shortest:
         fps = mf.meta["fps"]
@@ -471,21 +561,37 @@ def _animated_free_bones(obj, target, reader):
             and any(reader.is_animated(pb, prop, size) for prop, size in _channels(pb))]
 
 
-def _write_plan(obj, target, reader, plan, fallback_keys, end, replace_after=None):
-    """Key the plan, each mapped bone in its own rotation mode; every channel keyed holds what it
-    showed up to `end` (anim.write_keys' hold_at). Returns [] (no bone changes its mode)."""
+def _write_plan(obj, target, reader, plan, fallback_keys, end, replace_after=None, keyed=None, key_type=None,
+                reduce=None):
+    """Key the plan on the `keyed` mapped bones (all by default), each in its own rotation mode;
+    every channel keyed holds what it showed up to `end` (anim.write_keys' hold_at); with
+    `reduce`, only the keys each bone needs (anim.reduce_keys). Returns (rotation keys kept,
+    rotation keys written) of the reduction, (0, 0) without it."""
     curves = anim.curve_index(obj)
+    keyed = set(target.mapped if keyed is None else keyed)
+    kept = written = 0
     for i, b in enumerate(target.mapped):
+        if b not in keyed:
+            continue
         pb = obj.pose.bones[target.rig.names[b]]
         prop, size = anim.rotation_property(pb)
         previous = [reader.channel(pb, prop, k, [end])[0] for k in range(size)]
         prop, values = anim.rotation_values(pb, plan.bone_quaternions[:, i], previous)
-        anim.write_keys(obj, pb, prop, plan.key_times, values, replace_after, None, curves, hold_at=end)
-    anim.write_keys(obj, _root_bone(obj, target), "location", plan.key_times, plan.root_location, replace_after,
-                    None, curves, hold_at=end)
+        anim.write_keys(obj, pb, prop, plan.key_times, values, replace_after, None, curves, hold_at=end,
+                        key_type=key_type)
+        if reduce:
+            kept += anim.reduce_keys(obj, pb, prop, plan.key_times, values, reduce, curves, key_type)
+            written += len(plan.key_times)
+    if target.root_bone in keyed:
+        anim.write_keys(obj, _root_bone(obj, target), "location", plan.key_times, plan.root_location, replace_after,
+                        None, curves, hold_at=end, key_type=key_type)
+        if reduce:
+            anim.reduce_keys(obj, _root_bone(obj, target), "location", plan.key_times, plan.root_location,
+                             REDUCE_LOCATION, curves, key_type)
     for pose_bone, prop, values in fallback_keys:
-        anim.write_keys(obj, pose_bone, prop, plan.key_times, values, replace_after, None, curves, hold_at=end)
-    return []
+        anim.write_keys(obj, pose_bone, prop, plan.key_times, values, replace_after, None, curves, hold_at=end,
+                        key_type=key_type)
+    return kept, written
 
 
 def _summary(mf, target, plan, frames, n_observed, converted, free_bones, unmapped, timings, switched=()):

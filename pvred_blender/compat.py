@@ -2,6 +2,7 @@
 
 - 4.4+ actions are layered: F-curves live in the channelbag of the object's assigned slot;
   5.0 removed `action.fcurves` (4.4/4.5 keep it as a shim for the first slot).
+- Bone selection: `Bone.select` up to 4.x, `PoseBone.select` in 5.0.
 - Creating a grouped F-curve: `action.fcurves.new(..., action_group=)` up to 4.x,
   `fcurve_ensure_for_datablock(..., group_name=)` in 5.0.
 Measured in Blender 3.4.1, bpy 4.5.15 and bpy 5.0.1; tests/blender/suite.py runs in all three.
@@ -10,6 +11,11 @@ import bpy
 
 VERSION = bpy.app.version
 LAYERED_ACTIONS = VERSION >= (4, 4, 0)
+# the keyframe type predicted keys get: "Generated" (made by a tool, 4.2+), else "Jitter" (3.4's
+# smallest diamond, which animators leave to tools as well); never a plain Keyframe or a Breakdown,
+# which mean an animator's own poses
+PREDICTED_KEY_TYPE = "GENERATED" if "GENERATED" in bpy.types.Keyframe.bl_rna.properties["type"].enum_items.keys() \
+    else "JITTER"
 HAS_LEGACY_FCURVES = VERSION < (5, 0, 0)
 
 
@@ -92,6 +98,19 @@ def ensure_action(obj, name):
         else:
             ad.action = act
     return ad.action
+
+
+def _bone_select_owner(pose_bone):
+    # 5.0 moved the selection flag from the armature's Bone to the PoseBone
+    return pose_bone if "select" in pose_bone.bl_rna.properties else pose_bone.bone
+
+
+def is_selected(pose_bone):
+    return bool(_bone_select_owner(pose_bone).select)
+
+
+def set_selected(pose_bone, selected):
+    _bone_select_owner(pose_bone).select = selected
 
 
 def is_editable(action):

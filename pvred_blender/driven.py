@@ -95,11 +95,11 @@ def ik_limbs(obj, time):
         scene.frame_set(frame)
 
 
-def write(obj, target, key_times, basis, root_location, end, hold=True):
+def write(obj, target, key_times, basis, root_location, end, hold=True, key_type=None):
     """Key the controls so the deform chain takes the pose quaternions `basis` (F, N, 4) and the
     root bone the `location` (F, 3) at key_times. hold: every keyed channel keeps what it showed up
-    to `end` (anim.write_keys' hold_at; off when a clip is keyed from scratch). Returns (controls
-    keyed, limbs switched to FK)."""
+    to `end` (anim.write_keys' hold_at; off when a clip is keyed from scratch). key_type: the new
+    keys' keyframe type. Returns (controls keyed, limbs switched to FK)."""
     scene = bpy.context.scene
     frame = scene.frame_current
     names = target.rig.names
@@ -153,7 +153,7 @@ def write(obj, target, key_times, basis, root_location, end, hold=True):
         last = np.array([reader.channel(pb, "rotation_quaternion", i, [end])[0] for i in range(4)])
         q = rotations.quat_continuity(np.concatenate([last[None], keyed_q[c]]))[1:]
         anim.write_keys(obj, pb, "rotation_quaternion", key_times, q, replace_after=end, curves=curves,
-                        hold_at=end if hold else None)
+                        hold_at=end if hold else None, key_type=key_type)
     anim.write_keys(obj, torso, "location", key_times, keyed_loc, replace_after=end, curves=curves,
-                    hold_at=end if hold else None)
+                    hold_at=end if hold else None, key_type=key_type)
     return controls + [torso.name], list(switched)

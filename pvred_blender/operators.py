@@ -1,12 +1,13 @@
 """Operators: thin wrappers around pvred_blender.api (the batch mode calls the same functions)."""
 import bpy
-from bpy.props import EnumProperty, IntProperty, StringProperty
+from bpy.props import BoolProperty, EnumProperty, FloatProperty, IntProperty, StringProperty
 
 # By the absolute name, not `from . import api`: batch mode imports `pvred_blender.api`, and
 # register() makes that name find this package unless another copy (a repository on PYTHONPATH)
 # was imported first. Either way the operators and batch mode share one package: one PVREDError
 # class, one model cache. A relative import would load a second copy under bl_ext.<repo>.
 import pvred_blender.api as api
+import pvred_blender.compat as compat
 from pvred_blender.core.errors import PVREDError
 
 MODEL_ITEMS = (
@@ -31,8 +32,20 @@ PRESET_ITEMS = (
     ("mixamo", "Mixamo", "Mixamo rigs (mixamorig:Hips, ...)"),
 )
 START_ITEMS = (
-    ("end", "After last key", "Predict after the action's last key"),
-    ("current", "At current frame", "Predict after the current frame, replacing later keys of the mapped bones"),
+    ("end", "After Last Key", "Predict after the action's last key"),
+    ("current", "At Current Frame", "Predict after the current frame, replacing later keys of the mapped bones"),
+)
+RANGE_ITEMS = (
+    ("ALL", "Whole Action", "Observe the action up to where the prediction starts"),
+    ("PREVIEW", "Preview Range", "Observe the scene's preview range only and predict after its end, replacing later "
+     "keys of the mapped bones"),
+    ("FRAMES", "Frame Range", "Observe the frames From..To only and predict after To, replacing later keys of the "
+     "mapped bones"),
+)
+ROOT_ITEMS = (
+    ("continue", "Walk On", "The root keeps travelling as predicted"),
+    ("in_place", "In Place", "The root stays where it was on the ground (its up-and-down bob kept): walking on the "
+     "spot, for cycles and game clips"),
 )
 
 
@@ -40,18 +53,47 @@ def settings_properties(options=frozenset()):
     """The Extend Motion settings, shared by the operator and the sidebar's property group."""
     opts = {"options": set(options)}
     return {
-        "model": EnumProperty(name="Model", items=MODEL_ITEMS, default="auto", **opts),
-        "model_path": StringProperty(name="Model File", subtype="FILE_PATH", **opts),
+        "model": EnumProperty(name="Model", items=MODEL_ITEMS, default="auto",
+                              description="Which trained network predicts the motion", **opts),
+        "model_path": StringProperty(name="Model File", subtype="FILE_PATH",
+                                     description="A .npz model file made by the project's trainer (Model: Model file)",
+                                     **opts),
         # soft limits only: a typed 0 reaches the API and is refused in one line, not clamped to 1
-        "frames": IntProperty(name="Frames", description="Scene frames to predict", default=25, soft_min=1,
-                              soft_max=500, **opts),
-        "observed": IntProperty(name="Observed", description="Model frames (25 fps) of context", default=50, min=2,
-                                soft_max=200, **opts),
-        "start": EnumProperty(name="Start", items=START_ITEMS, default="end", **opts),
-        "key_every": IntProperty(name="Key Every", description="Key every Nth frame", default=1, soft_min=1,
+        "frames": IntProperty(name="Frames", description="How many scene frames to predict (the panel shows the "
+                              "seconds beside)", default=25, soft_min=1, soft_max=500, **opts),
+        "observed": IntProperty(name="Context", description="The most model frames of motion the network looks back "
+                                "at (Human3.6M: 25 per second, CMU: 60 per second; the panel shows the seconds). A "
+                                "shorter action is observed whole", default=50, min=2, soft_max=200, **opts),
+        "start": EnumProperty(name="Start", items=START_ITEMS, default="end",
+                              description="Where the prediction starts", **opts),
+        "observed_range": EnumProperty(name="Observe", items=RANGE_ITEMS, default="ALL",
+                                       description="Which frames of the action the network observes", **opts),
+        "range_start": IntProperty(name="From", description="First observed frame (Observe: Frame Range)",
+                                   default=1, **opts),
+        "range_end": IntProperty(name="To", description="Last observed frame; the prediction starts after it "
+                                 "(Observe: Frame Range)", default=100, **opts),
+        "key_every": IntProperty(name="Key Every", description="Key every Nth scene frame", default=1, soft_min=1,
                                  soft_max=10, **opts),
         "unmapped": EnumProperty(name="Other Bones", items=UNMAPPED_ITEMS, default="keep",
                                  description="What animated bones outside the bone mapping do", **opts),
+        "selected_only": BoolProperty(name="Selected Bones Only", default=False,
+                                      description="Key only the selected bones (the network still reads the whole "
+                                      "body)", **opts),
+        "root_motion": EnumProperty(name="Root", items=ROOT_ITEMS, default="continue",
+                                    description="Whether the character travels or stays on the spot", **opts),
+        "blend": FloatProperty(name="Blend", description="Seconds over which the new keys ease from the old motion "
+                               "(the held pose, or the keys being replaced) into the prediction; 0 = none",
+                               default=0.0, min=0.0, soft_max=2.0, unit="TIME_ABSOLUTE", subtype="TIME_ABSOLUTE",
+                               **opts),
+        "reduce_keys": BoolProperty(name="Reduce Keys", default=False,
+                                    description="Keep only the keys the curves need to play the prediction within "
+                                    "the tolerance: a few editable Bezier keys per second instead of every frame",
+                                    **opts),
+        "tolerance": FloatProperty(name="Tolerance", description="How far, in degrees, the reduced keys may play "
+                                   "from the prediction", default=1.0, min=0.01, max=180.0, soft_max=5.0, **opts),
+        "mark": BoolProperty(name="Mark Predicted Keys", default=True,
+                             description="Give the new keys the Generated keyframe type (Jitter before Blender 4.2) "
+                             "and put a PVRED marker on the first new frame", **opts),
     }
 
 
@@ -85,6 +127,34 @@ def _model_arg(model, path):
     return path if model == "FILE" else model
 
 
+def _selected_bones(op, obj):
+    """Selected Bones Only: the selected bones' names (the API refuses those that follow no joint)."""
+    if not op.selected_only or obj is None or obj.type != "ARMATURE":
+        return None
+    return [pb.name for pb in obj.pose.bones if compat.is_selected(pb)]
+
+
+def _observe_range(op, context):
+    if op.observed_range == "PREVIEW":
+        scene = context.scene
+        if not scene.use_preview_range:
+            return (float(scene.frame_start), float(scene.frame_end))
+        return (float(scene.frame_preview_start), float(scene.frame_preview_end))
+    if op.observed_range == "FRAMES":
+        return (float(op.range_start), float(op.range_end))
+    return None
+
+
+def tag_redraw(context):
+    """Redraw every editor of the window, so the new keys show at once (without it the Dope Sheet
+    kept its old picture until something else redrew it). Returns the areas tagged."""
+    screen = getattr(context, "screen", None)
+    areas = list(screen.areas) if screen is not None else []
+    for area in areas:
+        area.tag_redraw()
+    return areas
+
+
 class PVRED_OT_extend_motion(bpy.types.Operator):
     """Predict the next frames of the active armature's action with PVRED and key them"""
     bl_idname = "pvred.extend_motion"
@@ -96,15 +166,22 @@ class PVRED_OT_extend_motion(bpy.types.Operator):
 
     def execute(self, context):
         _settings_from_sidebar(self, context, SETTINGS)
+        obj = context.active_object
         wm = context.window_manager
         wm.progress_begin(0, 100)
         try:
-            return _reported(self, lambda: api.extend_motion(
-                context.active_object, self.frames, _model_arg(self.model, self.model_path), observed=self.observed,
+            result = _reported(self, lambda: api.extend_motion(
+                obj, self.frames, _model_arg(self.model, self.model_path), observed=self.observed,
                 start=self.start, key_every=self.key_every, unmapped=self.unmapped,
-                progress=lambda f: wm.progress_update(int(100 * f))), lambda summary: summary["report"])
+                progress=lambda f: wm.progress_update(int(100 * f)), bones=_selected_bones(self, obj),
+                observe_range=_observe_range(self, context), root_motion=self.root_motion, blend=self.blend,
+                mark=self.mark, reduce=self.tolerance if self.reduce_keys else None),
+                lambda summary: summary["report"])
         finally:
             wm.progress_end()
+        if result == {"FINISHED"}:
+            tag_redraw(context)
+        return result
 
 
 class PVRED_OT_create_armature(bpy.types.Operator):

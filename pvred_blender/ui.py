@@ -42,17 +42,56 @@ class PVRED_UL_mapping(bpy.types.UIList):
             row.prop(item, "bone", text="")
 
 
+def _beside(layout, settings, prop, text):
+    """A setting with its value in the other unit beside it (frames are what Blender counts,
+    seconds what a person thinks in)."""
+    row = layout.row(align=True)
+    row.prop(settings, prop)
+    row.label(text=text)
+
+
+def _model_fps(settings):
+    """The chosen bundled model's frame rate for the seconds shown (Auto: the CMU model's, as on
+    any rig but the Human3.6M armature); None for a model file."""
+    name = {"auto": "cmu", "h36m": "h36m", "cmu": "cmu"}.get(settings.model)
+    if name is None:
+        return None
+    import pvred_blender.api as api  # lazily: the model's metadata is read once and cached
+    return api.get_model(name).meta["fps"]
+
+
 def _draw_panel(self, context):
     layout = self.layout
+    layout.use_property_split = True  # labels left, values right: readable at the default width
+    layout.use_property_decorate = False
     s = context.scene.pvred
+    fps = context.scene.render.fps / context.scene.render.fps_base
     layout.prop(s, "model")
     if s.model == "FILE":
         layout.prop(s, "model_path")
-    layout.prop(s, "frames")
-    layout.prop(s, "observed")
+    _beside(layout, s, "frames", f"{s.frames / fps:.2f} s")
+    model_fps = _model_fps(s)
+    if model_fps:
+        _beside(layout, s, "observed", f"{s.observed / model_fps:.2f} s")
+    else:
+        layout.prop(s, "observed")
     layout.prop(s, "start")
+    layout.prop(s, "observed_range")
+    if s.observed_range == "FRAMES":
+        row = layout.row(align=True)
+        row.prop(s, "range_start")
+        row.prop(s, "range_end")
+    layout.prop(s, "root_motion")
+    _beside(layout, s, "blend", f"{s.blend * fps:.0f} frames")
+    layout.prop(s, "selected_only")
     layout.prop(s, "key_every")
     layout.prop(s, "unmapped")
+    row = layout.row(align=True)
+    row.prop(s, "reduce_keys")
+    sub = row.row(align=True)
+    sub.active = s.reduce_keys
+    sub.prop(s, "tolerance", text="Degrees")
+    layout.prop(s, "mark")
     # the operators take every setting they are not given from these (operators._settings_from_sidebar)
     layout.operator(PVRED_OT_extend_motion.bl_idname, icon="ANIM")
     layout.operator(PVRED_OT_create_armature.bl_idname, icon="ARMATURE_DATA")

@@ -12,7 +12,7 @@ from helpers import random_model_file
 
 from pvred_blender.core import clips, skeletons
 
-SUITES = [os.path.join(ROOT, "tests", "blender", name) for name in ("suite.py", "rig_suite.py")]
+SUITES = [os.path.join(ROOT, "tests", "blender", name) for name in ("suite.py", "rig_suite.py", "ux_suite.py")]
 BUILDS = {
     "blender-3.4": ["blender", "-b", "--factory-startup", "--python", "{suite}", "--"],
     "bpy-4.5": [os.path.join(ROOT, ".venv-bpy45", "bin", "python"), "{suite}"],
@@ -191,7 +191,8 @@ def test_main_job_scene_and_batch_mode(build, tmp_path):
 
 
 def test_undo_restores_the_scene_in_one_step(blender_inputs, tmp_path):
-    """Blender 3.4 with a window (Xvfb): the only build here that has an undo stack."""
+    """Blender 3.4 with a window (Xvfb): the only build here that has an undo stack; the click
+    also redraws the window's editors, the Dope Sheet among them."""
     out = tmp_path / "undo.json"
     cmd = ["xvfb-run", "-a", "blender", "--factory-startup", "--python",
            os.path.join(ROOT, "tests", "blender", "undo_check.py"), "--",
@@ -200,6 +201,7 @@ def test_undo_restores_the_scene_in_one_step(blender_inputs, tmp_path):
                        cwd=str(tmp_path))
     assert out.is_file(), r.stdout[-2000:] + r.stderr[-2000:]
     res = json.loads(out.read_text())
+    assert "DOPESHEET_EDITOR" in res.pop("redrawn", []), res
     assert res == {"finished": True, "changed": True, "restored": True}, res
 
 

@@ -75,3 +75,32 @@ def test_fallback_between_bones_come_from_the_last_two_frames(rng, cmu_clip):
     held = extension.between_bones_future(target, window, times, "hold")
     for bone in target.between:
         np.testing.assert_allclose(held[:, bone], np.repeat(window.bone_quaternions[-1:, bone], len(times), 0))
+
+
+def test_root_in_place_keeps_the_ground_position_and_the_bob(rng, cmu_clip):
+    target = _dataset_rig_target(rng)
+    window = _window(target, cmu_clip[::2][:80], end=100.0, scene_fps=25.0, n_frames=25)
+    walking = extension.plan_extension(Engine(MODEL), target, window, 25)
+    on_the_spot = extension.plan_extension(Engine(MODEL), target, window, 25, root_motion="in_place")
+    p_walk = target.root_position(walking.root_location)
+    p_spot = target.root_position(on_the_spot.root_location)
+    last = window.root_positions[-1]
+    assert np.linalg.norm(p_walk[-1, [0, 2]] - last[[0, 2]]) > 5.0  # CMU units: the walk goes on
+    np.testing.assert_allclose(p_spot[:, [0, 2]], np.repeat(last[None, [0, 2]], 25, axis=0), atol=1e-9)
+    np.testing.assert_allclose(p_spot[:, 1], p_walk[:, 1], atol=1e-9)  # the same height, frame by frame
+    np.testing.assert_array_equal(on_the_spot.bone_quaternions, walking.bone_quaternions)
+
+
+def test_blend_starts_at_the_old_motion_and_ends_at_the_new(rng):
+    times = np.arange(101.0, 121.0)
+    old = rotations.expmap_to_quat(rng.normal(scale=0.5, size=(20, 3, 3)))
+    new = rotations.expmap_to_quat(rng.normal(scale=0.5, size=(20, 3, 3)))
+    old_loc, new_loc = rng.normal(size=(20, 3)), rng.normal(size=(20, 3))
+    q, loc = extension.blend_from_old(times, 100.0, 10, old, -new, old_loc, new_loc)  # -new: the same rotations
+    def angle(a, b):
+        return 2 * np.arccos(np.clip(np.abs(np.sum(a * b, -1)), 0, 1))
+    # one frame in: smoothstep(0.1) = 0.028 of the way, along the arc from the old rotation to the new
+    np.testing.assert_allclose(angle(q[0], old[0]), extension.smoothstep(0.1) * angle(new[0], old[0]), atol=1e-9)
+    assert angle(q[9:], new[9:]).max() < 1e-6 and np.allclose(loc[9:], new_loc[9:])
+    assert np.all(np.sum(q * -new, axis=-1) >= 0)  # in the new keys' hemisphere
+    np.testing.assert_allclose(loc[4], old_loc[4] + (new_loc[4] - old_loc[4]) * extension.smoothstep(0.5))

@@ -96,8 +96,41 @@ def between_bones_future(target, window, times, unmapped):
     return out
 
 
-def plan_extension(engine, target, window, n_scene_frames, key_every=1, unmapped="keep"):
-    """The keys Extend Motion writes (an ExtensionPlan), from an ObservedWindow."""
+ROOT_MOTION = ("continue", "in_place")
+AXES = "xyz"
+
+
+def root_in_place(positions, last, up_axis):
+    """Root positions (n, 3) whose ground-plane coordinates stay at `last`'s: the character walks
+    on the spot, its up-and-down bob kept."""
+    out = np.repeat(np.asarray(last, dtype=np.float64)[None], len(positions), axis=0)
+    up = AXES.index(up_axis)
+    out[:, up] = positions[:, up]
+    return out
+
+
+def smoothstep(x):
+    """0 at x <= 0, 1 at x >= 1, with zero slope at both ends."""
+    x = np.clip(x, 0.0, 1.0)
+    return x * x * (3.0 - 2.0 * x)
+
+
+def blend_from_old(times, end, blend_frames, old_quaternions, new_quaternions, old_location, new_location):
+    """Keys that start as the old motion (what the curves play at `times` now: the held pose after
+    the last key, or the later keys being replaced) and reach the prediction blend_frames after
+    `end` (smoothstep weights; quaternions by slerp per bone, the location linearly)."""
+    from .seam import slerp  # the one slerp definition
+    w = smoothstep((np.asarray(times, dtype=np.float64) - end) / float(blend_frames))
+    sign = np.where(np.sum(old_quaternions * new_quaternions, axis=-1, keepdims=True) < 0, -1.0, 1.0)
+    q = slerp(old_quaternions, sign * new_quaternions, np.broadcast_to(w[:, None], new_quaternions.shape[:-1]))
+    q = np.where(np.sum(q * new_quaternions, axis=-1, keepdims=True) < 0, -q, q)  # the new keys' hemisphere
+    location = old_location + (new_location - old_location) * w[:, None]
+    return q, location
+
+
+def plan_extension(engine, target, window, n_scene_frames, key_every=1, unmapped="keep", root_motion="continue"):
+    """The keys Extend Motion writes (an ExtensionPlan), from an ObservedWindow. root_motion:
+    "continue" (the root walks on) or "in_place" (its ground-plane position held)."""
     skeleton = target.skeleton
     n_model = model_frames_needed(n_scene_frames, window.step)
     with np.errstate(all="ignore"):  # a broken model's overflow is reported below, in one line
@@ -106,6 +139,8 @@ def plan_extension(engine, target, window, n_scene_frames, key_every=1, unmapped
         raise PVREDError(f"the model {engine.model.path or engine.model.name} predicted NaN or infinite values: "
                          f"its file is broken (weights or metadata), nothing was keyed")
     positions, expmaps = predicted_root_and_joints(prediction, skeleton, window, engine.model.meta["fps"])
+    if root_motion == "in_place":
+        positions = root_in_place(positions, window.root_positions[-1], skeleton.up_axis)
     times = source_times(window.end, window.step, n_model)
     between = between_bones_future(target, window, times, unmapped)
     mapped = target.mapped

@@ -36,8 +36,21 @@ def run():
         bpy.ops.ed.undo_push(message="keyed")
         before = snapshot(obj)
         win = bpy.context.window_manager.windows[0]
+        # a Dope Sheet in the window: after a click it must be redrawn (operators.tag_redraw)
+        win.screen.areas[0].type = "DOPESHEET_EDITOR"
+        from pvred_blender import operators
+        tagged = []
+        real_tag_redraw = operators.tag_redraw
+
+        def recording_tag_redraw(context):
+            areas = real_tag_redraw(context)
+            tagged.extend(a.type for a in areas)
+            return areas
+        operators.tag_redraw = recording_tag_redraw
         with bpy.context.temp_override(window=win):
             r = bpy.ops.pvred.extend_motion("EXEC_DEFAULT", True, model="FILE", model_path=model, frames=10)
+        operators.tag_redraw = real_tag_redraw
+        result["redrawn"] = sorted(set(tagged))
         after = snapshot(bpy.data.objects["Rig"])
         result["finished"] = r == {"FINISHED"}
         result["changed"] = any(len(after[k]) != len(before[k]) for k in before)

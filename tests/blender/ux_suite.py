@@ -1,0 +1,161 @@
+"""Animator options of Extend Motion in real Blender (3.4, bpy 4.5, bpy 5.0): selected bones only,
+root in place, blend, observed range, keyframe type and marker; run like suite.py:
+    BLENDER_PYTHON tests/blender/ux_suite.py OUT.json [check ...]"""
+import math
+import os
+import sys
+
+ROOT = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
+sys.path.insert(0, ROOT)
+
+import bpy
+import numpy as np
+
+from pvred_blender import api, compat
+from tests.blender.suite import (
+    CMU_MODEL,
+    _bad,
+    _evaluated_pose,
+    _pose_change,
+    all_curves,
+    cmu_clip,
+    cmu_rig,
+    run_as_script,
+    set_fps,
+)
+
+
+def _keys(obj, bone, prop="rotation_quaternion", index=0):
+    fc = compat.find_fcurve(obj, obj.pose.bones[bone].path_from_id(prop), index)
+    return [] if fc is None else list(fc.keyframe_points)
+
+
+def check_selected_bones_only_keys_those_and_nothing_else():
+    obj, last = cmu_rig(70)
+    before = all_curves()
+    s = api.extend_motion(obj, 10, CMU_MODEL, bones=["lfemur", "ltibia"])
+    assert s["keyed_bones"] == ["lfemur", "ltibia"] and "keyed 2 of the 38 bones" in s["report"], s["report"]
+    after = all_curves()
+    changed = {k[1].split('"')[1] for k in after if k not in before or not np.array_equal(before[k], after[k])}
+    assert changed == {"lfemur", "ltibia"}, changed
+    assert _keys(obj, "lfemur")[-1].co[0] == math.floor(last) + 10
+    _bad(lambda: api.extend_motion(obj, 10, CMU_MODEL, bones=["Nope"]), "not among the bones that follow")
+    # the operator's option takes the selected pose bones
+    for pb in obj.pose.bones:
+        compat.set_selected(pb, pb.name == "rfemur")
+    bpy.context.view_layer.objects.active = obj
+    r = bpy.ops.pvred.extend_motion(model="FILE", model_path=CMU_MODEL, frames=5, selected_only=True)
+    assert r == {"FINISHED"}, r
+    # after the mapped bones' last key (lfemur's, at last + 10): rfemur alone gets 5 more
+    assert _keys(obj, "rfemur")[-1].co[0] == last + 15 and _keys(obj, "lfemur")[-1].co[0] == last + 10
+
+
+def _assign(obj, action):
+    """Play `action` (a copy of the object's own: 5.0 takes its slot by the identifier)."""
+    obj.animation_data.action = action
+    if getattr(obj.animation_data, "action_slot", 1) is None:
+        obj.animation_data.action_slot = action.slots[0]
+    assert compat.action_fcurves(obj), action.name
+
+
+def _root_path(obj, frames):
+    pos = []
+    for f in frames:
+        bpy.context.scene.frame_set(int(f))
+        pos.append(tuple(obj.matrix_world @ obj.pose.bones["root"].head))
+    return np.array(pos)
+
+
+def check_root_in_place_keeps_the_character_on_the_spot():
+    obj, last = cmu_rig(100)
+    frames = np.arange(last, last + 31)
+    walk = obj.animation_data.action.copy()
+    s = api.extend_motion(obj, 30, CMU_MODEL, root_motion="in_place")
+    assert "root kept in place" in s["report"], s["report"]
+    spot = _root_path(obj, frames)
+    assert np.abs(spot[:, :2] - spot[:1, :2]).max() < 1e-5  # Blender's ground plane (x, y)
+    _assign(obj, walk)
+    api.extend_motion(obj, 30, CMU_MODEL)
+    walking = _root_path(obj, frames)
+    assert np.linalg.norm(walking[-1, :2] - walking[0, :2]) > 0.2  # the default walks on (metres)
+    np.testing.assert_allclose(spot[:, 2], walking[:, 2], atol=1e-5)  # the same bob
+
+
+def check_blend_goes_from_the_old_motion_into_the_prediction():
+    """start at the current frame over existing keys: the first new keys are near the old motion,
+    those after the blend are the plain prediction."""
+    obj, last = cmu_rig(100)
+    bpy.context.scene.frame_set(70)
+    keep = obj.animation_data.action.copy()
+    plain_action = obj.animation_data.action.copy()
+    _assign(obj, plain_action)
+    api.extend_motion(obj, 30, CMU_MODEL, start="current")
+    plain = _evaluated_pose(obj, np.arange(71, 101))
+    _assign(obj, keep)
+    old = _evaluated_pose(obj, np.arange(71, 101))
+    fps = api.scene_fps(bpy.context.scene)
+    bpy.context.scene.frame_set(70)  # _evaluated_pose moved the current frame
+    s = api.extend_motion(obj, 30, CMU_MODEL, start="current", blend=10 / fps)
+    assert "blended in over" in s["report"], s["report"]
+    got = _evaluated_pose(obj, np.arange(71, 101))
+    assert _pose_change(got[:1], old[:1])[0] < 0.25 * _pose_change(plain[:1], old[:1])[0]
+    assert _pose_change(got[10:], plain[10:])[0] < 0.01, _pose_change(got[10:], plain[10:])
+
+
+def check_observed_range_predicts_after_it():
+    obj, last = cmu_rig(100)
+    s = api.extend_motion(obj, 10, CMU_MODEL, observe_range=(20, 70))
+    assert s["first_frame"] == 71 and s["last_frame"] == 80 and s["observed"] == 50, s
+    frames = [k.co[0] for k in _keys(obj, "lfemur")]
+    assert max(frames) == 80 and 81 not in frames  # the later keys of the mapped bones were replaced
+    _bad(lambda: api.extend_motion(obj, 10, CMU_MODEL, observe_range=(70, 20)), "the first before the last")
+    _bad(lambda: api.extend_motion(obj, 10, CMU_MODEL, observe_range=(60, 64)), "needs at least 10 observed frames")
+    # the operator: the scene's preview range
+    scene = bpy.context.scene
+    scene.use_preview_range, scene.frame_preview_start, scene.frame_preview_end = True, 10, 60
+    r = bpy.ops.pvred.extend_motion(model="FILE", model_path=CMU_MODEL, frames=5, observed_range="PREVIEW")
+    assert r == {"FINISHED"} and max(k.co[0] for k in _keys(obj, "lfemur")) == 65, r
+
+
+def check_predicted_keys_are_marked():
+    obj, last = cmu_rig(70)
+    s = api.extend_motion(obj, 10, CMU_MODEL)
+    types = {k.co[0]: k.type for k in _keys(obj, "lfemur")}
+    assert all(types[f] == compat.PREDICTED_KEY_TYPE for f in range(math.floor(last) + 1, math.floor(last) + 11))
+    assert types[1.0] == "KEYFRAME" and types[last] == "KEYFRAME"  # the animator's keys keep theirs
+    assert compat.PREDICTED_KEY_TYPE == ("JITTER" if bpy.app.version < (4, 2, 0) else "GENERATED")
+    markers = [(m.name, m.frame) for m in bpy.context.scene.timeline_markers]
+    assert markers == [("PVRED", int(s["first_frame"]))], markers
+    api.extend_motion(obj, 5, CMU_MODEL, mark=False)
+    assert len(bpy.context.scene.timeline_markers) == 1 and _keys(obj, "lfemur")[-1].type == "KEYFRAME"
+
+
+def check_key_reduction_plays_the_prediction_within_the_tolerance():
+    """The bundled CMU model on the shipped walk: reduced keys play every mapped bone within 1
+    degree of the full prediction, with at most a quarter of the keys (bench/key_reduction.py
+    measures it on the validation clips); the operator's option does the same."""
+    from pvred_blender import anim
+    played = []
+    for reduce in (None, 1.0):
+        bpy.ops.wm.read_factory_settings(use_empty=True)
+        set_fps(60)  # the bundled CMU model's rate: one key per model frame
+        obj = api.create_armature("cmu")
+        bpy.context.view_layer.objects.active = obj
+        api.keyframe_clip(obj, cmu_clip()[:80], "cmu")
+        s = api.extend_motion(obj, 60, "cmu", reduce=reduce)
+        frames = np.arange(s["first_frame"], s["last_frame"] + 1)
+        played.append(anim.sample_bone_rotations(anim.ChannelReader(obj), list(obj.pose.bones), frames))
+    kept = s["reduced_keys"]
+    assert kept["of"] == 60 * 38 and kept["kept"] <= kept["of"] / 4, kept
+    assert "kept" in s["report"] and "within 1 degrees" in s["report"], s["report"]
+    dot = np.abs(np.sum(played[0] * played[1], axis=-1))
+    assert np.degrees(2 * np.arccos(np.clip(dot, 0, 1))).max() <= 1.0 + 1e-3
+    assert len(_keys(obj, "lfemur")) < 80 + 1 + 60 / 4  # the old keys, the few new ones
+    r = bpy.ops.pvred.extend_motion(model="cmu", frames=30, reduce_keys=True, tolerance=2.0)
+    assert r == {"FINISHED"}, r
+
+
+CHECKS = {name: fn for name, fn in list(globals().items()) if name.startswith("check_")}
+
+if __name__ == "__main__":
+    run_as_script(CHECKS)
