@@ -235,7 +235,9 @@ def reduce_keys(obj, pose_bone, prop, frames, values, tolerance, curves=None, ke
                 if kp[k].co[0] >= frames[0] - 1e-6:
                     kp.remove(kp[k], fast=True)
             for j in keep:
-                kp.insert(frames[j], values[j, i], options={"FAST"}, keyframe_type=key_type or "KEYFRAME")
+                point = kp.insert(frames[j], values[j, i], options={"FAST"})
+                if key_type is not None:  # not insert(keyframe_type=): 3.4 makes "JITTER" a Moving Hold there
+                    point.type = key_type
             fc.update()
         played = np.array([[fc.evaluate(f) for fc in fcs] for f in frames])
         if prop == "location":

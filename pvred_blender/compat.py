@@ -3,6 +3,8 @@
 - 4.4+ actions are layered: F-curves live in the channelbag of the object's assigned slot;
   5.0 removed `action.fcurves` (4.4/4.5 keep it as a shim for the first slot).
 - Bone selection: `Bone.select` up to 4.x, `PoseBone.select` in 5.0.
+- Keyframe types: "GENERATED" exists from 4.2; 3.4's `keyframe_points.insert(keyframe_type="JITTER")`
+  makes a Moving Hold, so the type is set on the point afterwards.
 - Creating a grouped F-curve: `action.fcurves.new(..., action_group=)` up to 4.x,
   `fcurve_ensure_for_datablock(..., group_name=)` in 5.0.
 Measured in Blender 3.4.1, bpy 4.5.15 and bpy 5.0.1; tests/blender/suite.py runs in all three.
@@ -111,6 +113,17 @@ def is_selected(pose_bone):
 
 def set_selected(pose_bone, selected):
     _bone_select_owner(pose_bone).select = selected
+
+
+def assign_slot(obj, action, identifier=None):
+    """4.4+: after assigning `action`, pick its slot with `identifier` (a copy keeps its
+    original's slots), else its first; nothing to do before layered actions."""
+    ad = obj.animation_data
+    if not LAYERED_ACTIONS or not hasattr(ad, "action_slot") or not len(getattr(action, "slots", ())):
+        return
+    chosen = next((s for s in action.slots if s.identifier == identifier), action.slots[0])
+    if ad.action_slot != chosen:
+        ad.action_slot = chosen
 
 
 def is_editable(action):

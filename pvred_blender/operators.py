@@ -8,14 +8,15 @@ from bpy.props import BoolProperty, EnumProperty, FloatProperty, IntProperty, St
 # class, one model cache. A relative import would load a second copy under bl_ext.<repo>.
 import pvred_blender.api as api
 import pvred_blender.compat as compat
+import pvred_blender.preview as preview
 from pvred_blender.core.errors import PVREDError
 
 MODEL_ITEMS = (
     ("auto", "Auto", "Human3.6M on the Human3.6M armature, CMU on every other rig (it continues motion it was "
      "not trained on better)"),
-    ("h36m", "Human3.6M (bundled)", "PVRED trained on Human3.6M, 32-joint skeleton"),
-    ("cmu", "CMU (bundled)", "PVRED trained on CMU mocap, 38-joint skeleton"),
-    ("FILE", "Model file", "A .npz model file made by the project's trainer"),
+    ("h36m", "Human3.6M", "The bundled PVRED trained on Human3.6M (32-joint skeleton, 25 fps)"),
+    ("cmu", "CMU", "The bundled PVRED trained on CMU mocap (38-joint skeleton, 60 fps)"),
+    ("FILE", "File", "A .npz model file made by the project's trainer"),
 )
 UNMAPPED_ITEMS = (
     ("keep", "Leave Alone", "Animated bones outside the mapping keep their curves"),
@@ -76,7 +77,7 @@ def settings_properties(options=frozenset()):
                                  soft_max=10, **opts),
         "unmapped": EnumProperty(name="Other Bones", items=UNMAPPED_ITEMS, default="keep",
                                  description="What animated bones outside the bone mapping do", **opts),
-        "selected_only": BoolProperty(name="Selected Bones Only", default=False,
+        "selected_only": BoolProperty(name="Selected Only", default=False,
                                       description="Key only the selected bones (the network still reads the whole "
                                       "body)", **opts),
         "root_motion": EnumProperty(name="Root", items=ROOT_ITEMS, default="continue",
@@ -90,8 +91,9 @@ def settings_properties(options=frozenset()):
                                     "the tolerance: a few editable Bezier keys per second instead of every frame",
                                     **opts),
         "tolerance": FloatProperty(name="Tolerance", description="How far, in degrees, the reduced keys may play "
-                                   "from the prediction", default=1.0, min=0.01, max=180.0, soft_max=5.0, **opts),
-        "mark": BoolProperty(name="Mark Predicted Keys", default=True,
+                                   "from the prediction", default=1.0, min=0.01, max=180.0, soft_max=5.0,
+                                   **opts),
+        "mark": BoolProperty(name="Mark Keys", default=True,
                              description="Give the new keys the Generated keyframe type (Jitter before Blender 4.2) "
                              "and put a PVRED marker on the first new frame", **opts),
     }
@@ -165,23 +167,100 @@ class PVRED_OT_extend_motion(bpy.types.Operator):
     # no poll: execute checks the context itself, so a wrong selection gets a clear message
 
     def execute(self, context):
-        _settings_from_sidebar(self, context, SETTINGS)
-        obj = context.active_object
-        wm = context.window_manager
-        wm.progress_begin(0, 100)
-        try:
-            result = _reported(self, lambda: api.extend_motion(
-                obj, self.frames, _model_arg(self.model, self.model_path), observed=self.observed,
-                start=self.start, key_every=self.key_every, unmapped=self.unmapped,
-                progress=lambda f: wm.progress_update(int(100 * f)), bones=_selected_bones(self, obj),
-                observe_range=_observe_range(self, context), root_motion=self.root_motion, blend=self.blend,
-                mark=self.mark, reduce=self.tolerance if self.reduce_keys else None),
-                lambda summary: summary["report"])
-        finally:
-            wm.progress_end()
-        if result == {"FINISHED"}:
-            tag_redraw(context)
-        return result
+        return _run_extension(self, context, api.extend_motion)
+
+    def draw(self, context):
+        draw_settings(self.layout, self)
+
+
+def draw_settings(layout, op):
+    """The redo panel: the settings that apply (no Model File row unless Model is File)."""
+    layout.use_property_split = True
+    layout.use_property_decorate = False
+    hidden = set()
+    if op.model != "FILE":
+        hidden.add("model_path")
+    if op.observed_range != "FRAMES":
+        hidden.update(("range_start", "range_end"))
+    if not op.reduce_keys:
+        hidden.add("tolerance")
+    for name in SETTINGS:
+        if name not in hidden:
+            layout.prop(op, name)
+
+
+def _run_extension(op, context, call):
+    """Extend Motion or its preview with the operator's settings (the sidebar's where not given):
+    the API's report line, and every editor redrawn after a success."""
+    _settings_from_sidebar(op, context, SETTINGS)
+    obj = context.active_object
+    wm = context.window_manager
+    wm.progress_begin(0, 100)
+    try:
+        result = _reported(op, lambda: call(
+            obj, op.frames, model=_model_arg(op.model, op.model_path), observed=op.observed,
+            start=op.start, key_every=op.key_every, unmapped=op.unmapped,
+            progress=lambda f: wm.progress_update(int(100 * f)), bones=_selected_bones(op, obj),
+            observe_range=_observe_range(op, context), root_motion=op.root_motion, blend=op.blend,
+            mark=op.mark, reduce=op.tolerance if op.reduce_keys else None),
+            lambda summary: summary["report"])
+    finally:
+        wm.progress_end()
+    if result == {"FINISHED"}:
+        _settings_to_sidebar(op, context)
+        tag_redraw(context)
+    return result
+
+
+def _settings_to_sidebar(op, context):
+    """After a run (a redo too) the sidebar shows the settings that made the keys."""
+    settings = getattr(context.scene, "pvred", None)
+    if settings is not None:
+        for name in SETTINGS:
+            if getattr(settings, name) != getattr(op, name):
+                setattr(settings, name, getattr(op, name))
+
+
+class PVRED_OT_preview_motion(bpy.types.Operator):
+    """Extend Motion so that it can be taken back: the prediction plays on the armature until
+    Apply keeps it or Discard puts the action back as it was"""
+    bl_idname = "pvred.preview_motion"
+    bl_label = "Preview Extend Motion"
+    bl_options = {"REGISTER", "UNDO"}
+    __annotations__ = settings_properties(OPERATOR_OPTIONS)
+
+    def execute(self, context):
+        return _run_extension(self, context, preview.preview_motion)
+
+    def draw(self, context):
+        draw_settings(self.layout, self)
+
+
+def _preview_step(op, context, call):
+    result = _reported(op, lambda: call(context.active_object), lambda line: line)
+    if result == {"FINISHED"}:
+        tag_redraw(context)
+    return result
+
+
+class PVRED_OT_apply_preview(bpy.types.Operator):
+    """Keep the previewed keys"""
+    bl_idname = "pvred.apply_preview"
+    bl_label = "Apply Preview"
+    bl_options = {"REGISTER", "UNDO"}
+
+    def execute(self, context):
+        return _preview_step(self, context, preview.apply_preview)
+
+
+class PVRED_OT_discard_preview(bpy.types.Operator):
+    """Put the armature's action back as it was before the preview"""
+    bl_idname = "pvred.discard_preview"
+    bl_label = "Discard Preview"
+    bl_options = {"REGISTER", "UNDO"}
+
+    def execute(self, context):
+        return _preview_step(self, context, preview.discard_preview)
 
 
 class PVRED_OT_create_armature(bpy.types.Operator):
@@ -233,4 +312,5 @@ class PVRED_OT_clear_mapping(bpy.types.Operator):
         return {"FINISHED"}
 
 
-classes = (PVRED_OT_extend_motion, PVRED_OT_create_armature, PVRED_OT_detect_mapping, PVRED_OT_clear_mapping)
+classes = (PVRED_OT_extend_motion, PVRED_OT_preview_motion, PVRED_OT_apply_preview, PVRED_OT_discard_preview,
+           PVRED_OT_create_armature, PVRED_OT_detect_mapping, PVRED_OT_clear_mapping)

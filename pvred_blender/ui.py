@@ -2,11 +2,16 @@
 import bpy
 from bpy.props import CollectionProperty, IntProperty, PointerProperty, StringProperty
 
+import pvred_blender.preview as preview  # by the absolute name, as operators.py explains
+
 from .operators import (
+    PVRED_OT_apply_preview,
     PVRED_OT_clear_mapping,
     PVRED_OT_create_armature,
     PVRED_OT_detect_mapping,
+    PVRED_OT_discard_preview,
     PVRED_OT_extend_motion,
+    PVRED_OT_preview_motion,
     settings_properties,
 )
 
@@ -86,22 +91,26 @@ def _draw_panel(self, context):
     layout.prop(s, "selected_only")
     layout.prop(s, "key_every")
     layout.prop(s, "unmapped")
-    row = layout.row(align=True)
-    row.prop(s, "reduce_keys")
-    sub = row.row(align=True)
-    sub.active = s.reduce_keys
-    sub.prop(s, "tolerance", text="Degrees")
+    layout.prop(s, "reduce_keys")
+    if s.reduce_keys:
+        _beside(layout, s, "tolerance", "degrees")
     layout.prop(s, "mark")
     # the operators take every setting they are not given from these (operators._settings_from_sidebar)
-    layout.operator(PVRED_OT_extend_motion.bl_idname, icon="ANIM")
-    layout.operator(PVRED_OT_create_armature.bl_idname, icon="ARMATURE_DATA")
     obj = context.active_object
+    if preview.pending(obj) is not None:  # a preview plays: keep it or take it back
+        row = layout.row(align=True)
+        row.operator(PVRED_OT_apply_preview.bl_idname, icon="CHECKMARK")
+        row.operator(PVRED_OT_discard_preview.bl_idname, icon="CANCEL")
+    else:
+        layout.operator(PVRED_OT_extend_motion.bl_idname, icon="ANIM")
+        layout.operator(PVRED_OT_preview_motion.bl_idname, text="Preview", icon="HIDE_OFF")
+    layout.operator(PVRED_OT_create_armature.bl_idname, icon="ARMATURE_DATA")
     if obj is None or obj.type != "ARMATURE":
         return
     box = layout.box()
     m = obj.pvred_mapping
-    box.label(text=f"Bone Mapping ({m.preset or 'custom'}, {m.skeleton})" if len(m.pairs) else
-              "Bone Mapping: detected at each Extend Motion", icon="BONE_DATA")
+    box.label(text=f"Bones: {m.preset or 'custom'}, {m.skeleton}" if len(m.pairs) else "Bones: found at each run",
+              icon="BONE_DATA")
     row = box.row(align=True)
     row.operator_menu_enum(PVRED_OT_detect_mapping.bl_idname, "preset", text="Fill From Preset")
     row.operator(PVRED_OT_clear_mapping.bl_idname, text="", icon="X")

@@ -202,7 +202,7 @@ def test_undo_restores_the_scene_in_one_step(blender_inputs, tmp_path):
     assert out.is_file(), r.stdout[-2000:] + r.stderr[-2000:]
     res = json.loads(out.read_text())
     assert "DOPESHEET_EDITOR" in res.pop("redrawn", []), res
-    assert res == {"finished": True, "changed": True, "restored": True}, res
+    assert res == {"finished": True, "changed": True, "restored": True, "preview_steps": True}, res
 
 
 def test_external_motion_benchmark_runs_fast(tmp_path):
@@ -244,3 +244,18 @@ def test_the_longest_extension_stays_under_500_mb(tmp_path):
     result = json.loads(out.read_text())
     assert result["keyed_frames"] == result["frames"] == 7200 and result["bones"] == 38, result
     assert result["peak_rss_mb"] < 500, result
+
+
+def test_readme_screenshots_are_made_under_xvfb(tmp_path):
+    """docs/screenshots.py in Blender 3.4 with a window: the panel, the predicted keys and the Pose
+    menu are drawn (a Python error while drawing the panel would print a traceback)."""
+    out = tmp_path / "img"
+    cmd = ["xvfb-run", "-a", "-s", "-screen 0 1200x800x24", "blender", "--factory-startup", "--python",
+           os.path.join(ROOT, "docs", "screenshots.py"), "--", str(out)]
+    r = subprocess.run(cmd, env=blender_env(str(tmp_path)), capture_output=True, text=True, timeout=300,
+                       cwd=str(tmp_path))
+    log = r.stdout + r.stderr
+    made = sorted(p.name for p in out.glob("*.png"))
+    assert made == ["panel.png", "pose_menu.png", "predicted_keys.png"], log[-2000:]
+    assert "Traceback" not in log and "Error" not in log.replace("Errors", ""), log[-2000:]
+    assert "kept" in log and "rotation keys" in log, log[-2000:]  # the click reduced the keys

@@ -59,6 +59,16 @@ def run():
         undone = snapshot(bpy.data.objects["Rig"])
         result["restored"] = (undone.keys() == before.keys()
                               and all(np.array_equal(undone[k], before[k]) for k in before))
+        # a preview is one undo step too, and so is discarding it
+        with bpy.context.temp_override(window=win):
+            bpy.ops.pvred.preview_motion("EXEC_DEFAULT", True, model="FILE", model_path=model, frames=10)
+            previewed = snapshot(bpy.data.objects["Rig"])
+            bpy.ops.pvred.discard_preview("EXEC_DEFAULT", True)
+            discarded = snapshot(bpy.data.objects["Rig"])
+            bpy.ops.ed.undo()
+            back = snapshot(bpy.data.objects["Rig"])
+        same = lambda a, b: a.keys() == b.keys() and all(np.array_equal(a[k], b[k]) for k in a)  # noqa: E731
+        result["preview_steps"] = (not same(previewed, before) and same(discarded, before) and same(back, previewed))
     except Exception:
         result["error"] = traceback.format_exc()
     with open(out, "w") as f:

@@ -151,8 +151,43 @@ def check_key_reduction_plays_the_prediction_within_the_tolerance():
     dot = np.abs(np.sum(played[0] * played[1], axis=-1))
     assert np.degrees(2 * np.arccos(np.clip(dot, 0, 1))).max() <= 1.0 + 1e-3
     assert len(_keys(obj, "lfemur")) < 80 + 1 + 60 / 4  # the old keys, the few new ones
+    new = [k for k in _keys(obj, "lfemur") if k.co[0] > 80]
+    assert new and all(k.type == compat.PREDICTED_KEY_TYPE for k in new), [k.type for k in new]
     r = bpy.ops.pvred.extend_motion(model="cmu", frames=30, reduce_keys=True, tolerance=2.0)
     assert r == {"FINISHED"}, r
+
+
+def check_preview_is_applied_or_discarded_in_one_click():
+    """Preview keys the prediction (it plays like the real thing); Discard puts every curve, the
+    action's name, the rotation modes and the markers back; Apply keeps the keys and leaves no
+    copy behind; a second Apply or Discard is refused in one line."""
+    from pvred_blender import preview
+    obj, last = cmu_rig(70)
+    action_name = obj.animation_data.action.name
+    before = all_curves()
+    n_actions = len(bpy.data.actions)
+    r = bpy.ops.pvred.preview_motion(model="FILE", model_path=CMU_MODEL, frames=12)
+    assert r == {"FINISHED"} and preview.pending(obj) is not None, r
+    assert _keys(obj, "lfemur")[-1].co[0] == math.floor(last) + 12 and len(bpy.data.actions) == n_actions + 1
+    assert len(bpy.context.scene.timeline_markers) == 1
+    _bad(lambda: bpy.ops.pvred.preview_motion(model="FILE", model_path=CMU_MODEL, frames=12),
+         "already shows a preview")  # one at a time
+    r = bpy.ops.pvred.discard_preview()
+    assert r == {"FINISHED"} and preview.pending(obj) is None, r
+    after = all_curves()
+    assert after.keys() == before.keys() and all(np.array_equal(after[k], before[k]) for k in before)
+    assert obj.animation_data.action.name == action_name and len(bpy.data.actions) == n_actions
+    assert len(bpy.context.scene.timeline_markers) == 0 and not obj.animation_data.action.use_fake_user
+    # apply keeps the keys
+    assert bpy.ops.pvred.preview_motion(model="FILE", model_path=CMU_MODEL, frames=12) == {"FINISHED"}
+    assert bpy.ops.pvred.apply_preview() == {"FINISHED"}
+    assert _keys(obj, "lfemur")[-1].co[0] == math.floor(last) + 12 and len(bpy.data.actions) == n_actions
+    assert obj.animation_data.action.name == action_name and preview.pending(obj) is None
+    _bad(lambda: preview.apply_preview(obj), "no preview to apply or discard")
+    _bad(lambda: preview.discard_preview(obj), "no preview to apply or discard")
+    # a refused preview leaves nothing behind
+    _bad(lambda: preview.preview_motion(obj, 0, model=CMU_MODEL), "frames to predict")
+    assert len(bpy.data.actions) == n_actions and preview.pending(obj) is None
 
 
 CHECKS = {name: fn for name, fn in list(globals().items()) if name.startswith("check_")}

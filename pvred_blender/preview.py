@@ -1,0 +1,87 @@
+"""Preview: Extend Motion that can be taken back (the batch API; the operators are thin wrappers).
+
+preview_motion keys the prediction into the armature's own action, so it plays in every editor
+and viewport as the real thing would, after keeping a copy of the action as it was (with a fake
+user, named in the object's PREVIEW_KEY property) and of each pose bone's rotation mode (a Rigify
+extension turns its controls to quaternions). apply_preview forgets the copy; discard_preview
+puts it back under the original name, restores the rotation modes and removes the marker the
+preview made. Each is one operator call, so one undo step.
+"""
+import json
+
+import bpy
+
+from . import compat
+from .core.errors import PVREDError
+
+PREVIEW_KEY = "pvred_preview"
+
+
+def pending(obj):
+    """The object's pending preview ({"backup", "action", "modes", "marker"}) or None."""
+    text = obj.get(PREVIEW_KEY) if obj is not None else None
+    return json.loads(text) if isinstance(text, str) else None
+
+
+def preview_motion(obj, frames, **options):
+    """Extend Motion (api.extend_motion's arguments) with a way back; returns its summary."""
+    import pvred_blender.api as api  # the one package the operators and batch mode share
+    if pending(obj) is not None:
+        raise PVREDError(f"{obj.name} already shows a preview: apply or discard it first")
+    api._check_object(obj)
+    action = obj.animation_data.action
+    backup = action.copy()
+    backup.use_fake_user = True
+    backup.name = f"{action.name} (before PVRED preview)"
+    modes = {pb.name: pb.rotation_mode for pb in obj.pose.bones}
+    try:
+        summary = api.extend_motion(obj, frames, **options)
+    except Exception:
+        bpy.data.actions.remove(backup)  # refused: nothing to take back
+        raise
+    marker = int(summary["first_frame"]) if options.get("mark", True) else None
+    obj[PREVIEW_KEY] = json.dumps({"backup": backup.name, "action": action.name, "modes": modes, "marker": marker})
+    summary["report"] = "Preview: " + summary["report"] + "; apply or discard it in the PVRED panel"
+    return summary
+
+
+def _take(obj):
+    state = pending(obj)
+    if state is None:
+        raise PVREDError(f"{obj.name if obj else 'nothing'}: no preview to apply or discard")
+    backup = bpy.data.actions.get(state["backup"])
+    if backup is None:
+        del obj[PREVIEW_KEY]
+        raise PVREDError(f"{obj.name}: the preview's copy of the action ({state['backup']}) is gone; "
+                         f"the keys stay as they are")
+    return state, backup
+
+
+def apply_preview(obj):
+    """Keep the previewed keys; returns the report line."""
+    state, backup = _take(obj)
+    bpy.data.actions.remove(backup)
+    del obj[PREVIEW_KEY]
+    return f"Applied the PVRED preview on {obj.name}"
+
+
+def discard_preview(obj):
+    """Put the action back as it was before the preview; returns the report line."""
+    state, backup = _take(obj)
+    extended = obj.animation_data.action
+    slot = getattr(obj.animation_data, "action_slot", None)
+    identifier = slot.identifier if slot is not None else None
+    obj.animation_data.action = backup
+    compat.assign_slot(obj, backup, identifier)
+    if extended is not None and extended.users == 0:
+        bpy.data.actions.remove(extended)
+    backup.use_fake_user = False
+    backup.name = state["action"]
+    for name, mode in state["modes"].items():
+        if name in obj.pose.bones:
+            obj.pose.bones[name].rotation_mode = mode
+    markers = bpy.context.scene.timeline_markers
+    for m in [m for m in markers if m.name == "PVRED" and m.frame == state["marker"]][:1]:
+        markers.remove(m)
+    del obj[PREVIEW_KEY]
+    return f"Discarded the PVRED preview on {obj.name}: its action is as it was"
