@@ -190,6 +190,42 @@ def check_preview_is_applied_or_discarded_in_one_click():
     assert len(bpy.data.actions) == n_actions and preview.pending(obj) is None
 
 
+def _click_with_defaults(obj):
+    """Extend Motion as a first click, the sidebar's defaults, nothing set: how many frames the
+    action grew by."""
+    bpy.context.view_layer.objects.active = obj
+
+    def last_key():
+        return max(fc.keyframe_points[-1].co[0] for fc in compat.action_fcurves(obj) if len(fc.keyframe_points))
+    before = last_key()
+    assert bpy.ops.pvred.extend_motion() == {"FINISHED"}
+    return last_key() - before
+
+
+def check_default_settings_work_on_every_bundled_armature_and_the_sample_bvh():
+    """The bundled armatures (keyed with the shipped CMU walk; the Human3.6M one through the
+    CMU model's mapping of it) and the shipped BVH imported by Blender's importer: a click with
+    the sidebar's defaults (Model Auto, 25 frames) keys new frames; after a run with other
+    settings the sidebar shows those (a redo's too)."""
+    from pvred_blender import preview  # noqa: F401  (the add-on registered: its operators exist)
+    set_fps(60)
+    for model in ("cmu", "h36m"):
+        obj = api.create_armature(model, name=f"{model} armature")
+        api.keyframe_clip(obj, cmu_clip()[:100], "cmu")
+        assert _click_with_defaults(obj) == 25, model
+    settings = bpy.context.scene.pvred
+    assert settings.model == "auto" and settings.frames == 25
+    assert bpy.ops.pvred.extend_motion(frames=7, key_every=1) == {"FINISHED"}
+    assert settings.frames == 7  # the sidebar shows what the keys were made with
+    bpy.ops.wm.read_factory_settings(use_empty=True)
+    from tests.blender.suite import SAMPLE_BVH, Skip, import_bvh
+    try:
+        obj = import_bvh(SAMPLE_BVH)
+    except Skip:  # Debian's 3.4 importer cannot read BVH (suite.import_bvh); 4.5 and 5.0 run this part
+        return
+    assert bpy.context.scene.pvred.frames == 25 and _click_with_defaults(obj) == 25
+
+
 CHECKS = {name: fn for name, fn in list(globals().items()) if name.startswith("check_")}
 
 if __name__ == "__main__":
