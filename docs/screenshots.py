@@ -1,5 +1,5 @@
 """The README's screenshots, made in Blender 3.4 with a window under Xvfb:
-xvfb-run -a -s "-screen 0 1400x900x24" blender --factory-startup --python docs/screenshots.py -- docs/img
+xvfb-run -a -s "-screen 0 1200x800x24" blender --factory-startup --python docs/screenshots.py -- docs/img
 
 A CMU armature playing the shipped walk, extended by the sidebar's Extend Motion; then the
 window with the Dope Sheet (its PVRED sidebar, the predicted keys typed Generated/Jitter, the

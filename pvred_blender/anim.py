@@ -219,9 +219,9 @@ def _rotation_angles(pose_bone, prop, a, b):
 def reduce_keys(obj, pose_bone, prop, frames, values, tolerance, curves=None, key_type=None):
     """Keep only the keys at `frames` (just written with `values`, (F, size)) that Blender's Bezier
     curves need to play them within `tolerance` (degrees for a rotation, Blender units for a
-    location): the first and the last, then, one at a time, the frame the curves miss most, until
-    none is missed by more (the curves evaluated by Blender itself, auto-clamped handles). Returns
-    the number of keys kept."""
+    location): the first and the last, then in each pass the frame the curves miss most between
+    every two kept keys, until none is missed by more (the curves evaluated by Blender itself,
+    auto-clamped handles). Returns the number of keys kept."""
     frames = np.asarray(frames, dtype=np.float64)
     values = np.asarray(values, dtype=np.float64)
     path = pose_bone.path_from_id(prop)
@@ -231,9 +231,10 @@ def reduce_keys(obj, pose_bone, prop, frames, values, tolerance, curves=None, ke
     while True:
         for i, fc in enumerate(fcs):
             kp = fc.keyframe_points
-            for k in range(len(kp) - 1, -1, -1):  # the new keys out, the kept ones back in
-                if kp[k].co[0] >= frames[0] - 1e-6:
-                    kp.remove(kp[k], fast=True)
+            for k in range(len(kp) - 1, -1, -1):  # the new keys out (sorted: stop at the old ones), the kept back in
+                if kp[k].co[0] < frames[0] - 1e-6:
+                    break
+                kp.remove(kp[k], fast=True)
             for j in keep:
                 point = kp.insert(frames[j], values[j, i], options={"FAST"})
                 if key_type is not None:  # not insert(keyframe_type=): 3.4 makes "JITTER" a Moving Hold there
@@ -244,7 +245,12 @@ def reduce_keys(obj, pose_bone, prop, frames, values, tolerance, curves=None, ke
             miss = np.linalg.norm(played - values, axis=-1)
         else:
             miss = _rotation_angles(pose_bone, prop, played, values)
-        worst = int(np.argmax(miss))
-        if miss[worst] <= tolerance or worst in keep:
+        # every stretch between kept keys that misses gets its worst frame (Douglas-Peucker order:
+        # a few passes, not one per key)
+        added = []
+        for a, b in zip(keep[:-1], keep[1:]):
+            if b - a > 1 and miss[a + 1:b].max() > tolerance:
+                added.append(a + 1 + int(np.argmax(miss[a + 1:b])))
+        if not added:
             return len(keep)
-        keep = sorted(keep + [worst])
+        keep = sorted(keep + added)

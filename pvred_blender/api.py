@@ -55,7 +55,7 @@ def choose_model(obj, mapping=None, allow_partial=False):
     named like the Human3.6M model's joints (made by Add Model Armature for it) gets that model;
     every other armature, the CMU model's own and foreign rigs alike, gets the CMU model, which
     continues motion it was not trained on better (BENCHMARKS.md "External motion": on a
-    Character Creator rig 0.93x of holding the pose at 400 ms where the Human3.6M model is 1.41x).
+    Character Creator rig 0.56x of holding the pose at 400 ms where the Human3.6M model is 1.38x).
     If the chosen model's skeleton cannot be mapped onto the armature, the other is tried."""
     names = [b.name for b in obj.data.bones]
     h36m = get_model("h36m").skeleton
@@ -276,7 +276,8 @@ def extend_motion(obj, frames, model=AUTO, observed=None, start="end", key_every
     model: "auto" (the bundled model chosen from the armature, see choose_model), a
     bundled name ("h36m", "cmu"), a model file's path or a loaded ModelFile.
     observed: at most this many model frames of context (default: the model's training length,
-    50 = 2 s); a shorter action is observed whole, down to MIN_OBSERVED model frames (0.4 s).
+    50: 2 s at Human3.6M's 25 fps, 0.83 s at CMU's 60); a shorter action is observed whole, down
+    to the model's shortest (MIN_OBSERVED model frames unless its file says).
     key_every: key every Nth scene frame. progress: optional callable(fraction).
     mapping: which bone follows which model joint: None (the armature's stored bone list, else the
     naming preset that maps the whole body, else automatic mapping from bone names and the bone
@@ -312,7 +313,7 @@ def extend_motion(obj, frames, model=AUTO, observed=None, start="end", key_every
     if target.driven and unmapped != "keep":
         raise PVREDError(f"{obj.name} is a Rigify rig: its other bones follow its controls, so unmapped must be "
                          f"'keep', got {unmapped!r}")
-    keyed = _bones_to_key(obj, target, bones, blend_frames, reduce)
+    keyed, keyed_free = _bones_to_key(obj, target, bones, blend_frames, reduce)
     overridden = [] if target.driven else _overridden_bones(obj, target)
     step = timing.model_step(scene_fps(bpy.context.scene), mf.meta["fps"])
     end, n_observed = _observation_end(obj, target, mf, observed, start, step, observe_range)
@@ -330,6 +331,8 @@ def extend_motion(obj, frames, model=AUTO, observed=None, start="end", key_every
     plan = extension.plan_extension(engine, target, window, frames, key_every, unmapped, root_motion)
     if blend_frames:
         plan = _blended(obj, target, reader, plan, end, blend_frames)
+    if bones is not None:  # only the named bones get keys, the fallback's too
+        free_bones = [pb for pb in free_bones if pb.name in keyed_free]
     fallback_keys = [] if unmapped == "keep" else \
         _fallback_keys(reader, free_bones, window.times[-2:], plan.key_times, window.scene_fps, unmapped)
     notify_progress(0.7)
@@ -356,14 +359,14 @@ def extend_motion(obj, frames, model=AUTO, observed=None, start="end", key_every
     summary.update(root_motion=root_motion, blend=blend, marked=mark)
     if len(keyed) < len(target.mapped):
         summary["report"] += f"; keyed {len(keyed)} of the {len(target.mapped)} bones (the others left alone)"
-    if root_motion == "in_place":
+    if root_motion == "in_place" and target.root_bone in keyed:
         summary["report"] += "; root kept in place"
     if blend_frames:
         summary["report"] += f"; blended in over {blend:g} s"
     if reduce and not target.driven:
         kept, written = reduction
         summary["reduced_keys"] = {"kept": kept, "of": written, "tolerance_degrees": reduce}
-        summary["report"] += f"; kept {kept} of {written} rotation keys (within {reduce:g} degrees)"
+        summary["report"] += f"; kept {kept} of {written} rotation keys (within {reduce:g}\u00b0)"
     summary["overridden_bones"] = overridden
     if overridden:
         shown = ", ".join(overridden[:4]) + (", ..." if len(overridden) > 4 else "")
@@ -415,8 +418,8 @@ def _check_arguments(frames, key_every, start, unmapped, observed, progress, all
 
 def _check_options(obj, start, observe_range, root_motion, blend, mark, reduce=None):
     """(observe_range as two floats or None, blend in scene frames); PVREDError with one line."""
-    if reduce is not None and (isinstance(reduce, bool) or not isinstance(reduce, (int, float)) or
-                               not math.isfinite(reduce) or not 0.0 < reduce <= 180.0):
+    if reduce is not None and (isinstance(reduce, bool) or not isinstance(reduce, (int, float, np.integer, np.floating))
+                               or not math.isfinite(reduce) or not 0.0 < reduce <= 180.0):
         raise PVREDError(f"reduce must be a tolerance in degrees above 0 and at most 180, or None, got {reduce!r}")
     if root_motion not in extension.ROOT_MOTION:
         raise PVREDError(f"root_motion must be one of {', '.join(extension.ROOT_MOTION)}, got {root_motion!r}")
@@ -427,6 +430,8 @@ def _check_options(obj, start, observe_range, root_motion, blend, mark, reduce=N
         raise PVREDError(f"blend must be a number of seconds from 0 to {MAX_SECONDS:g}, got {blend!r}")
     if observe_range is not None:
         try:
+            if any(isinstance(x, (str, bytes, bool)) for x in observe_range):
+                raise TypeError
             first, last = (float(x) for x in observe_range)
         except (TypeError, ValueError):
             raise PVREDError(f"observe_range must be two frame numbers (first, last), got {observe_range!r}") from None
@@ -441,22 +446,28 @@ def _check_options(obj, start, observe_range, root_motion, blend, mark, reduce=N
 
 
 def _bones_to_key(obj, target, bones, blend_frames, reduce=None):
-    """The mapped rig bones (indices) that get keys: all of them, or the named ones."""
+    """(the mapped rig bones (indices) that get keys, the named bones that follow no joint):
+    all mapped bones, or the named ones. Named bones outside the mapping (a selection that
+    includes fingers or IK targets) get keys only from the unmapped-bones fallback, if any."""
     if target.driven and (bones is not None or blend_frames or reduce):
         raise PVREDError(f"{obj.name} is a Rigify rig: its controls are keyed together, so keying only some bones, "
                          f"blending and key reduction are not available on it")
     if bones is None:
-        return list(target.mapped)
-    if isinstance(bones, str) or not all(isinstance(b, str) for b in bones):
+        return list(target.mapped), []
+    if isinstance(bones, str):
         raise PVREDError(f"bones must be a list of bone names, got {bones!r}")
+    bones = list(dict.fromkeys(bones)) if isinstance(bones, (list, tuple, set, frozenset)) else None
+    if bones is None or not all(isinstance(b, str) for b in bones):
+        raise PVREDError("bones must be a list of bone names")
+    missing = [b for b in bones if b not in obj.pose.bones]
+    if missing:
+        raise PVREDError(f"{obj.name} has no bone {', '.join(repr(b) for b in missing[:4])}")
     names = {target.rig.names[b]: b for b in target.mapped}
-    unknown = [b for b in bones if b not in names]
-    if unknown:
-        raise PVREDError(f"{', '.join(unknown[:4])}: not among the bones that follow the model's joints "
-                         f"({len(names)} bones, e.g. {', '.join(list(names)[:3])})")
-    if not bones:
-        raise PVREDError("no bones to key: select some of the mapped bones, or key all of them")
-    return sorted(names[b] for b in bones)
+    keyed = sorted(names[b] for b in bones if b in names)
+    if not keyed:
+        raise PVREDError(f"none of the {len(bones)} bones given follows a model joint: select some of the "
+                         f"{len(names)} mapped bones (e.g. {', '.join(list(names)[:3])}), or key all of them")
+    return keyed, [b for b in bones if b not in names]
 
 
 def _blended(obj, target, reader, plan, end, blend_frames):
@@ -510,6 +521,9 @@ def _observation_end(obj, target, mf, observed, start, step, observe_range=None)
     first_key, last_key = _keyed_range(obj, target)
     end = float(last_key) if start == "end" else float(bpy.context.scene.frame_current)
     if observe_range is not None:  # only the range's keys are observed
+        if observe_range[1] > last_key + 1e-6:
+            raise PVREDError(f"{obj.name}: the observed range ends at frame {observe_range[1]:g}, after the mapped "
+                             f"bones' last key ({last_key:g}): end it at or before that frame")
         first_key, end = max(first_key, observe_range[0]), observe_range[1]
     available = int(math.floor((end - first_key) / step + 1e-6)) + 1
     if available < shortest:

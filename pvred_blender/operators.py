@@ -140,7 +140,8 @@ def _observe_range(op, context):
     if op.observed_range == "PREVIEW":
         scene = context.scene
         if not scene.use_preview_range:
-            return (float(scene.frame_start), float(scene.frame_end))
+            raise PVREDError("Observe is Preview Range but the scene has none: turn it on (the clock button "
+                             "beside the Timeline's Start and End) or observe a Frame Range")
         return (float(scene.frame_preview_start), float(scene.frame_preview_end))
     if op.observed_range == "FRAMES":
         return (float(op.range_start), float(op.range_end))

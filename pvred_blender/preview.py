@@ -36,11 +36,17 @@ def preview_motion(obj, frames, **options):
     modes = {pb.name: pb.rotation_mode for pb in obj.pose.bones}
     try:
         summary = api.extend_motion(obj, frames, **options)
-    except Exception:
-        bpy.data.actions.remove(backup)  # refused: nothing to take back
+    except PVREDError:
+        bpy.data.actions.remove(backup)  # refused before writing: nothing to take back
+        raise
+    except Exception:  # failed while writing: put the action back as it was, then report
+        obj[PREVIEW_KEY] = json.dumps({"backup": backup.name, "action": action.name, "modes": modes, "marker": None,
+                                       "fake_user": action.use_fake_user})
+        discard_preview(obj)
         raise
     marker = int(summary["first_frame"]) if options.get("mark", True) else None
-    obj[PREVIEW_KEY] = json.dumps({"backup": backup.name, "action": action.name, "modes": modes, "marker": marker})
+    obj[PREVIEW_KEY] = json.dumps({"backup": backup.name, "action": action.name, "modes": modes, "marker": marker,
+                                   "fake_user": action.use_fake_user})
     summary["report"] = "Preview: " + summary["report"] + "; apply or discard it in the PVRED panel"
     return summary
 
@@ -73,9 +79,11 @@ def discard_preview(obj):
     identifier = slot.identifier if slot is not None else None
     obj.animation_data.action = backup
     compat.assign_slot(obj, backup, identifier)
-    if extended is not None and extended.users == 0:
-        bpy.data.actions.remove(extended)
-    backup.use_fake_user = False
+    if extended is not None:
+        extended.use_fake_user = False  # an animator's protected action: its copy takes the flag back below
+        if extended.users == 0:
+            bpy.data.actions.remove(extended)
+    backup.use_fake_user = bool(state.get("fake_user", False))
     backup.name = state["action"]
     for name, mode in state["modes"].items():
         if name in obj.pose.bones:

@@ -55,12 +55,17 @@ def _beside(layout, settings, prop, text):
     row.label(text=text)
 
 
-def _model_fps(settings):
-    """The chosen bundled model's frame rate for the seconds shown (Auto: the CMU model's, as on
-    any rig but the Human3.6M armature); None for a model file."""
+def _model_fps(settings, obj):
+    """The chosen bundled model's frame rate for the seconds shown (Auto: the Human3.6M model's on
+    an armature whose bones are its joints, else the CMU model's, as api.choose_model picks);
+    None for a model file."""
     name = {"auto": "cmu", "h36m": "h36m", "cmu": "cmu"}.get(settings.model)
     if name is None:
         return None
+    if settings.model == "auto" and obj is not None and obj.type == "ARMATURE":
+        from .core import skeletons
+        if {b.name for b in obj.data.bones} >= set(skeletons.H36M.joint_names):
+            name = "h36m"
     import pvred_blender.api as api  # lazily: the model's metadata is read once and cached
     return api.get_model(name).meta["fps"]
 
@@ -75,7 +80,7 @@ def _draw_panel(self, context):
     if s.model == "FILE":
         layout.prop(s, "model_path")
     _beside(layout, s, "frames", f"{s.frames / fps:.2f} s")
-    model_fps = _model_fps(s)
+    model_fps = _model_fps(s, context.active_object)
     if model_fps:
         _beside(layout, s, "observed", f"{s.observed / model_fps:.2f} s")
     else:

@@ -4,7 +4,7 @@ Used by the Blender extension; tested against the PyTorch model in eval mode to 
 """
 import numpy as np
 
-from . import blas, mirror, seam
+from . import blas, mirror, modelfile, seam
 from .errors import PVREDError
 from .modelfile import ModelFile, load_model
 
@@ -58,6 +58,9 @@ class Engine:
         self.mirror_average = bool(mirror_average)
         if seam_frames is None:
             seam_frames = meta.get("inference", {}).get("seam_frames", 0)
+        if isinstance(seam_frames, bool) or not isinstance(seam_frames, (int, float)) or \
+                not 0 <= seam_frames <= modelfile.MAX_SEAM_FRAMES:
+            raise PVREDError(f"seam_frames must be a number from 0 to {modelfile.MAX_SEAM_FRAMES}, got {seam_frames!r}")
         self.seam_frames = float(seam_frames)
         # raises, naming the skeleton, when its left and right sides do not mirror
         self._mirror_perm = mirror.mirror_permutation(model.skeleton) if self.mirror_average else None

@@ -1,4 +1,5 @@
-"""Frame-rate conversion between scene frames and the model's 25 fps frames (numpy)."""
+"""Frame-rate conversion between scene frames and a model's frames (its file's fps: Human3.6M 25,
+CMU 60) (numpy)."""
 import numpy as np
 
 from . import rotations

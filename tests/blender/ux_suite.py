@@ -39,7 +39,7 @@ def check_selected_bones_only_keys_those_and_nothing_else():
     changed = {k[1].split('"')[1] for k in after if k not in before or not np.array_equal(before[k], after[k])}
     assert changed == {"lfemur", "ltibia"}, changed
     assert _keys(obj, "lfemur")[-1].co[0] == math.floor(last) + 10
-    _bad(lambda: api.extend_motion(obj, 10, CMU_MODEL, bones=["Nope"]), "not among the bones that follow")
+    _bad(lambda: api.extend_motion(obj, 10, CMU_MODEL, bones=["Nope"]), "has no bone 'Nope'")
     # the operator's option takes the selected pose bones
     for pb in obj.pose.bones:
         compat.set_selected(pb, pb.name == "rfemur")
@@ -110,8 +110,11 @@ def check_observed_range_predicts_after_it():
     assert max(frames) == 80 and 81 not in frames  # the later keys of the mapped bones were replaced
     _bad(lambda: api.extend_motion(obj, 10, CMU_MODEL, observe_range=(70, 20)), "the first before the last")
     _bad(lambda: api.extend_motion(obj, 10, CMU_MODEL, observe_range=(60, 64)), "needs at least 10 observed frames")
-    # the operator: the scene's preview range
+    _bad(lambda: api.extend_motion(obj, 10, CMU_MODEL, observe_range=(20, 250)), "after the mapped bones' last key")
+    # the operator: the scene's preview range (refused while there is none)
     scene = bpy.context.scene
+    _bad(lambda: bpy.ops.pvred.extend_motion(model="FILE", model_path=CMU_MODEL, frames=5, observed_range="PREVIEW"),
+         "the scene has none")
     scene.use_preview_range, scene.frame_preview_start, scene.frame_preview_end = True, 10, 60
     r = bpy.ops.pvred.extend_motion(model="FILE", model_path=CMU_MODEL, frames=5, observed_range="PREVIEW")
     assert r == {"FINISHED"} and max(k.co[0] for k in _keys(obj, "lfemur")) == 65, r
@@ -147,7 +150,7 @@ def check_key_reduction_plays_the_prediction_within_the_tolerance():
         played.append(anim.sample_bone_rotations(anim.ChannelReader(obj), list(obj.pose.bones), frames))
     kept = s["reduced_keys"]
     assert kept["of"] == 60 * 38 and kept["kept"] <= kept["of"] / 4, kept
-    assert "kept" in s["report"] and "within 1 degrees" in s["report"], s["report"]
+    assert "kept" in s["report"] and "within 1\u00b0" in s["report"], s["report"]
     dot = np.abs(np.sum(played[0] * played[1], axis=-1))
     assert np.degrees(2 * np.arccos(np.clip(dot, 0, 1))).max() <= 1.0 + 1e-3
     assert len(_keys(obj, "lfemur")) < 80 + 1 + 60 / 4  # the old keys, the few new ones
@@ -163,6 +166,7 @@ def check_preview_is_applied_or_discarded_in_one_click():
     copy behind; a second Apply or Discard is refused in one line."""
     from pvred_blender import preview
     obj, last = cmu_rig(70)
+    obj.animation_data.action.use_fake_user = True  # an animator's protected take
     action_name = obj.animation_data.action.name
     before = all_curves()
     n_actions = len(bpy.data.actions)
@@ -177,7 +181,7 @@ def check_preview_is_applied_or_discarded_in_one_click():
     after = all_curves()
     assert after.keys() == before.keys() and all(np.array_equal(after[k], before[k]) for k in before)
     assert obj.animation_data.action.name == action_name and len(bpy.data.actions) == n_actions
-    assert len(bpy.context.scene.timeline_markers) == 0 and not obj.animation_data.action.use_fake_user
+    assert len(bpy.context.scene.timeline_markers) == 0 and obj.animation_data.action.use_fake_user
     # apply keeps the keys
     assert bpy.ops.pvred.preview_motion(model="FILE", model_path=CMU_MODEL, frames=12) == {"FINISHED"}
     assert bpy.ops.pvred.apply_preview() == {"FINISHED"}
