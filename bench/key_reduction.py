@@ -6,10 +6,13 @@ frame rate), extended by 1 s with the bundled model twice, every frame keyed and
 per data set: rotation keys kept over keys written, and the largest angle (degrees) between any
 mapped bone's rotation played by the reduced and by the full keys, on every new frame. Clips: S11
 subaction 1 of every Human3.6M action, and every CMU validation file (never S5 or the CMU test split).
+Then the time of one call, with and without reduction, extending the shipped CMU walk by 2 and
+10 s (60 fps, the bundled CMU model), measured in one run.
 """
 import argparse
 import os
 import sys
+import time
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 sys.path.insert(0, ROOT)
@@ -71,6 +74,20 @@ def main(argv=None):
             kept, written, worst, n = kept + k, written + w, max(worst, e), n + 1
         print(f"{dataset}: {n} clips, kept {kept} of {written} rotation keys ({kept / written:.1%}), "
               f"largest error {worst:.3f} degrees (tolerance {a.tolerance:g})")
+    sample = clips.read_clip(os.path.join(ROOT, "pvred_blender", "samples", "cmu_walking_5.txt.gz"), 117)[::2]
+    for seconds in (2, 10):
+        took = {}
+        for reduce in (None, a.tolerance):
+            bpy.ops.wm.read_factory_settings(use_empty=True)
+            bpy.context.scene.render.fps, bpy.context.scene.render.fps_base = 60, 1.0
+            obj = api.create_armature("cmu")
+            bpy.context.view_layer.objects.active = obj
+            api.keyframe_clip(obj, sample[:80], "cmu")
+            start = time.perf_counter()
+            api.extend_motion(obj, 60 * seconds, model="cmu", reduce=reduce)
+            took[reduce] = time.perf_counter() - start
+        print(f"{seconds} s extended: {took[None]:.2f} s to key every frame, {took[a.tolerance]:.2f} s with "
+              f"reduction ({took[a.tolerance] / took[None]:.1f}x)")
 
 
 if __name__ == "__main__":
