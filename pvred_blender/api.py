@@ -52,14 +52,16 @@ def get_model(model="h36m"):
 
 def choose_model(obj, mapping=None, allow_partial=False):
     """(bundled model name, why, its Retarget onto the armature) for Model: Auto. An armature
-    named like the Human3.6M model's joints (made by Add Model Armature for it) gets that model;
+    with every Human3.6M joint name, end joints too (made by Add Model Armature for it), gets that model;
     every other armature, the CMU model's own and foreign rigs alike, gets the CMU model, which
     continues motion it was not trained on better (BENCHMARKS.md "External motion": on a
     Character Creator rig 0.56x of holding the pose at 400 ms where the Human3.6M model is 1.38x).
     If the chosen model's skeleton cannot be mapped onto the armature, the other is tried."""
-    names = [b.name for b in obj.data.bones]
+    names = {b.name for b in obj.data.bones}
     h36m = get_model("h36m").skeleton
-    own = mapping is None and not mapping_core.missing_parts(h36m, mapping_core.preset_mapping(h36m, "dataset", names))
+    # every joint name, the end bones too: the CMU database's BVH files share Human3.6M's body names
+    # (Hips, LeftUpLeg, Spine1, ...) but not its end joints (LeftWrist_End_End, ...)
+    own = mapping is None and set(h36m.joint_names) <= names
     order = ("h36m", "cmu") if own else ("cmu", "h36m")
     why = "the armature has its joint names" if own else "the armature is not the Human3.6M one"
     refusal = None
@@ -401,7 +403,7 @@ def _check_arguments(frames, key_every, start, unmapped, observed, progress, all
     """(frames, key_every, observed) as whole numbers (observed may be None); PVREDError with one
     line for any bad argument."""
     longest = int(MAX_SECONDS * scene_fps(bpy.context.scene))
-    frames = _whole_number(frames, "frames to predict", 1, longest)
+    frames = _whole_number(frames, "frames to predict", 1, longest)  # the most: two minutes (MAX_SECONDS)
     key_every = _whole_number(key_every, "key every", 1)
     if observed is not None:
         observed = _whole_number(observed, "observed frames", 2)
@@ -459,6 +461,8 @@ def _bones_to_key(obj, target, bones, blend_frames, reduce=None):
     bones = list(dict.fromkeys(bones)) if isinstance(bones, (list, tuple, set, frozenset)) else None
     if bones is None or not all(isinstance(b, str) for b in bones):
         raise PVREDError("bones must be a list of bone names")
+    if not bones:
+        raise PVREDError("no bones selected: select the bones to key (Selected Only), or key all of them")
     missing = [b for b in bones if b not in obj.pose.bones]
     if missing:
         raise PVREDError(f"{obj.name} has no bone {', '.join(repr(b) for b in missing[:4])}")

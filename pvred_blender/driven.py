@@ -125,6 +125,10 @@ def write(obj, target, key_times, basis, root_location, end, hold=True, key_type
     torso = obj.pose.bones[rigify_layout.ROOT_CONTROL]
     keyed_q = {c: np.empty((len(key_times), 4)) for c in controls}
     keyed_loc = np.empty((len(key_times), 3))
+    # what unkeyed controls show: setting the poses below changes them, and frame_set does not put
+    # back a channel without a curve; their hold key at `end` must hold this, not the last pose set
+    shown = {c: tuple(obj.pose.bones[c].rotation_quaternion) for c in controls}
+    shown_torso = (tuple(torso.location), tuple(torso.rotation_quaternion), tuple(torso.scale))
     try:
         for f, t in enumerate(key_times):
             _evaluate(scene, t)
@@ -146,6 +150,9 @@ def write(obj, target, key_times, basis, root_location, end, hold=True, key_type
             for c in controls:
                 keyed_q[c][f] = tuple(obj.pose.bones[c].rotation_quaternion)
     finally:
+        for c, q in shown.items():
+            obj.pose.bones[c].rotation_quaternion = q
+        torso.location, torso.rotation_quaternion, torso.scale = shown_torso
         scene.frame_set(frame)
     reader = anim.ChannelReader(obj)  # the converted controls' quaternion curves
     for c in controls:

@@ -4,8 +4,8 @@ preview_motion keys the prediction into the armature's own action, so it plays i
 and viewport as the real thing would, after keeping a copy of the action as it was (with a fake
 user, named in the object's PREVIEW_KEY property) and of each pose bone's rotation mode (a Rigify
 extension turns its controls to quaternions). apply_preview forgets the copy; discard_preview
-puts it back under the original name, restores the rotation modes and removes the marker the
-preview made. Each is one operator call, so one undo step.
+puts it back under the original name, restores the rotation modes, removes the marker the
+preview made and the bone list it stored (when the armature had none). Each is one operator call, so one undo step.
 """
 import json
 
@@ -34,6 +34,8 @@ def preview_motion(obj, frames, **options):
     backup.use_fake_user = True
     backup.name = f"{action.name} (before PVRED preview)"
     modes = {pb.name: pb.rotation_mode for pb in obj.pose.bones}
+    stored = getattr(obj, "pvred_mapping", None)
+    had_list = stored is not None and len(stored.pairs) > 0
     try:
         summary = api.extend_motion(obj, frames, **options)
     except PVREDError:
@@ -46,7 +48,7 @@ def preview_motion(obj, frames, **options):
         raise
     marker = int(summary["first_frame"]) if options.get("mark", True) else None
     obj[PREVIEW_KEY] = json.dumps({"backup": backup.name, "action": action.name, "modes": modes, "marker": marker,
-                                   "fake_user": action.use_fake_user})
+                                   "fake_user": action.use_fake_user, "had_list": had_list})
     summary["report"] = "Preview: " + summary["report"] + "; apply or discard it in the PVRED panel"
     return summary
 
@@ -75,6 +77,9 @@ def discard_preview(obj):
     """Put the action back as it was before the preview; returns the report line."""
     state, backup = _take(obj)
     extended = obj.animation_data.action
+    if extended is None or extended.name != state["action"]:
+        raise PVREDError(f"{obj.name} plays another action now ({extended.name if extended else 'none'}): assign "
+                         f"{state['action']} back to discard its preview, or apply it")
     slot = getattr(obj.animation_data, "action_slot", None)
     identifier = slot.identifier if slot is not None else None
     obj.animation_data.action = backup
@@ -91,5 +96,9 @@ def discard_preview(obj):
     markers = bpy.context.scene.timeline_markers
     for m in [m for m in markers if m.name == "PVRED" and m.frame == state["marker"]][:1]:
         markers.remove(m)
+    stored = getattr(obj, "pvred_mapping", None)
+    if stored is not None and not state.get("had_list", True):  # the bone list the run stored goes too
+        stored.pairs.clear()
+        stored.skeleton = stored.preset = ""
     del obj[PREVIEW_KEY]
     return f"Discarded the PVRED preview on {obj.name}: its action is as it was"

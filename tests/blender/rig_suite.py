@@ -125,7 +125,7 @@ def check_drivers_and_constraints_on_mapped_bones_are_named():
 def check_auto_picks_each_dataset_model_on_its_own_armature():
     """Model Auto (the default) on the bundled models' own armatures playing their own data picks
     that model (a real S11 walk on the Human3.6M armature, the CMU sample walk on the CMU one);
-    on a foreign rig (Unreal names) it picks the CMU model; the report says why."""
+    on a foreign rig (Unreal names, CMU BVH names) it picks the CMU model; the report says why."""
     from pvred_blender.core import clips
     from tests.blender.suite import H36M_CLIP
     set_fps(cmu_fps())
@@ -133,6 +133,8 @@ def check_auto_picks_each_dataset_model_on_its_own_armature():
     if H36M_CLIP:
         cases.append(("h36m", clips.read_clip(H36M_CLIP, skeletons.H36M.n_columns)[::2][:60], None))
     cases.append(("foreign", cmu_clip()[:60], rig_conventions.build("unreal")[0]))
+    # the CMU database's BVH names are Human3.6M's body names (Hips, LeftUpLeg, ...): still a foreign rig
+    cases.append(("foreign", cmu_clip()[:60], rig_conventions.build("cmu_bvh")[0]))
     for model, clip, spec in cases:
         if spec is None:
             obj = api.create_armature(model, f"{model}_armature")
@@ -341,6 +343,34 @@ def check_rigify_legs_in_ik_are_switched_to_fk():
     assert obj.pose.bones["thigh_parent.L"]["IK_FK"] == 1.0
     bpy.context.scene.frame_set(60)
     assert obj.pose.bones["thigh_parent.L"]["IK_FK"] == 0.0
+
+
+def check_rigify_rig_keyed_on_a_few_controls_keeps_its_earlier_frames():
+    """Only the thighs and the torso keyed (the other controls never animated): the default call
+    keys every control, and no bone's pose changes on any earlier frame (unkeyed controls hold
+    what they showed, not the last pose the writer tried)."""
+    import math
+
+    from tests.blender.suite import _evaluated_pose, _pose_change
+    set_fps(24)
+    obj = _rigify_rig()
+    _set_switches(obj, 1.0)
+    for f in range(1, 61):
+        for name, side in (("thigh_fk.L", 1), ("thigh_fk.R", -1)):
+            pb = obj.pose.bones[name]
+            angle = 0.25 * math.sin(f / 5)
+            pb.rotation_mode = "QUATERNION"
+            pb.rotation_quaternion = (math.cos(angle), side * math.sin(angle), 0, 0)
+            pb.keyframe_insert("rotation_quaternion", frame=f)
+        torso = obj.pose.bones["torso"]
+        torso.location = (0, 0.02 * f, 0)
+        torso.keyframe_insert("location", frame=f)
+    frames = np.append(np.arange(1, 60, 3.5), 60.0)  # up to the last observed frame, fractional ones too
+    before = _evaluated_pose(obj, frames)
+    s = api.extend_motion(obj, 20)
+    assert s["mapping_source"] == "preset rigify" and "spine_fk.002" in s["controls"], s["report"]
+    deg, m = _pose_change(before, _evaluated_pose(obj, frames))
+    assert deg < 0.01 and m < 1e-4, (deg, m)
 
 
 CHECKS = {name: fn for name, fn in list(globals().items()) if name.startswith("check_")}
