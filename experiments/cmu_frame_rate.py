@@ -23,24 +23,14 @@ import numpy as np
 
 from model import data
 from pvred_blender import api
-from pvred_blender.core import clips, engine, modelfile, skeletons
+from pvred_blender.core import clips, engine, modelfile, skeletons, timing
 
 HORIZON_FRAMES = (2, 4, 8, 10, 14, 25)
 
 
-def gait_cycle(frames, joint):
-    x = frames[:, 3 + 3 * joint: 6 + 3 * joint]
-    x = x - x.mean(axis=0)
-    ac = np.array([np.sum(x[:-lag] * x[lag:]) / (len(x) - lag) for lag in range(1, len(x) // 2)])
-    first_negative = int(np.argmax(ac < 0))
-    return 1 + first_negative + int(np.argmax(ac[first_negative:]))
-
-
 def resample(clip, speed):
-    t = np.arange(0, len(clip) - 1, speed)
-    i = np.floor(t).astype(int)
-    w = (t - i)[:, None]
-    return clip[i] * (1 - w) + clip[np.minimum(i + 1, len(clip) - 1)] * w
+    """The clip played at `speed` (linear interpolation of its columns)."""
+    return timing.resample_linear(np.arange(len(clip)), clip, np.arange(0, len(clip) - 1, speed))
 
 
 def model_space_ratio(eng, walks):
@@ -64,12 +54,12 @@ def main():
     femur = skeletons.CMU.joint_names.index("lfemur")
     for path in data.cmu_split_files(shared, "train_all", "walking"):
         frames = clips.downsample(data.load_clip_cached(path, skeletons.CMU.n_columns), 2, 0)
-        print(f"CMU {os.path.basename(path)}: gait cycle {gait_cycle(frames, femur)} kept frames")
+        print(f"CMU {os.path.basename(path)}: gait cycle {data.gait_cycle_frames(frames, femur)} kept frames")
     upleg = skeletons.H36M.joint_names.index("LeftUpLeg")
     for n in (1, 2):
         frames = clips.downsample(data.load_clip_cached(data.h36m_file(shared, 11, "walking", n),
                                                         skeletons.H36M.n_columns), 2, 0)
-        print(f"Human3.6M S11 walking_{n}: gait cycle {gait_cycle(frames, upleg)} frames (25 fps)")
+        print(f"Human3.6M S11 walking_{n}: gait cycle {data.gait_cycle_frames(frames, upleg)} frames (25 fps)")
     # the CC_Base walks as the CMU model saw them before the fix: 25 model frames per second
     as_25 = modelfile.load_model(os.path.join(ROOT, "pvred_blender", "models", "cmu.npz"))
     as_25 = modelfile.ModelFile(dict(as_25.meta, fps=25.0), as_25.weights)
@@ -81,7 +71,7 @@ def main():
         obj = em.import_bvh(path)
         first, last = obj.animation_data.action.curve_frame_range
         walks.append(api.read_clip(obj, as_25, first + 1, last))
-        print(f"CC_Base {stem}: gait cycle {gait_cycle(walks[-1], femur)} frames read at 25 per second")
+        print(f"CC_Base {stem}: gait cycle {data.gait_cycle_frames(walks[-1], femur)} frames read at 25 per second")
     eng = engine.Engine(as_25)
     for speed in (1.0, 0.7):
         n, m, ratio = model_space_ratio(eng, [resample(c, speed) for c in walks])

@@ -10,7 +10,7 @@ Frame rates after that downsampling (FPS): Human3.6M 25 fps. CMU **60 fps**, not
 database is captured at 120 Hz and the published exp-map files keep every frame. Measured: a walk's
 gait cycle (the first autocorrelation peak of lfemur) spans 64-74 kept frames in 4 of the 5 CMU
 walking files (the fifth: 145, two cycles), 1.1-1.2 s at 60 fps, as long as Human3.6M S11's 30
-frames at 25 fps (tests/test_data.py checks the shipped sample). The protocol and the paper count
+frames at 25 fps (gait_cycle_frames; tests/test_data.py checks the shipped sample). The protocol and the paper count
 CMU horizons in frames (its "80 ms" is 2 frames); a model's file records the real rate, so Blender
 plays its frames at the speed they were captured.
 """
@@ -194,6 +194,16 @@ def load_bvh(folder, units_to_meters=None):
         warnings.warn(f"{folder}: one BVH file only, so it is also the validation file", stacklevel=2)
     train = files[:-1] if held_out else files
     return skel, sequences(train), sequences(held_out or files)[:1], fps / step
+
+
+def gait_cycle_frames(frames, joint):
+    """Frames between a walk's repeats (dataset-layout frames): the first autocorrelation peak of
+    one joint's exp map after its first negative value (the docstring's frame-rate measurement)."""
+    x = frames[:, 3 + 3 * joint: 6 + 3 * joint]
+    x = x - x.mean(axis=0)
+    ac = np.array([np.sum(x[:-lag] * x[lag:]) / (len(x) - lag) for lag in range(1, len(x) // 2)])
+    first_negative = int(np.argmax(ac < 0))
+    return 1 + first_negative + int(np.argmax(ac[first_negative:]))
 
 
 def check_still_fraction(value):

@@ -8,6 +8,7 @@ until `fc.update()` recomputes them: write_keys reads every point, fills the tai
 """
 import math
 
+import bpy
 import mathutils
 import numpy as np
 
@@ -56,22 +57,27 @@ def sample_rotations(reader, pose_bone, frames):
     return sample_bone_rotations(reader, [pose_bone], frames)[:, 0]
 
 
+def channel_quaternions(mode, values):
+    """Values (F, size) of a bone's rotation channel in rotation mode `mode` -> quaternions (F, 4)
+    (not normalised)."""
+    values = np.asarray(values, dtype=np.float64)
+    if mode == "QUATERNION":
+        return values
+    if mode == "AXIS_ANGLE":
+        return np.array([tuple(mathutils.Quaternion(r[1:], r[0])) for r in values])
+    return np.array([tuple(mathutils.Euler(r, mode).to_quaternion()) for r in values])
+
+
 def sample_bone_rotations(reader, pose_bones, frames):
     """Local rotations of several bones as quaternions (F, N, 4): curves are evaluated per bone,
     the checks, normalisation and hemisphere continuity run once over all of them."""
     q = np.empty((len(frames), len(pose_bones), 4))
     for n, pb in enumerate(pose_bones):
-        mode = pb.rotation_mode
         prop, size = rotation_property(pb)
         v = np.array([reader.channel(pb, prop, i, frames) for i in range(size)]).T
         if not np.all(np.isfinite(v)):
             raise PVREDError(f"bone {pb.name}: its {prop} curves give NaN or infinite values")
-        if mode == "QUATERNION":
-            q[:, n] = v
-        elif mode == "AXIS_ANGLE":
-            q[:, n] = [tuple(mathutils.Quaternion(r[1:], r[0])) for r in v]
-        else:
-            q[:, n] = [tuple(mathutils.Euler(r, mode).to_quaternion()) for r in v]
+        q[:, n] = channel_quaternions(pb.rotation_mode, v)
     norm = np.linalg.norm(q, axis=-1, keepdims=True)
     if np.any(norm < 1e-9):
         bad = pose_bones[int(np.flatnonzero((norm < 1e-9).any(axis=0))[0])]
@@ -89,6 +95,25 @@ def sample_location(reader, pose_bone, frames):
 def curve_index(obj):
     """{(data path, index): F-curve} of the object's action: one pass instead of a search per channel."""
     return {(fc.data_path, fc.array_index): fc for fc in compat.action_fcurves(obj)}
+
+
+def _append_keys(kp, frames, values, key_type=None, typed=None):
+    """Add keys after a curve's own (frames increasing past its last key), in bulk; the last
+    `typed` of them (all by default) get keyframe type `key_type` (not insert(keyframe_type=):
+    3.4 makes "JITTER" a Moving Hold there)."""
+    n_old = len(kp)
+    kp.add(len(frames))
+    co = np.empty(2 * len(kp), dtype=np.float32)
+    kp.foreach_get("co", co)
+    co[2 * n_old::2] = frames
+    co[2 * n_old + 1::2] = values
+    kp.foreach_set("co", co)
+    if key_type is not None:
+        types = np.empty(len(kp), dtype=np.int32)
+        kp.foreach_get("type", types)
+        types[len(kp) - (len(frames) if typed is None else typed):] = \
+            bpy.types.Keyframe.bl_rna.properties["type"].enum_items[key_type].value
+        kp.foreach_set("type", types)
 
 
 def write_keys(obj, pose_bone, prop, frames, values, replace_after=None, replace_range=None, curves=None,
@@ -140,15 +165,7 @@ def write_keys(obj, pose_bone, prop, frames, values, replace_after=None, replace
         if hold_at is not None and (not n_old or kp[n_old - 1].co[0] < hold_at - 1e-6) and frames[0] > hold_at:
             channel_frames = np.concatenate([[hold_at], frames])
             channel_values = np.concatenate([[held], values[:, i]])
-        kp.add(len(channel_frames))
-        co = np.empty(2 * (n_old + len(channel_frames)), dtype=np.float32)
-        kp.foreach_get("co", co)
-        co[2 * n_old::2] = channel_frames
-        co[2 * n_old + 1::2] = channel_values
-        kp.foreach_set("co", co)
-        if key_type is not None:
-            for k in range(len(kp) - len(frames), len(kp)):
-                kp[k].type = key_type
+        _append_keys(kp, channel_frames, channel_values, key_type, typed=len(frames))
         fc.update()  # recompute the new keys' auto handles (every version has it)
 
 
@@ -203,16 +220,10 @@ def convert_to_quaternion(obj, reader, pose_bone):
     return True
 
 
-def _rotation_angles(pose_bone, prop, a, b):
+def _rotation_angles(pose_bone, a, b):
     """Degrees between rotations given as values of the bone's own rotation channel, (F, size) each."""
-    def quaternions(values):
-        if prop == "rotation_quaternion":
-            q = np.asarray(values, dtype=np.float64)
-            return q / np.linalg.norm(q, axis=-1, keepdims=True)
-        if prop == "rotation_axis_angle":
-            return np.array([tuple(mathutils.Quaternion(v[1:], v[0])) for v in values])
-        return np.array([tuple(mathutils.Euler(v, pose_bone.rotation_mode).to_quaternion()) for v in values])
-    dot = np.abs(np.sum(quaternions(a) * quaternions(b), axis=-1))
+    qa, qb = (channel_quaternions(pose_bone.rotation_mode, v) for v in (a, b))
+    dot = np.abs(np.sum(qa * qb, axis=-1)) / (np.linalg.norm(qa, axis=-1) * np.linalg.norm(qb, axis=-1))
     return np.degrees(2.0 * np.arccos(np.clip(dot, 0.0, 1.0)))
 
 
@@ -235,16 +246,13 @@ def reduce_keys(obj, pose_bone, prop, frames, values, tolerance, curves=None, ke
                 if kp[k].co[0] < frames[0] - 1e-6:
                     break
                 kp.remove(kp[k], fast=True)
-            for j in keep:
-                point = kp.insert(frames[j], values[j, i], options={"FAST"})
-                if key_type is not None:  # not insert(keyframe_type=): 3.4 makes "JITTER" a Moving Hold there
-                    point.type = key_type
+            _append_keys(kp, frames[keep], values[keep, i], key_type)
             fc.update()
         played = np.array([[fc.evaluate(f) for fc in fcs] for f in frames])
         if prop == "location":
             miss = np.linalg.norm(played - values, axis=-1)
         else:
-            miss = _rotation_angles(pose_bone, prop, played, values)
+            miss = _rotation_angles(pose_bone, played, values)
         # every stretch between kept keys that misses gets its worst frame (Douglas-Peucker order:
         # a few passes, not one per key)
         added = []

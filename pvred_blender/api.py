@@ -50,6 +50,13 @@ def get_model(model="h36m"):
     return _cache[key]
 
 
+def is_h36m_armature(obj):
+    """True when the armature carries every Human3.6M joint name, the end joints too: the CMU
+    database's BVH files share Human3.6M's body names (Hips, LeftUpLeg, Spine1, ...) but not its
+    end joints (LeftWrist_End_End, ...)."""
+    return set(get_model("h36m").skeleton.joint_names) <= {b.name for b in obj.data.bones}
+
+
 def choose_model(obj, mapping=None, allow_partial=False):
     """(bundled model name, why, its Retarget onto the armature) for Model: Auto. An armature
     with every Human3.6M joint name, end joints too (made by Add Model Armature for it), gets that model;
@@ -57,11 +64,7 @@ def choose_model(obj, mapping=None, allow_partial=False):
     continues motion it was not trained on better (BENCHMARKS.md "External motion": on a
     Character Creator rig 0.56x of holding the pose at 400 ms where the Human3.6M model is 1.38x).
     If the chosen model's skeleton cannot be mapped onto the armature, the other is tried."""
-    names = {b.name for b in obj.data.bones}
-    h36m = get_model("h36m").skeleton
-    # every joint name, the end bones too: the CMU database's BVH files share Human3.6M's body names
-    # (Hips, LeftUpLeg, Spine1, ...) but not its end joints (LeftWrist_End_End, ...)
-    own = mapping is None and set(h36m.joint_names) <= names
+    own = mapping is None and is_h36m_armature(obj)
     order = ("h36m", "cmu") if own else ("cmu", "h36m")
     why = "the armature has its joint names" if own else "the armature is not the Human3.6M one"
     refusal = None

@@ -62,11 +62,9 @@ def _model_fps(settings, obj):
     name = {"auto": "cmu", "h36m": "h36m", "cmu": "cmu"}.get(settings.model)
     if name is None:
         return None
-    if settings.model == "auto" and obj is not None and obj.type == "ARMATURE":
-        from .core import skeletons
-        if {b.name for b in obj.data.bones} >= set(skeletons.H36M.joint_names):
-            name = "h36m"
     import pvred_blender.api as api  # lazily: the model's metadata is read once and cached
+    if settings.model == "auto" and obj is not None and obj.type == "ARMATURE" and api.is_h36m_armature(obj):
+        name = "h36m"
     return api.get_model(name).meta["fps"]
 
 

@@ -123,21 +123,12 @@ def test_real_data_layout(shared_data):
     assert "train/walking_5/even" not in [s.name for s in cmu] and cmu[0].frames.shape[1] == 117
 
 
-def _gait_cycle_frames(frames, joint):
-    """Frames between a walk's repeats: the first autocorrelation peak of one joint's exp map."""
-    x = frames[:, 3 + 3 * joint: 6 + 3 * joint]
-    x = x - x.mean(axis=0)
-    ac = np.array([np.sum(x[:-lag] * x[lag:]) / (len(x) - lag) for lag in range(1, len(x) // 2)])
-    first_negative = int(np.argmax(ac < 0))
-    return 1 + first_negative + int(np.argmax(ac[first_negative:]))
-
-
 def test_cmu_frames_are_60_per_second():
     """The shipped CMU walk (every second frame, as the loaders keep) repeats its gait cycle after
     about a second at data.FPS["cmu"]; read as 25 fps it would be a 2.6 s stride."""
     sample = clips.read_clip(str(pathlib.Path(__file__).parents[1] / "pvred_blender" / "samples"
                                  / "cmu_walking_5.txt.gz"), skeletons.CMU.n_columns)
     frames = clips.downsample(sample, 2, 0)
-    seconds = _gait_cycle_frames(frames, skeletons.CMU.joint_names.index("lfemur")) / data.FPS["cmu"]
+    seconds = data.gait_cycle_frames(frames, skeletons.CMU.joint_names.index("lfemur")) / data.FPS["cmu"]
     assert 0.9 < seconds < 1.4, seconds
     assert data.FPS["h36m"] == 25.0

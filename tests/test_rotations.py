@@ -134,3 +134,17 @@ def test_qt_gradient_matches_eq11(rng, scale):
         np.testing.assert_allclose(J[0], -0.5 * top, atol=1e-9, rtol=1e-6)
         if scale >= 0.1:
             assert not np.allclose(J[0], top, atol=1e-3)
+
+
+def test_slerp_and_power_take_the_shorter_arc(rng):
+    from pvred_blender.core import rotations as r
+    a, b = r.expmap_to_quat(rng.normal(scale=0.7, size=(2, 5, 3)))
+
+    def angle(p, q):
+        return 2 * np.arccos(np.clip(np.abs(np.sum(p * q, -1)), 0, 1))
+    half = r.slerp(a, -b, 0.5)  # -b is the same rotation as b
+    np.testing.assert_allclose(angle(half, a), angle(a, b) / 2, atol=1e-9)
+    np.testing.assert_allclose(angle(half, b), angle(a, b) / 2, atol=1e-9)
+    small = r.expmap_to_quat(rng.normal(scale=0.2, size=(5, 3)))  # three times its angle stays below pi
+    identity = np.array([1.0, 0.0, 0.0, 0.0])
+    np.testing.assert_allclose(angle(r.quat_power(small, 3.0), identity), 3 * angle(small, identity), atol=1e-9)

@@ -119,10 +119,9 @@ def blend_from_old(times, end, blend_frames, old_quaternions, new_quaternions, o
     """Keys that start as the old motion (what the curves play at `times` now: the held pose after
     the last key, or the later keys being replaced) and reach the prediction blend_frames after
     `end` (smoothstep weights; quaternions by slerp per bone, the location linearly)."""
-    from .seam import slerp  # the one slerp definition
     w = smoothstep((np.asarray(times, dtype=np.float64) - end) / float(blend_frames))
-    sign = np.where(np.sum(old_quaternions * new_quaternions, axis=-1, keepdims=True) < 0, -1.0, 1.0)
-    q = slerp(old_quaternions, sign * new_quaternions, np.broadcast_to(w[:, None], new_quaternions.shape[:-1]))
+    # rotations.slerp takes the shorter arc whatever the signs
+    q = rotations.slerp(old_quaternions, new_quaternions, np.broadcast_to(w[:, None], new_quaternions.shape[:-1]))
     q = np.where(np.sum(q * new_quaternions, axis=-1, keepdims=True) < 0, -q, q)  # the new keys' hemisphere
     location = old_location + (new_location - old_location) * w[:, None]
     return q, location

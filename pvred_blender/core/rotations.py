@@ -64,6 +64,17 @@ def quat_conjugate(q):
     return q * np.array([1.0, -1.0, -1.0, -1.0])
 
 
+def quat_power(q, t):
+    """q^t for unit quaternions (..., 4) and exponents t broadcasting against q[..., 0]: the turn
+    about the same axis by t times the angle (|angle| <= pi)."""
+    return expmap_to_quat(quat_to_expmap(q) * np.asarray(t, dtype=np.float64)[..., None])
+
+
+def slerp(a, b, w):
+    """Rotations (..., 4) from a (w = 0) to b (w = 1) along the shorter arc."""
+    return quat_multiply(a, quat_power(quat_multiply(quat_conjugate(a), b), w))
+
+
 def quat_to_rotmat(q):
     q = np.asarray(q, dtype=np.float64)
     q = q / np.linalg.norm(q, axis=-1, keepdims=True)

@@ -16,16 +16,6 @@ _qmul = rotations.quat_multiply
 _qinv = rotations.quat_conjugate
 
 
-def _power(q, t):
-    """q^t for unit quaternions (..., 4) and exponents t broadcasting against q[..., 0]."""
-    return rotations.expmap_to_quat(rotations.quat_to_expmap(q) * np.asarray(t)[..., None])
-
-
-def slerp(a, b, w):
-    """Rotations (..., 4) from a (w = 0) to b (w = 1) along the shorter arc."""
-    return _qmul(a, _power(_qmul(_qinv(a), b), w))
-
-
 def blend(observed, predicted, skeleton, seam_frames):
     """Dataset-layout frames: observed (..., M >= 2, columns), predicted (..., n, columns) -> the
     predicted frames with the seam blend of the module docstring (a new array)."""
@@ -43,8 +33,8 @@ def blend(observed, predicted, skeleton, seam_frames):
     if skeleton.root_rotation == "increment":
         step[..., 0, :] = (1.0, 0.0, 0.0, 0.0)
     t = np.arange(1, n + 1, dtype=np.float64)[:, None]  # (n, 1): frames after the last observed
-    steady = _qmul(_power(step[..., None, :, :], t), q_last[..., None, :, :])  # (..., n, J, 4)
+    steady = _qmul(rotations.quat_power(step[..., None, :, :], t), q_last[..., None, :, :])  # (..., n, J, 4)
     weight = np.broadcast_to(np.exp(-t / float(seam_frames)), steady.shape[:-1])
-    q = slerp(joints(predicted), steady, weight)
+    q = rotations.slerp(joints(predicted), steady, weight)
     predicted[..., 3:] = rotations.quat_to_expmap(q).reshape(predicted.shape[:-1] + (3 * J,))
     return predicted

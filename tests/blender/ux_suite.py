@@ -51,10 +51,9 @@ def check_selected_bones_only_keys_those_and_nothing_else():
 
 
 def _assign(obj, action):
-    """Play `action` (a copy of the object's own: 5.0 takes its slot by the identifier)."""
+    """Play `action` (a copy of the object's own) in its slot."""
     obj.animation_data.action = action
-    if getattr(obj.animation_data, "action_slot", 1) is None:
-        obj.animation_data.action_slot = action.slots[0]
+    compat.assign_slot(obj, action)
     assert compat.action_fcurves(obj), action.name
 
 
