@@ -10,7 +10,7 @@ Method (as bench/external_motion.py, on the project's own armatures):
   the start (2 s at 25 fps, 0.83 s at 60 fps) to 1 s before the end); keys after k deleted from
   a copy of the action; each method extends 1 s.
 - Methods: the armature's own model, the other data set's model (default call with that model:
-  its mapping found from the bone names), Blender's Linear extrapolation, zero-velocity.
+  its mapping found from the bone names; self-check on, then off), Blender's Linear extrapolation, zero-velocity.
 - Error: world positions of every bone head relative to the root bone's, metres, mean over the
   bones, at 80, 160, 320, 400, 560, 1000 ms; then the mean over windows.
 S5 and the CMU test split are never read.
@@ -62,8 +62,8 @@ def bone_positions(obj, root, frames):
 
 def evaluate_clip(dataset, clip, n_windows):
     other = "cmu" if dataset == "h36m" else "h36m"
-    methods = [f"{NAMES[dataset]} model (its own data)", f"{NAMES[other]} model", "Blender: Linear extrapolation",
-               "zero-velocity"]
+    methods = [f"{NAMES[dataset]} model (its own data)", f"{NAMES[other]} model",
+               f"{NAMES[other]} model, self-check off (plain PVRED)", "Blender: Linear extrapolation", "zero-velocity"]
     bpy.ops.wm.read_factory_settings(use_empty=True)
     fps = data.FPS[dataset]
     bpy.context.scene.render.fps, bpy.context.scene.render.fps_base = int(fps), 1.0
@@ -88,7 +88,7 @@ def evaluate_clip(dataset, clip, n_windows):
                 if method.startswith(NAMES[dataset]):
                     api.extend_motion(obj, int(fps), model=dataset)
                 elif method.startswith(NAMES[other]):
-                    api.extend_motion(obj, int(fps), model=other)
+                    api.extend_motion(obj, int(fps), model=other, self_check="self-check off" not in method)
                 elif method.startswith("Blender"):
                     em.apply_method(obj, em.METHODS[-2])
                 errors[method].append(np.linalg.norm(bone_positions(obj, root, frames) - truth, axis=-1)

@@ -21,7 +21,8 @@ evaluation only: see its README.md. Method:
 - Methods, each on a fresh copy of the action whose keys after k are deleted (the original action
   and the bones' rotation modes are restored afterwards):
   1. default call: extend_motion(obj, 1 s of frames) as a user calls it (no model, no mapping:
-     the Human3.6M model, automatic mapping); a refusal prints as the row.
+     Model Auto, automatic mapping, the self-check on); a refusal prints as the row. Then the same
+     with self_check=False: plain PVRED. Every other model row runs with the self-check on.
   2. CMU model, automatic mapping: model="cmu", no mapping (it maps the same bones as the hand
      mapping below, and the upper neck to CC_Base_NeckTwist02). --model FILE adds such a row
      for another model file.
@@ -88,7 +89,8 @@ for _side, _name in (("l", "Left"), ("r", "Right")):
                             f"{_name}Hand": _cc + "Hand"})
 
 AUTOMATIC = ", automatic mapping"
-METHODS = ["default call", "CMU model" + AUTOMATIC, "CMU model, hand mapping", "Human3.6M model, hand mapping",
+PLAIN = "default call, self-check off (plain PVRED)"
+METHODS = ["default call", PLAIN, "CMU model" + AUTOMATIC, "CMU model, hand mapping", "Human3.6M model, hand mapping",
            "Blender: Linear extrapolation", "zero-velocity"]  # --model FILE adds "FILE, automatic mapping"
 ZERO_VELOCITY = METHODS[-1]
 
@@ -161,6 +163,8 @@ def apply_method(obj, method, observed=None):
     frames = int(round(CONTINUATION_S * scene_fps()))
     if method == "default call":
         api.extend_motion(obj, frames, observed=observed)
+    elif method == PLAIN:
+        api.extend_motion(obj, frames, observed=observed, self_check=False)
     elif method.endswith(AUTOMATIC):
         model = method[:-len(AUTOMATIC)]
         api.extend_motion(obj, frames, model="cmu" if model == "CMU model" else model, observed=observed)

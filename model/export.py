@@ -64,6 +64,18 @@ def torch_predictor(net, columns, device="cpu"):
     return predict
 
 
+def _shrink_table(text):
+    """'0.04:1,0.08:0.5' -> [[0.04, 1.0], [0.08, 0.5]]; one line naming the problem otherwise."""
+    try:
+        table = [[float(x) for x in pair.split(":")] for pair in text.split(",")]
+    except ValueError:
+        table = None
+    if table is None or not all(len(k) == 2 for k in table) or not modelfile.valid_shrink(table):
+        raise PVREDError(f"--self-check-shrink {text!r}: expected 'seconds:s,...' with seconds increasing above 0 "
+                         f"and every s from 0 to 1")
+    return table
+
+
 def main(argv=None):
     """python -m model.export IN.npz OUT.npz [--float16] [--mirror-average]: re-save a model file
     (in float16: and report how far the numpy engine's output moves on real windows, the bundled
@@ -82,6 +94,9 @@ def main(argv=None):
                    help="store whether the engine averages with the mirrored prediction of the mirrored clip")
     p.add_argument("--seam-frames", type=float,
                    help="store the seam blend's frames as an inference setting (core/seam.py; 0 = off)")
+    p.add_argument("--self-check-shrink",
+                   help="store the self-check's trust table (core/selfcheck.py, SHRINK) as 'seconds:s,...', "
+                        "e.g. 0.04:1,0.08:1,0.16:0.65 (experiments/fit_self_check.py prints it)")
     p.add_argument("--fps", type=float,
                    help="the model's frame rate, where its file recorded it wrong (CMU models trained before "
                         "the data set's 60 fps was known were marked 25)")
@@ -92,6 +107,8 @@ def main(argv=None):
         meta["fps"] = a.fps
     if a.seam_frames is not None:
         meta["inference"] = {**meta.get("inference", {}), "seam_frames": a.seam_frames}
+    if a.self_check_shrink is not None:
+        meta["inference"] = {**meta.get("inference", {}), "self_check_shrink": _shrink_table(a.self_check_shrink)}
     if a.mirror_average is not None:
         meta["inference"] = {**meta.get("inference", {}), "mirror_average": a.mirror_average}
         if a.mirror_average:

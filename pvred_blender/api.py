@@ -14,7 +14,7 @@ import bpy
 import numpy as np
 
 from . import anim, compat, driven, rig
-from .core import extension, fallback, rootmotion, rotations, timing
+from .core import extension, fallback, rootmotion, rotations, selfcheck, timing
 from .core import mapping as mapping_core
 from .core.engine import Engine
 from .core.errors import PVREDError
@@ -274,7 +274,7 @@ def keyframe_clip(obj, clip, model, start_frame=1, mapping=None):
 
 def extend_motion(obj, frames, model=AUTO, observed=None, start="end", key_every=1, progress=None,
                   mapping=None, unmapped="keep", allow_partial=False, bones=None, observe_range=None,
-                  root_motion="continue", blend=0.0, mark=True, reduce=None):
+                  root_motion="continue", blend=0.0, mark=True, reduce=None, self_check=True):
     """Predict `frames` scene frames after the action's last key (start="end") or after the current
     frame (start="current", replacing later keys of the bones it keys) and key them as quaternions.
 
@@ -301,6 +301,9 @@ def extend_motion(obj, frames, model=AUTO, observed=None, start="end", key_every
     "PVRED" sits on the first new frame.
     reduce: a tolerance in degrees: each bone keeps only the keys its Bezier curves need to play
     the prediction within it (the root's location within REDUCE_LOCATION units); None = every frame.
+    self_check: test the network on the action's own earlier frames and blend its prediction with
+    holding the pose and Linear continuation as far as that test says (core/selfcheck.py; reads up
+    to about 4 s before the observed end); False = plain PVRED.
     Returns a summary dict; summary["report"] is the line the operator shows.
     """
     notify_progress = progress or (lambda fraction: None)
@@ -309,6 +312,8 @@ def extend_motion(obj, frames, model=AUTO, observed=None, start="end", key_every
     frames, key_every, observed = _check_arguments(frames, key_every, start, unmapped, observed, progress,
                                                    allow_partial)
     observe_range, blend_frames = _check_options(obj, start, observe_range, root_motion, blend, mark, reduce)
+    if not isinstance(self_check, bool):
+        raise PVREDError(f"self_check must be True or False, got {self_check!r}")
     auto_reason = target = None
     if isinstance(model, str) and model == AUTO:
         model, auto_reason, target = choose_model(obj, mapping, allow_partial)
@@ -321,19 +326,21 @@ def extend_motion(obj, frames, model=AUTO, observed=None, start="end", key_every
     keyed, keyed_free = _bones_to_key(obj, target, bones, blend_frames, reduce)
     overridden = [] if target.driven else _overridden_bones(obj, target)
     step = timing.model_step(scene_fps(bpy.context.scene), mf.meta["fps"])
-    end, n_observed = _observation_end(obj, target, mf, observed, start, step, observe_range)
+    end, n_observed, n_available = _observation_end(obj, target, mf, observed, start, step, observe_range)
+    n_read = min(n_available, selfcheck.history_frames(n_observed, mf.meta["fps"])) if self_check else n_observed
     replace_after = end if start == "current" or observe_range is not None else None
     notify_progress(0.05)
     # read
     clock = [time.perf_counter()]
     n_model = extension.model_frames_needed(frames, step)
     future = extension.source_times(end, step, n_model) if unmapped == "keep" else None
-    window, reader = _read_window(obj, target, timing.window_times(end, n_observed, step), step, future)
+    window, reader = _read_window(obj, target, timing.window_times(end, n_read, step), step, future)
     free_bones = [] if target.driven else _animated_free_bones(obj, target, reader)
     notify_progress(0.2)
     clock.append(time.perf_counter())
     # plan (numpy, core/extension.py)
-    plan = extension.plan_extension(engine, target, window, frames, key_every, unmapped, root_motion)
+    plan = extension.plan_extension(engine, target, window, frames, key_every, unmapped, root_motion,
+                                    n_context=n_observed, check_min_context=_shortest(mf) if self_check else None)
     if blend_frames:
         plan = _blended(obj, target, reader, plan, end, blend_frames)
     if bones is not None:  # only the named bones get keys, the fallback's too
@@ -362,6 +369,10 @@ def extend_motion(obj, frames, model=AUTO, observed=None, start="end", key_every
     summary = _summary(mf, target, plan, frames, n_observed, converted, free_bones, unmapped, timings, switched)
     summary["keyed_bones"] = [target.rig.names[b] for b in keyed]
     summary.update(root_motion=root_motion, blend=blend, marked=mark)
+    if plan.check is not None:
+        summary["self_check"] = {"cuts": plan.check.cuts, "network_weight": plan.check.weights_for(
+            len(plan.check.weights))[:, 0].tolist(), "model_fps": plan.check.fps}
+        summary["report"] += "; " + plan.check.summary()
     if len(keyed) < len(target.mapped):
         summary["report"] += f"; keyed {len(keyed)} of the {len(target.mapped)} bones (the others left alone)"
     if root_motion == "in_place" and target.root_bone in keyed:
@@ -516,15 +527,21 @@ def _keyed_range(obj, target):
     return first, last
 
 
+def _shortest(mf):
+    """The fewest observed model frames the model takes."""
+    return int(mf.meta.get("observed_min", MIN_OBSERVED))
+
+
 def _observation_end(obj, target, mf, observed, start, step, observe_range=None):
-    """(the scene frame of the last observed frame, the number of observed model frames).
+    """(the scene frame of the last observed frame, the number of observed model frames, the
+    number of model frames the action holds up to that frame).
 
     observed (None: the model's training length) is the most the call observes; an action that
     holds less is observed whole, down to the model's shortest length (its file's observed_min,
     else MIN_OBSERVED), below which the call is refused. The action's extent is that of the
     mapped bones' keys."""
     longest = int(mf.meta["observed_length"]) if observed is None else observed
-    shortest = min(longest, int(mf.meta.get("observed_min", MIN_OBSERVED)))
+    shortest = min(longest, _shortest(mf))
     first_key, last_key = _keyed_range(obj, target)
     end = float(last_key) if start == "end" else float(bpy.context.scene.frame_current)
     if observe_range is not None:  # only the range's keys are observed
@@ -538,7 +555,7 @@ def _observation_end(obj, target, mf, observed, start, step, observe_range=None)
         raise PVREDError(f"{obj.name}: the model needs at least {shortest} observed frames at {fps:g} fps "
                          f"({shortest / fps:.1f} s, {step * (shortest - 1) + 1:.0f} scene frames up to frame {end:g}), "
                          f"the action starts at frame {first_key:g}")
-    return end, min(longest, available)
+    return end, min(longest, available), available
 
 
 # constraints that set a bone's rotation (or its whole transform) from something else

@@ -93,6 +93,10 @@ def settings_properties(options=frozenset()):
         "tolerance": FloatProperty(name="Tolerance", description="How far, in degrees, the reduced keys may play "
                                    "from the prediction", default=1.0, min=0.01, max=180.0, soft_max=5.0,
                                    **opts),
+        "self_check": BoolProperty(name="Self-Check", default=True,
+                                   description="Test the network on the action's own earlier motion first, and "
+                                   "lean on holding the pose or Linear continuation where it did worse there",
+                                   **opts),
         "mark": BoolProperty(name="Mark Keys", default=True,
                              description="Give the new keys the Generated keyframe type (Jitter before Blender 4.2) "
                              "and put a PVRED marker on the first new frame", **opts),
@@ -203,7 +207,7 @@ def _run_extension(op, context, call):
             start=op.start, key_every=op.key_every, unmapped=op.unmapped,
             progress=lambda f: wm.progress_update(int(100 * f)), bones=_selected_bones(op, obj),
             observe_range=_observe_range(op, context), root_motion=op.root_motion, blend=op.blend,
-            mark=op.mark, reduce=op.tolerance if op.reduce_keys else None),
+            mark=op.mark, reduce=op.tolerance if op.reduce_keys else None, self_check=op.self_check),
             lambda summary: summary["report"])
     finally:
         wm.progress_end()

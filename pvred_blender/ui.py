@@ -97,6 +97,7 @@ def _draw_panel(self, context):
     layout.prop(s, "reduce_keys")
     if s.reduce_keys:
         _beside(layout, s, "tolerance", "degrees")
+    layout.prop(s, "self_check")
     layout.prop(s, "mark")
     # the operators take every setting they are not given from these (operators._settings_from_sidebar)
     obj = context.active_object

@@ -222,7 +222,8 @@ def test_external_motion_benchmark_runs_fast(tmp_path):
     table = json.loads(out.read_text())["tables"]["all"]
     assert table["windows"] == 2
     rows = table["rows"]
-    assert set(rows) == {"default call", "CMU model, automatic mapping", "CMU model, hand mapping",
+    assert set(rows) == {"default call", "default call, self-check off (plain PVRED)",
+                         "CMU model, automatic mapping", "CMU model, hand mapping",
                          "Human3.6M model, hand mapping", "Blender: Linear extrapolation", "zero-velocity"}
     for name, row in rows.items():  # the default call maps CC_Base by itself: no row is refused
         values = list(row["errors"].values()) + [row["vs_zero_velocity"]]

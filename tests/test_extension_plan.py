@@ -50,7 +50,7 @@ def test_plan_keys_the_prediction_on_whole_frames(rng, cmu_clip, scene_fps):
     # the keys are the network's prediction, resampled: at 25 fps frame 120 + k is model frame k
     if scene_fps == 25.0:
         prediction = engine.predict_clip(clip[-50:], extension.model_frames_needed(30, 1.0))
-        _, expmaps = extension.predicted_root_and_joints(prediction, target.skeleton, window, 25.0)
+        expmaps = extension.predicted_joints(prediction, target.skeleton, window)
         identity = np.tile([1.0, 0.0, 0.0, 0.0], (len(expmaps), len(target.rig.names), 1))
         expected = target.from_model(expmaps, identity)[:, target.mapped][0:30:2]
         np.testing.assert_allclose(np.abs(np.sum(plan.bone_quaternions * expected, -1)), 1.0, atol=1e-6)

@@ -6,11 +6,11 @@ reading and writing lives here: inference, root motion, the fallback of bones be
 ones, resampling to scene frames and quaternion hemisphere continuity.
 """
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, fields, replace
 
 import numpy as np
 
-from . import fallback, rootmotion, rotations, timing
+from . import fallback, rootmotion, rotations, selfcheck, timing
 from .errors import PVREDError
 
 
@@ -40,6 +40,23 @@ class ObservedWindow:
     def end(self):
         return float(self.times[-1])
 
+    def frames(self, first, stop):
+        """The window of observed frames first..stop-1 (between_future kept)."""
+        return replace(self, **{f.name: getattr(self, f.name)[first:stop] for f in fields(self)
+                                if f.name not in ("step", "scene_fps", "between_future")})
+
+
+def window_from_clip(skeleton, frames, fps):
+    """The ObservedWindow of dataset-layout frames (T, columns) at the model's rate, as the Blender
+    layer reads it from a rig that is the skeleton itself (one frame per scene frame, at 0..T-1;
+    no rig bones): for experiments and tests of the numpy layer."""
+    frames = np.asarray(frames, dtype=np.float64)
+    positions, orientations = rootmotion.absolute_root(frames[:, :6], skeleton)
+    expmaps = frames[:, 3:].reshape(len(frames), skeleton.n_joints, 3).copy()
+    expmaps[:, 0] = rotations.rotmat_to_expmap(orientations)
+    return ObservedWindow(np.arange(len(frames), dtype=np.float64), 1.0, float(fps), frames, expmaps,
+                          np.zeros((len(frames), 0, 4)), positions, orientations)
+
 
 @dataclass
 class ExtensionPlan:
@@ -48,6 +65,7 @@ class ExtensionPlan:
     key_times: np.ndarray
     bone_quaternions: np.ndarray
     root_location: np.ndarray
+    check: selfcheck.Check = None
 
 
 def model_frames_needed(n_scene_frames, step):
@@ -67,20 +85,68 @@ def key_times(end, n_scene_frames, key_every):
     return np.arange(first_new, first_new + n_scene_frames, int(key_every), dtype=np.float64)
 
 
-def predicted_root_and_joints(prediction, skeleton, window, model_fps):
-    """Network output (n, columns) -> root positions (n, 3) continued from the observed root
-    velocity, and joint exp maps (n, J, 3) with joint 0 the absolute orientation."""
+def predicted_joints(prediction, skeleton, window):
+    """Network output (n, columns) -> joint exp maps (n, J, 3) with joint 0 the absolute orientation."""
     n_model = len(prediction)
     if skeleton.root_rotation == "increment":
         start = (window.root_positions[-1], window.root_orientations[-1])
         _, orientations = rootmotion.absolute_root(prediction[:, :6], skeleton, start)
     else:
         orientations = rotations.expmap_to_rotmat(prediction[:, 3:6])
-    positions = rootmotion.continue_root(window.root_positions, window.root_orientations, orientations,
-                                         window=int(model_fps))
     expmaps = prediction[:, 3:].reshape(n_model, skeleton.n_joints, 3).copy()
     expmaps[:, 0] = rotations.rotmat_to_expmap(orientations)
-    return positions, expmaps
+    return expmaps
+
+
+def predicted_root(window, root_expmaps, model_fps):
+    """Root positions (n, 3) for predicted root orientations (n, 3 exp maps), continued from the
+    observed root velocity."""
+    return rootmotion.continue_root(window.root_positions, window.root_orientations,
+                                    rotations.expmap_to_rotmat(root_expmaps), window=int(model_fps))
+
+
+def self_check(engine, window, n_context, n_model, min_context):
+    """The self-check (core/selfcheck.py) of `engine` on the observed window: backtests from
+    earlier frames of it, the real call's context length where the window allows (at least
+    min_context frames)."""
+    skeleton, fps = engine.model.skeleton, float(engine.model.meta["fps"])
+    shrink = engine.model.meta.get("inference", {}).get("self_check_shrink")
+    shrink = None if shrink is None else tuple(tuple(k) for k in shrink)
+    T = len(window.times)
+    horizon = min(n_model, int(round(selfcheck.CHECK_SECONDS * fps)), T - min_context)
+    none = selfcheck.Check(np.zeros((0, 3)), np.zeros((0, 3)), 0, 0, fps, shrink)
+    if horizon < selfcheck.MIN_HORIZON:
+        return none
+    context = min(n_context, T - horizon)
+    ends = selfcheck.cut_ends(T, context, horizon, fps)
+    if len(ends) == 0:
+        return none
+    with np.errstate(all="ignore"):
+        predictions = engine.predict_clip(np.stack([window.clip[e - context + 1:e + 1] for e in ends]), horizon)
+    if not np.all(np.isfinite(predictions)):
+        return none  # the real prediction below reports a broken model
+    observed = rotations.expmap_to_quat(window.joint_expmaps)
+    network, linear, hold, truth = [], [], [], []
+    for e, prediction in zip(ends, predictions):
+        network.append(rotations.expmap_to_quat(predicted_joints(prediction, skeleton, window.frames(0, e + 1))))
+        floors = selfcheck.continuations(observed[e - 1], observed[e], horizon)
+        linear.append(floors[0])
+        hold.append(floors[1])
+        truth.append(observed[e + 1:e + 1 + horizon])
+    candidates = np.array([network, linear, hold])
+    weights, errors = selfcheck.fit_weights(selfcheck.relative_positions(skeleton, candidates),
+                                            selfcheck.relative_positions(skeleton, np.array(truth)))
+    return selfcheck.Check(weights, errors, len(ends), context, fps, shrink)
+
+
+def checked_joints(expmaps, window, check, shrink=None):
+    """Predicted joint exp maps (n, J, 3) blended with the floors by the check's weights (shrink:
+    another trust table than the check's own)."""
+    n = len(expmaps)
+    observed = rotations.expmap_to_quat(window.joint_expmaps[-2:])
+    linear, hold = selfcheck.continuations(observed[0], observed[1], n)
+    q = selfcheck.combine([rotations.expmap_to_quat(expmaps), linear, hold], check.weights_for(n, shrink))
+    return rotations.quat_to_expmap(q)
 
 
 def between_bones_future(target, window, times, unmapped):
@@ -127,17 +193,29 @@ def blend_from_old(times, end, blend_frames, old_quaternions, new_quaternions, o
     return q, location
 
 
-def plan_extension(engine, target, window, n_scene_frames, key_every=1, unmapped="keep", root_motion="continue"):
+def plan_extension(engine, target, window, n_scene_frames, key_every=1, unmapped="keep", root_motion="continue",
+                   n_context=None, check_min_context=None):
     """The keys Extend Motion writes (an ExtensionPlan), from an ObservedWindow. root_motion:
-    "continue" (the root walks on) or "in_place" (its ground-plane position held)."""
+    "continue" (the root walks on) or "in_place" (its ground-plane position held).
+    n_context: the network sees the window's last n_context frames (None: all of it);
+    check_min_context: run the self-check (core/selfcheck.py) on the window's earlier frames with
+    backtests of at least this many frames of context (None: no check, plain PVRED)."""
     skeleton = target.skeleton
     n_model = model_frames_needed(n_scene_frames, window.step)
+    history = window
+    if n_context is not None:
+        window = window.frames(len(window.times) - n_context, len(window.times))
     with np.errstate(all="ignore"):  # a broken model's overflow is reported below, in one line
         prediction = engine.predict_clip(window.clip, n_model)
     if not np.all(np.isfinite(prediction)):
         raise PVREDError(f"the model {engine.model.path or engine.model.name} predicted NaN or infinite values: "
                          f"its file is broken (weights or metadata), nothing was keyed")
-    positions, expmaps = predicted_root_and_joints(prediction, skeleton, window, engine.model.meta["fps"])
+    expmaps = predicted_joints(prediction, skeleton, window)
+    check = None
+    if check_min_context is not None:
+        check = self_check(engine, history, len(window.times), n_model, check_min_context)
+        expmaps = checked_joints(expmaps, window, check)
+    positions = predicted_root(window, expmaps[:, 0], engine.model.meta["fps"])
     if root_motion == "in_place":
         positions = root_in_place(positions, window.root_positions[-1], skeleton.up_axis)
     times = source_times(window.end, window.step, n_model)
@@ -152,5 +230,5 @@ def plan_extension(engine, target, window, n_scene_frames, key_every=1, unmapped
     # continue in the hemisphere of each bone's own last observed quaternion (no flip at the seam)
     flip = np.sum(new_quaternions[0] * window.bone_quaternions[-1, mapped], axis=-1) < 0
     new_quaternions = np.where(flip[None, :, None], -new_quaternions, new_quaternions)
-    return ExtensionPlan(keys_at, new_quaternions, target.root_location(new_positions))
+    return ExtensionPlan(keys_at, new_quaternions, target.root_location(new_positions), check)
 

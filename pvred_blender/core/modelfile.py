@@ -18,9 +18,20 @@ from .skeletons import Skeleton
 FORMAT = "pvred_blender.model"
 FORMAT_VERSION = 1
 # optional metadata "inference": {"mirror_average": bool, "seam_frames": number 0..MAX_SEAM_FRAMES}
-# (engine.Engine.predict_clip)
-INFERENCE_KEYS = ("mirror_average", "seam_frames")
+# (engine.Engine.predict_clip), "self_check_shrink": [[seconds, s], ...] (core/selfcheck.py, SHRINK)
+INFERENCE_KEYS = ("mirror_average", "seam_frames", "self_check_shrink")
 MAX_SEAM_FRAMES = 1000
+MAX_SHRINK_KNOTS = 32
+
+
+def valid_shrink(table):
+    """A self-check trust table: [[seconds, s], ...], seconds increasing above 0, s from 0 to 1."""
+    if not isinstance(table, (list, tuple)) or not 1 <= len(table) <= MAX_SHRINK_KNOTS:
+        return False
+    if not all(isinstance(k, (list, tuple)) and len(k) == 2 and _number(k[0], 1e-6, 1e6) and _number(k[1], 0.0, 1.0)
+               for k in table):
+        return False
+    return all(a[0] < b[0] for a, b in zip(table, table[1:]))
 REQUIRED_META = ("format", "format_version", "architecture", "switches", "hidden_size", "pose_dim",
                  "input_columns", "output_columns", "fps", "observed_length", "predicted_length",
                  "skeleton", "training", "validation")
@@ -133,9 +144,11 @@ def _validate(meta, weights, where):
     inference = meta.get("inference", {})
     if not isinstance(inference, dict) or any(k not in INFERENCE_KEYS for k in inference) or \
             not isinstance(inference.get("mirror_average", False), bool) or \
-            not _number(inference.get("seam_frames", 0), 0.0, MAX_SEAM_FRAMES):
+            not _number(inference.get("seam_frames", 0), 0.0, MAX_SEAM_FRAMES) or \
+            not valid_shrink(inference.get("self_check_shrink", [[1.0, 0.0]])):
         raise PVREDError(f"{where}: bad inference settings {inference!r} (known: mirror_average true or false, "
-                         f"seam_frames a number from 0 to {MAX_SEAM_FRAMES})")
+                         f"seam_frames a number from 0 to {MAX_SEAM_FRAMES}, self_check_shrink 1 to "
+                         f"{MAX_SHRINK_KNOTS} [seconds, weight] pairs, seconds increasing above 0, weights 0 to 1)")
     for which in ("input_columns", "output_columns"):
         cols = np.asarray(meta[which], dtype=np.int64)
         if len(cols) and cols.max() >= skel.n_columns:

@@ -164,13 +164,14 @@ def check_extend_motion_keys_prediction():
     obj, last = cmu_rig(80)
     clip = cmu_clip()[:80]
     seen = []
-    s = api.extend_motion(obj, 25, CMU_MODEL, progress=seen.append)
+    s = api.extend_motion(obj, 25, CMU_MODEL, progress=seen.append, self_check=False)
     assert seen == sorted(seen) and seen[0] > 0 and seen[-1] == 1.0 and len(seen) >= 4, seen
     fps = cmu_fps()
     assert s["report"].startswith(f"Extended 38 bones by 25 frames ({25 / fps:.1f} s) with PVRED"), s["report"]
     assert f"from {50 / fps:.1f} s observed" in s["report"] and s["observed"] == 50, s["report"]
     assert s["first_frame"] == math.floor(last) + 1 and s["keyed_frames"] == 25
     # at the model's fps the new keys are the engine's prediction from the last 50 frames, exactly
+    assert "self-check" not in s["report"] and "self_check" not in s, s["report"]
     pred = Engine(api.get_model(CMU_MODEL)).predict_clip(clip[-50:], 26)
     got = api.read_clip(obj, CMU_MODEL, s["first_frame"], s["last_frame"])
     quat_close(rotations.expmap_to_quat(got[:, 6:].reshape(len(got), -1, 3)),
@@ -182,6 +183,39 @@ def check_extend_motion_keys_prediction():
     assert keys[-1] == s["last_frame"] and len(keys) == 80 + 25
 
 
+def check_self_check_keys_the_checked_prediction():
+    """With the self-check (the default) the keys are the numpy layer's checked prediction of the
+    whole action read back (history) and its last 50 frames (context); it says so in the report;
+    self_check must be a bool."""
+    from pvred_blender.core import extension, selfcheck
+    obj, last = cmu_rig(100)
+    clip = cmu_clip()[:100]
+    engine = Engine(api.get_model(CMU_MODEL))
+    s = api.extend_motion(obj, 25, CMU_MODEL)
+    assert "self-check on 8 earlier points" in s["report"] and s["self_check"]["cuts"] == 8, s["report"]
+    window = extension.window_from_clip(engine.model.skeleton, clip, cmu_fps())
+    context = window.frames(50, 100)
+    plain = extension.predicted_joints(engine.predict_clip(clip[-50:], 26), engine.model.skeleton, context)
+    check = extension.self_check(engine, window, 50, 26, api.MIN_OBSERVED)
+    reported = np.array(s["self_check"]["network_weight"])[:26]
+    assert check.cuts == 8 and np.abs(check.weights_for(26)[:, 0] - reported).max() < 1e-6
+    checked = extension.checked_joints(plain, context, check)
+    got = api.read_clip(obj, CMU_MODEL, s["first_frame"], s["last_frame"])
+    quat_close(rotations.expmap_to_quat(got[:, 6:].reshape(len(got), -1, 3)),
+               rotations.expmap_to_quat(checked[:25, 1:]), 1e-4)
+    assert np.abs(checked - plain).max() > 1e-3  # the check changed the prediction
+    assert selfcheck.history_frames(50, cmu_fps()) > 100  # so the whole action was read
+    before = len(compat.action_fcurves(obj)[0].keyframe_points)
+    for bad in ("yes", 1, None):
+        try:
+            api.extend_motion(obj, 5, CMU_MODEL, self_check=bad)
+        except PVREDError as err:
+            assert "self_check must be True or False" in str(err), err
+        else:
+            raise AssertionError(f"self_check={bad!r} was accepted")
+    assert len(compat.action_fcurves(obj)[0].keyframe_points) == before
+
+
 def check_short_clip_is_observed_whole():
     """A clip of 12 model frames is extended from all of it, and the report says so."""
     set_fps(cmu_fps())
@@ -189,7 +223,7 @@ def check_short_clip_is_observed_whole():
     clip = cmu_clip()[:12]
     api.keyframe_clip(obj, clip, CMU_MODEL)
     bpy.context.view_layer.objects.active = obj
-    s = api.extend_motion(obj, 10, CMU_MODEL)
+    s = api.extend_motion(obj, 10, CMU_MODEL, self_check=False)
     assert s["observed"] == 12 and f"from {12 / cmu_fps():.1f} s observed" in s["report"], s["report"]
     pred = Engine(api.get_model(CMU_MODEL)).predict_clip(clip, 11)
     got = api.read_clip(obj, CMU_MODEL, s["first_frame"], s["last_frame"])
@@ -210,7 +244,7 @@ def check_frame_rates():
         quat_close(rotations.expmap_to_quat(window[:, 3:].reshape(len(window), -1, 3)),
                    rotations.expmap_to_quat(clip[40:, 3:].reshape(50, -1, 3)), 1e-4)
         n = int(round(fps))  # one second
-        s = api.extend_motion(obj, n, CMU_MODEL)
+        s = api.extend_motion(obj, n, CMU_MODEL, self_check=False)
         assert s["keyed_frames"] == n and abs(s["seconds"] - 1.0) < 1e-9, s
         # the prediction, resampled back to scene frames
         pred = Engine(api.get_model(CMU_MODEL)).predict_clip(clip[-50:], int(math.ceil(n / step)) + 1)

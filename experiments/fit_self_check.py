@@ -1,0 +1,100 @@
+"""Fit the self-check's trust s (pvred_blender/core/selfcheck.py, SHRINK) on training windows, in
+numpy: .venv/bin/python experiments/fit_self_check.py [--data-dir ../shared/data] [--windows 16]
+
+Windows: Human3.6M S1, S6, S7, S8, S9 (all actions, both subactions, even frames, 25 fps) and the
+CMU training split (all actions, 60 fps); per sequence numpy RandomState(1234) draws --windows
+ends with the full history the check reads (selfcheck.history_frames) and 1 s of continuation.
+Per window: the check's least-squares weights, then for every s in {0, 0.05, ..., 1} the blended
+prediction (selfcheck.combine, as the extension does) and its joint-position error (model
+skeleton, relative to the root, metres) at every horizon. Per knot (SHRINK's horizons): the s with
+the lowest mean over the two data sets of (error with s) / (error of plain) at that horizon (the
+default SHRINK), and per model the s with its own lowest ratio (the model file's table: the
+model.export option is printed). Validation (S11, CMU validation) and held-back data
+(S5, CMU test) are not read.
+"""
+import argparse
+import os
+import sys
+
+ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+sys.path.insert(0, ROOT)
+sys.path.insert(0, os.path.join(ROOT, "experiments"))
+
+import numpy as np
+from self_check import MIN_CONTEXT, MODELS
+
+from model import data
+from pvred_blender.core import extension, rotations, selfcheck
+from pvred_blender.core.engine import Engine
+
+GRID = np.round(np.arange(0.0, 1.0001, 0.05), 2)
+KNOTS_S = tuple(k for k, _ in selfcheck.SHRINK)
+
+
+def training_sequences(dataset, data_dir):
+    if dataset == "h36m":
+        return data.load_h36m(data_dir, data.H36M_TRAIN_SUBJECTS)
+    return data.load_cmu(data_dir, "train")
+
+
+def errors_by_shrink(dataset, data_dir, n_windows):
+    """(len(GRID), H) mean joint-position error (m) over the windows, for each s."""
+    engine = Engine(MODELS[dataset])
+    skel, fps = engine.model.skeleton, float(engine.model.meta["fps"])
+    context, n_future = engine.observed_length, int(round(fps))
+    n_hist = selfcheck.history_frames(context, fps)
+    total, count = np.zeros((len(GRID), n_future)), 0
+    for seq in training_sequences(dataset, data_dir):
+        hi = len(seq.frames) - 1 - n_future
+        if hi < n_hist - 1:
+            continue
+        rng = np.random.RandomState(1234)
+        for e in rng.randint(n_hist - 1, hi + 1, size=n_windows):
+            both = extension.window_from_clip(skel, seq.frames[e - n_hist + 1:e + 1 + n_future], fps)
+            window = both.frames(0, n_hist)
+            ctx = window.frames(n_hist - context, n_hist)
+            plain = extension.predicted_joints(engine.predict_clip(ctx.clip, n_future), skel, ctx)
+            check = extension.self_check(engine, window, context, n_future, MIN_CONTEXT)
+            truth = selfcheck.relative_positions(skel, rotations.expmap_to_quat(both.joint_expmaps[n_hist:]))
+            for i, s in enumerate(GRID):
+                blended = extension.checked_joints(plain, ctx, check, shrink=((0.0, s), (1.0, s)))
+                P = selfcheck.relative_positions(skel, rotations.expmap_to_quat(blended))
+                total[i] += np.linalg.norm(P - truth, axis=-1).mean(axis=-1) * skel.units_to_meters
+            count += 1
+    print(f"{dataset}: {count} training windows", flush=True)
+    return total / count, fps
+
+
+def main():
+    parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    parser.add_argument("--data-dir", default=os.path.join(ROOT, "..", "shared", "data"))
+    parser.add_argument("--windows", type=int, default=16)
+    args = parser.parse_args()
+    curves = {d: errors_by_shrink(d, args.data_dir, args.windows) for d in ("h36m", "cmu")}
+    for dataset, (errors, fps) in curves.items():
+        own = []
+        for knot in KNOTS_S:
+            f = max(1, int(round(knot * fps)))
+            ratio = errors[:, f - 1] / errors[0, f - 1]
+            own.append((knot, float(GRID[int(np.argmin(ratio))]), float(ratio.min())))
+        print(f"{dataset}, its own windows: " + ", ".join(f"{k * 1000:.0f} ms s = {s:g} (ratio {r:.3f})"
+                                                           for k, s, r in own))
+        print(f"  python -m model.export pvred_blender/models/{dataset}.npz OUT.npz --float16 --self-check-shrink "
+              + ",".join(f"{k:g}:{s:g}" for k, s, _ in own))
+    chosen = []
+    for knot in KNOTS_S:
+        ratios = []
+        for errors, fps in curves.values():
+            f = max(1, int(round(knot * fps)))
+            ratios.append(errors[:, f - 1] / errors[0, f - 1])
+        mean_ratio = np.mean(ratios, axis=0)
+        best = int(np.argmin(mean_ratio))
+        chosen.append((knot, float(GRID[best])))
+        print(f"{knot * 1000:.0f} ms: s = {GRID[best]:.2f}, ratio to plain "
+              + ", ".join(f"{d} {r[best]:.3f}" for d, r in zip(curves, ratios))
+              + " (s = 1: " + ", ".join(f"{d} {r[-1]:.3f}" for d, r in zip(curves, ratios)) + ")")
+    print("SHRINK = (" + ", ".join(f"({k:g}, {s:g})" for k, s in chosen) + ")")
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,115 @@
+"""The self-check (pvred_blender/core/selfcheck.py) against plain inference on the validation data,
+in numpy (no Blender): .venv/bin/python experiments/self_check.py [--data-dir ../shared/data]
+[--windows 32] [--dataset h36m cmu] [--json OUT.json]
+
+Per sequence (S11: all 15 actions, both subactions, even frames at 25 fps; CMU validation: all 8
+actions at 60 fps) numpy RandomState(1234) draws --windows ends e where the history and 1 s of
+continuation fit. The window is read as the extension reads a rig that plays the data set's own
+skeleton: joint exp maps with the root's absolute orientation. History: "full" = the frames the
+check asks for (selfcheck.history_frames), "short" = the model's context plus 0.5 s. Methods on the
+same windows: plain (the shipped inference settings), checked (plain + self-check), Linear
+continuation and holding (selfcheck.continuations). Error: joint positions of the model's skeleton
+relative to the root (root orientation included), metres, mean over the joints, at 80, 160, 320,
+400, 560, 1000 ms (rounded to model frames), then over windows and over actions.
+S5 and the CMU test split are never read.
+"""
+import argparse
+import json
+import os
+import sys
+
+ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+sys.path.insert(0, ROOT)
+
+import numpy as np
+
+from model import data
+from pvred_blender.core import extension, rotations, selfcheck
+from pvred_blender.core.engine import Engine
+
+HORIZONS_MS = (80, 160, 320, 400, 560, 1000)
+MODELS = {"h36m": os.path.join(ROOT, "pvred_blender", "models", "h36m.npz"),
+          "cmu": os.path.join(ROOT, "pvred_blender", "models", "cmu.npz")}
+MIN_CONTEXT = 10  # api.MIN_OBSERVED
+METHODS = ("plain", "checked", "linear", "hold")
+
+
+def sequences(dataset, data_dir):
+    if dataset == "h36m":
+        return data.load_h36m(data_dir, [data.H36M_VALIDATION_SUBJECT])
+    return data.load_cmu(data_dir, "validation")
+
+
+def run(dataset, data_dir, n_windows):
+    engine = Engine(MODELS[dataset])
+    skel, fps = engine.model.skeleton, float(engine.model.meta["fps"])
+    context = engine.observed_length
+    n_future = int(round(fps))
+    frames_at = [int(round(ms * fps / 1000.0)) for ms in HORIZONS_MS]
+    histories = {"full": selfcheck.history_frames(context, fps), "short": context + int(round(0.5 * fps))}
+    per_action = {h: {} for h in histories}
+    weights_seen = {h: [] for h in histories}
+    for seq in sequences(dataset, data_dir):
+        rng = np.random.RandomState(1234)
+        for label, n_hist in histories.items():
+            lo, hi = n_hist - 1, len(seq.frames) - 1 - n_future
+            if hi < lo:
+                continue
+            ends = rng.randint(lo, hi + 1, size=n_windows)
+            errors = {m: [] for m in METHODS}
+            for e in ends:
+                both = extension.window_from_clip(skel, seq.frames[e - n_hist + 1:e + 1 + n_future], fps)
+                window = both.frames(0, n_hist)
+                truth_q = rotations.expmap_to_quat(both.joint_expmaps[n_hist:])
+                ctx = window.frames(n_hist - context, n_hist)
+                prediction = engine.predict_clip(ctx.clip, n_future)
+                plain = extension.predicted_joints(prediction, skel, ctx)
+                check = extension.self_check(engine, window, context, n_future, MIN_CONTEXT)
+                checked = extension.checked_joints(plain, ctx, check)
+                q_last = rotations.expmap_to_quat(window.joint_expmaps[-2:])
+                linear, hold = selfcheck.continuations(q_last[0], q_last[1], n_future)
+                truth = selfcheck.relative_positions(skel, truth_q)
+                for name, q in (("plain", rotations.expmap_to_quat(plain)),
+                                ("checked", rotations.expmap_to_quat(checked)), ("linear", linear), ("hold", hold)):
+                    d = np.linalg.norm(selfcheck.relative_positions(skel, q) - truth, axis=-1).mean(axis=-1)
+                    errors[name].append(d[np.array(frames_at) - 1] * skel.units_to_meters)
+                weights_seen[label].append(check.weights_for(n_future)[np.array(frames_at) - 1])
+            table = per_action[label].setdefault(seq.action, {m: [] for m in METHODS})
+            for m in METHODS:
+                table[m].extend(errors[m])
+    out = {}
+    for label, actions in per_action.items():
+        out[label] = {m: np.mean([np.mean(a[m], axis=0) for a in actions.values()], axis=0).tolist()
+                      for m in METHODS}
+        out[label]["mean_weights"] = np.mean(weights_seen[label], axis=0).tolist()
+        out[label]["actions"] = len(actions)
+        out[label]["windows"] = sum(len(a["plain"]) for a in actions.values())
+    return out
+
+
+def main():
+    parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    parser.add_argument("--data-dir", default=os.path.join(ROOT, "..", "shared", "data"))
+    parser.add_argument("--windows", type=int, default=32)
+    parser.add_argument("--dataset", nargs="+", default=["h36m", "cmu"])
+    parser.add_argument("--json")
+    args = parser.parse_args()
+    results = {}
+    for dataset in args.dataset:
+        results[dataset] = r = run(dataset, args.data_dir, args.windows)
+        for label in ("full", "short"):
+            print(f"\n{dataset}, {label} history, {r[label]['windows']} windows, {r[label]['actions']} actions (m)")
+            print("| method | " + " | ".join(str(h) for h in HORIZONS_MS) + " |")
+            for m in METHODS:
+                print(f"| {m} | " + " | ".join(f"{v:.4f}" for v in r[label][m]) + " |")
+            ratio = np.array(r[label]["checked"]) / np.array(r[label]["plain"])
+            print("| checked / plain | " + " | ".join(f"{v:.3f}" for v in ratio) + " |")
+            print("| mean weights (network, linear, hold) | " + " | ".join(
+                "%.2f %.2f %.2f" % tuple(w) for w in r[label]["mean_weights"]) + " |")
+    if args.json:
+        with open(args.json, "w") as f:
+            json.dump(results, f, indent=1)
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,187 @@
+"""Self-check (not in the paper): before trusting the network on a character, test it on the
+character's own earlier motion, and blend it with the two answers that need no network (numpy).
+
+The floor of every prediction is what costs nothing: holding the last pose, and continuing every
+joint at its last angular velocity (what Blender's Linear extrapolation does to each curve). On
+motion unlike its training data (another studio's rig, a retargeted skeleton) the network can do
+worse than either. The self-check measures that on the observed motion itself:
+
+1. Backtests: up to CUTS earlier points e of the observed window, within CUT_SPREAD_S of the
+   latest one that leaves a checked second (older motion says less about what comes next); at each, the network sees the
+   frames up to e (the same context length as the real call, or what the window allows) and
+   predicts up to one second (CHECK_SECONDS) of frames that were in fact observed; the two floors
+   continue from e too.
+2. Weights: for every horizon t (model frames after the cut) the convex weights w(t) of
+   (network, linear, hold) whose blend of joint positions is closest, in the least-squares sense,
+   to the observed ones (forward kinematics of the model's skeleton, relative to the root, root
+   orientation included: what an animator sees). Horizons within a factor POOL of t are pooled,
+   so each weight rests on several horizons of every cut. Past the longest checked horizon the
+   last weights are kept.
+3. Trust: the least-squares weights of one clip follow its noise (a motion's past need not say
+   how the network does on its future), so they are shrunk towards the network alone:
+   w = (1 - s) (1, 0, 0) + s w_LS, with s a function of the horizon in seconds learnt on the
+   model's training windows (experiments/fit_self_check.py): how far such weights can be trusted
+   on motion with a known future. The model file's inference setting "self_check_shrink" holds
+   it; SHRINK (fitted on both bundled models' training windows) serves a file without one.
+4. The prediction: each joint's rotation at horizon t is the normalised weighted sum of the three
+   candidates' quaternions (in one hemisphere). Root positions follow the blended root rotation.
+
+Where the network is good the weights come out near (1, 0, 0) and change little; where it is not,
+they lean to the floor that was better on this character's own motion. Nothing of the future is
+used: only frames the call observed. switch: extend_motion(..., self_check=False) is plain PVRED.
+"""
+from dataclasses import dataclass
+
+import numpy as np
+
+from . import rotations, skeletons
+
+CANDIDATES = ("network", "linear", "hold")
+CHECK_SECONDS = 1.0   # the longest horizon backtested
+CUTS = 8              # backtest points, spread over the observed window
+CUT_SPREAD_S = 0.25   # the cuts lie within the latest 0.25 s that leaves room for a checked second
+MIN_HORIZON = 2       # model frames: a shorter backtest says nothing, the network is used plain
+POOL = 1.25           # horizons t / POOL .. t * POOL share one weight fit
+_RIDGE = 1e-9         # relative: keeps the 3x3 systems solvable when two candidates coincide
+# (horizon in seconds, s), linear between the knots, held beyond them: step 3 of the docstring.
+SHRINK = ((0.04, 1.0), (0.08, 1.0), (0.16, 0.65), (0.32, 0.25), (0.56, 0.3), (1, 0.55))
+
+
+@dataclass
+class Check:
+    """What the self-check measured. weights (H, 3): per checked horizon (model frames 1..H) the
+    weights of CANDIDATES; errors (H, 3): each candidate's mean joint-position error there
+    (skeleton units); cuts: the number of backtests (0: no check, weights all network)."""
+    weights: np.ndarray
+    errors: np.ndarray
+    cuts: int
+    context: int
+    fps: float = 25.0
+    shrink: tuple = None  # the trust table (step 3): the model file's, else SHRINK
+
+    def fitted_for(self, n):
+        """(n, 3) least-squares weights (step 2) for model frames 1..n after the last observed one."""
+        if self.cuts == 0 or len(self.weights) == 0:
+            return np.tile(NETWORK_ONLY, (n, 1))
+        return self.weights[np.minimum(np.arange(n), len(self.weights) - 1)]
+
+    def weights_for(self, n, shrink=None):
+        """(n, 3) weights of CANDIDATES used for model frames 1..n (steps 2-3); shrink: another
+        trust table than the check's."""
+        table = shrink if shrink is not None else self.shrink if self.shrink is not None else SHRINK
+        s = shrink_at(np.arange(1, n + 1) / self.fps, table)[:, None]
+        return (1.0 - s) * NETWORK_ONLY + s * self.fitted_for(n)
+
+    def summary(self):
+        """One phrase for the report line: how far the network was trusted."""
+        if self.cuts == 0:
+            return "self-check: too little motion observed to test the network, used plain"
+        H = len(self.weights)
+        w = self.weights_for(H)
+        t = min(H, max(1, int(round(0.16 * self.fps))))
+        return (f"self-check on {self.cuts} earlier points: network weight {w[t - 1, 0]:.0%} at "
+                f"{t / self.fps * 1000:.0f} ms, {w[-1, 0]:.0%} at {H / self.fps * 1000:.0f} ms")
+
+
+NETWORK_ONLY = np.array([1.0, 0.0, 0.0])
+
+
+def shrink_at(seconds, shrink=SHRINK):
+    """s (step 3) at horizons given in seconds."""
+    knots = np.asarray(shrink, dtype=np.float64)
+    return np.interp(seconds, knots[:, 0], knots[:, 1])
+
+
+def history_frames(n_context, fps):
+    """Model frames to read for a full check: the real context, one checked second, and room for
+    the cuts to spread."""
+    return int(n_context + round(CHECK_SECONDS * fps) + round(CUT_SPREAD_S * fps))
+
+
+def continuations(previous, last, n):
+    """Quaternions (n, J, 4) of the two floors for frames 1..n after `last`: (linear, hold).
+    previous, last: (J, 4) joint quaternions of the last two observed frames, joint 0 the root's
+    absolute orientation (so a turning root keeps turning)."""
+    step = rotations.quat_multiply(last, rotations.quat_conjugate(previous))
+    t = np.arange(1, n + 1, dtype=np.float64)[:, None]
+    linear = rotations.quat_multiply(rotations.quat_power(step[None], t), last[None])
+    hold = np.repeat(last[None], n, axis=0)
+    return linear, hold
+
+
+def combine(candidates, weights):
+    """candidates (3, n, J, 4) quaternions, weights (n, 3) -> (n, J, 4): the normalised weighted sum,
+    each candidate first turned into the network's hemisphere."""
+    q = np.array(candidates, dtype=np.float64)
+    sign = np.where(np.sum(q * q[:1], axis=-1, keepdims=True) < 0, -1.0, 1.0)
+    mixed = np.einsum("cnjk,nc->njk", q * sign, weights)
+    return mixed / np.linalg.norm(mixed, axis=-1, keepdims=True)
+
+
+def relative_positions(skeleton, quaternions):
+    """(..., J, 4) absolute-root joint quaternions -> (..., J, 3) joint positions relative to the root."""
+    P = skeletons.forward_kinematics(skeleton, rotations.quat_to_expmap(quaternions))
+    return P - P[..., :1, :]
+
+
+def simplex_least_squares(G, c):
+    """argmin w'Gw - 2c'w over w >= 0, sum(w) = 1 (three variables): every active set is tried."""
+    k = len(c)
+    best, best_value = None, np.inf
+    subsets = [s for r in range(1, k + 1) for s in _subsets(k, r)]
+    for s in subsets:
+        s = list(s)
+        m = len(s)
+        K = np.zeros((m + 1, m + 1))
+        K[:m, :m], K[:m, m], K[m, :m] = G[np.ix_(s, s)], 1.0, 1.0
+        try:
+            sol = np.linalg.solve(K, np.concatenate([c[s], [1.0]]))
+        except np.linalg.LinAlgError:
+            continue
+        if np.any(sol[:m] < -1e-12):
+            continue
+        w = np.zeros(k)
+        w[s] = np.maximum(sol[:m], 0.0)
+        w /= w.sum()
+        value = w @ G @ w - 2.0 * c @ w
+        if value < best_value - 1e-15:
+            best, best_value = w, value
+    return best
+
+
+def _subsets(k, r):
+    if r == 0:
+        yield ()
+        return
+    for first in range(k):
+        for rest in _subsets(k - first - 1, r - 1):
+            yield (first,) + tuple(first + 1 + x for x in rest)
+
+
+def fit_weights(predicted, truth):
+    """predicted (3, K, H, J, 3) candidate positions, truth (K, H, J, 3) -> weights (H, 3) (module
+    docstring, step 2) and each candidate's mean error (H, 3)."""
+    predicted, truth = np.asarray(predicted, dtype=np.float64), np.asarray(truth, dtype=np.float64)
+    H = truth.shape[1]
+    A = np.moveaxis(predicted, 0, -1)  # (K, H, J, 3, 3 candidates)
+    G = np.einsum("khjxa,khjxb->hab", A, A)
+    c = np.einsum("khjxa,khjx->ha", A, truth)
+    errors = np.linalg.norm(predicted - truth[None], axis=-1).mean(axis=(1, 3)).T  # (H, 3)
+    weights = np.empty((H, 3))
+    for t in range(1, H + 1):
+        lo, hi = int(np.floor(t / POOL)), int(np.ceil(t * POOL))
+        rows = slice(max(lo, 1) - 1, min(hi, H))
+        Gt, ct = G[rows].sum(axis=0), c[rows].sum(axis=0)
+        Gt = Gt + _RIDGE * max(np.trace(Gt), 1e-30) * np.eye(3)
+        weights[t - 1] = simplex_least_squares(Gt, ct)
+    return weights, errors
+
+
+def cut_ends(n_history, n_context, horizon, fps, cuts=CUTS):
+    """Indices (into the observed window) of the last frame each backtest sees: up to `cuts`, the
+    latest one leaving `horizon` observed frames after it, the others within CUT_SPREAD_S before."""
+    last = n_history - 1 - horizon
+    first = max(n_context - 1, last - int(round(CUT_SPREAD_S * fps)))
+    if last < first:
+        return np.zeros(0, dtype=int)
+    return np.unique(np.round(np.linspace(first, last, cuts)).astype(int))

@@ -1,0 +1,151 @@
+"""The self-check (core/selfcheck.py, extension.self_check) on the bundled CMU model and real CMU
+frames (the shipped walk, 60 fps)."""
+import os
+
+import numpy as np
+import pytest
+
+from pvred_blender.core import extension, rotations, selfcheck, skeletons
+from pvred_blender.core.engine import Engine
+
+MODEL = os.path.join(os.path.dirname(os.path.dirname(os.path.abspath(__file__))), "pvred_blender", "models", "cmu.npz")
+CMU = skeletons.CMU
+FPS = 60.0
+CONTEXT = 50
+
+
+@pytest.fixture(scope="module")
+def engine():
+    return Engine(MODEL)
+
+
+def _value(G, c, w):
+    return w @ G @ w - 2 * c @ w
+
+
+def test_simplex_least_squares_is_the_constrained_minimum(rng):
+    grid = np.array([(a, b, 1 - a - b) for a in np.linspace(0, 1, 51) for b in np.linspace(0, 1 - a, 51)])
+    for _ in range(20):
+        A, y = rng.normal(size=(30, 3)), rng.normal(size=30)
+        A[:, 2] = A[:, 1] + 0.01 * rng.normal(size=30)  # nearly collinear candidates, as the floors can be
+        G, c = A.T @ A, A.T @ y
+        w = selfcheck.simplex_least_squares(G, c)
+        assert np.all(w >= 0) and abs(w.sum() - 1) < 1e-12
+        best_on_grid = min(_value(G, c, g) for g in grid)
+        assert _value(G, c, w) <= best_on_grid + 1e-9
+
+
+def test_fit_weights_pick_the_candidate_that_was_right(rng):
+    predicted = rng.normal(size=(3, 4, 6, CMU.n_joints, 3))
+    for k in range(3):
+        weights, errors = selfcheck.fit_weights(predicted, predicted[k])
+        np.testing.assert_allclose(weights, np.tile(np.eye(3)[k], (6, 1)), atol=1e-6)
+        assert np.all(errors[:, k] == 0) and np.all(errors[:, [i for i in range(3) if i != k]] > 0)
+
+
+def test_combine_with_one_weight_is_that_candidate(cmu_clip):
+    q = rotations.expmap_to_quat(cmu_clip[::2][:30, 3:].reshape(30, CMU.n_joints, 3))
+    candidates = np.stack([q[:10], -q[10:20], q[20:30]])  # the sign of a quaternion must not matter
+    for k in range(3):
+        out = selfcheck.combine(candidates, np.tile(np.eye(3)[k], (10, 1)))
+        np.testing.assert_allclose(np.abs(np.sum(out * candidates[k], axis=-1)), 1.0, atol=1e-12)
+
+
+def _constant_velocity_clip(cmu_clip, n):
+    """Every joint of the real walk's pose turning on at a constant angular velocity (half the
+    walk's own velocity at that frame): Linear continuation is exact, and no training clip moves so."""
+    clip = cmu_clip[::2]
+    q0, q1 = (rotations.expmap_to_quat(clip[i, 3:].reshape(CMU.n_joints, 3)) for i in (100, 101))
+    step = rotations.quat_power(rotations.quat_multiply(q1, rotations.quat_conjugate(q0)), 0.5)
+    t = np.arange(n, dtype=np.float64)[:, None]
+    q = rotations.quat_multiply(rotations.quat_power(step[None], t), q0[None])
+    frames = np.repeat(clip[100:101], n, axis=0)
+    frames[:, 3:] = rotations.quat_to_expmap(q).reshape(n, -1)
+    return frames
+
+
+def _errors(skeleton, expmaps, truth_expmaps):
+    P = selfcheck.relative_positions(skeleton, rotations.expmap_to_quat(expmaps))
+    T = selfcheck.relative_positions(skeleton, rotations.expmap_to_quat(truth_expmaps))
+    return np.linalg.norm(P - T, axis=-1).mean(axis=-1)
+
+
+def _plain_and_checked(engine, frames, n_history, n_future):
+    both = extension.window_from_clip(CMU, frames, FPS)
+    window = both.frames(0, n_history)
+    context = window.frames(n_history - CONTEXT, n_history)
+    plain = extension.predicted_joints(engine.predict_clip(context.clip, n_future), CMU, context)
+    check = extension.self_check(engine, window, CONTEXT, n_future, 10)
+    return plain, extension.checked_joints(plain, context, check), check, both.joint_expmaps[n_history:], window
+
+
+def test_on_motion_unlike_training_the_check_leans_on_the_floor_that_was_right(engine, cmu_clip):
+    n_history, n_future = selfcheck.history_frames(CONTEXT, FPS), 60
+    frames = _constant_velocity_clip(cmu_clip, n_history + n_future)
+    plain, checked, check, truth, window = _plain_and_checked(engine, frames, n_history, n_future)
+    assert check.cuts == selfcheck.CUTS and check.context == CONTEXT
+    fitted = check.fitted_for(n_future)
+    assert np.all(fitted[:, 1] > 0.9), fitted[:, 1].min()  # Linear continuation was exact on the past
+    e_plain, e_checked = _errors(CMU, plain, truth), _errors(CMU, checked, truth)
+    s = selfcheck.shrink_at(np.arange(1, n_future + 1) / FPS, check.shrink)
+    trusted = s > 0  # the bundled CMU model's table trusts its backtests up to about 0.3 s
+    assert trusted[:10].all() and np.all(e_checked[trusted] < e_plain[trusted])
+    assert np.all(e_checked <= e_plain + 1e-9)
+    fully = extension.checked_joints(plain, window.frames(n_history - CONTEXT, n_history), check,
+                                     shrink=((0.0, 1.0), (1.0, 1.0)))  # the least-squares weights themselves
+    assert np.all(_errors(CMU, fully, truth) < 0.5 * e_plain)
+    weights = check.weights_for(n_future)
+    np.testing.assert_allclose(weights.sum(axis=1), 1.0)
+    np.testing.assert_allclose(weights[:, 0], 1 - s + s * fitted[:, 0])
+
+
+def test_on_the_real_walk_the_first_frames_get_closer(engine, cmu_clip):
+    """Measured on the validation data (BENCHMARKS.md, "Self-check"): Linear continuation beats
+    the network at 80 ms on CMU walking, the check finds that on the walk's own past."""
+    clip = cmu_clip[::2]  # 165 frames: a half-second check (30 frames) leaves room for 3 windows
+    n_future = 30
+    n_history = CONTEXT + n_future + int(round(selfcheck.CUT_SPREAD_S * FPS))
+    at_80ms = int(round(0.08 * FPS)) - 1
+    gains = []
+    for end in range(n_history, len(clip) - n_future + 1, 20):
+        plain, checked, _, truth, _ = _plain_and_checked(engine, clip[end - n_history:end + n_future], n_history,
+                                                         n_future)
+        gains.append(_errors(CMU, plain, truth)[at_80ms] - _errors(CMU, checked, truth)[at_80ms])
+    assert len(gains) >= 3 and np.mean(gains) > 0
+
+
+def test_too_little_motion_for_a_check_is_plain_pvred(engine, cmu_clip):
+    frames = cmu_clip[::2][:12]
+    window = extension.window_from_clip(CMU, frames, FPS)
+    plain = extension.predicted_joints(engine.predict_clip(frames, 30), CMU, window)
+    check = extension.self_check(engine, window, 12, 30, 10)  # 12 observed, 10 needed: 2 left, MIN_HORIZON 2 ...
+    assert check.cuts <= 1
+    short = extension.self_check(engine, window.frames(1, 12), 11, 30, 10)  # ... 1 left: no check
+    assert short.cuts == 0 and "too little motion" in short.summary()
+    same = rotations.expmap_to_quat(extension.checked_joints(plain, window, short))
+    np.testing.assert_allclose(np.abs(np.sum(same * rotations.expmap_to_quat(plain), axis=-1)), 1.0, atol=1e-12)
+
+
+def test_the_model_files_trust_table_is_used_and_checked(tmp_path, engine, cmu_clip):
+    """model.export --self-check-shrink writes the table the check then uses; a bad table is
+    refused in one line with no file written."""
+    from model import export
+    from pvred_blender.core import modelfile
+    from pvred_blender.core.errors import PVREDError
+    out = tmp_path / "trust.npz"
+    assert export.main([MODEL, str(out), "--self-check-shrink", "0.04:1,0.5:0"]) == 0
+    mf = modelfile.load_model(str(out))
+    assert mf.meta["inference"]["self_check_shrink"] == [[0.04, 1.0], [0.5, 0.0]]
+    frames = cmu_clip[::2][:CONTEXT + 60 + 15]
+    window = extension.window_from_clip(CMU, frames, FPS)
+    check = extension.self_check(Engine(mf), window, CONTEXT, 60, 10)
+    s = selfcheck.shrink_at(np.arange(1, 61) / FPS, check.shrink)
+    assert s[0] == 1.0 and s[-1] == 0.0
+    np.testing.assert_array_equal(check.weights_for(60)[30:], np.tile([1.0, 0.0, 0.0], (30, 1)))  # past 0.5 s: plain
+    for bad in ("0.5:1,0.04:1", "0.04:2", "0.04", "a:b"):
+        with pytest.raises(PVREDError, match="self-check-shrink"):
+            export.main([MODEL, str(tmp_path / "bad.npz"), "--self-check-shrink", bad])
+        assert not (tmp_path / "bad.npz").exists()
+    meta = dict(mf.meta, inference={"self_check_shrink": [[0.1, 1.5]]})
+    with pytest.raises(PVREDError, match="bad inference settings"):
+        modelfile.save_model(str(tmp_path / "bad.npz"), mf.weights, meta)
