@@ -3,8 +3,9 @@
 
 A Human3.6M armature (32 bones, 31 of them below the root) with 50 observed frames at 25 fps is
 extended by 100 frames with the bundled h36m model. Prints the median over runs of the whole call
-and its parts (read = F-curve sampling and conversion, infer = numpy engine, write = keys), and
-the same keys written with one keyframe_insert per key, for the bulk-writing ratio.
+and its parts (read = F-curve sampling and conversion, infer = numpy engine and the self-check,
+write = keys), the same call with self_check=False (its cost), and the same keys written with
+one keyframe_insert per key, for the bulk-writing ratio.
 """
 import os
 import statistics
@@ -44,7 +45,8 @@ def keyframe_insert_write(obj, frames, quats):
 
 
 def main():
-    rows = {"total": [], "read": [], "infer": [], "write": [], "keyframe_insert write": []}
+    rows = {"total": [], "read": [], "infer": [], "write": [], "total, self-check off": [],
+            "infer, self-check off": [], "keyframe_insert write": []}
     for _ in range(RUNS):
         obj = scene()
         t = time.perf_counter()
@@ -52,6 +54,11 @@ def main():
         rows["total"].append(time.perf_counter() - t)
         for k, v in s["timings"].items():
             rows[k].append(v)
+        obj = scene()
+        t = time.perf_counter()
+        s = api.extend_motion(obj, 100, "h36m", self_check=False)
+        rows["total, self-check off"].append(time.perf_counter() - t)
+        rows["infer, self-check off"].append(s["timings"]["infer"])
         obj = scene()
         quats = np.tile([1.0, 0.0, 0.0, 0.0], (100, len(obj.pose.bones), 1))
         t = time.perf_counter()
@@ -63,6 +70,7 @@ def main():
     for k, v in med.items():
         print(f"  {k:<24}{v * 1e3:9.1f} ms")
     print(f"  read + write / infer    {(med['read'] + med['write']) / med['infer']:9.2f}")
+    print(f"  self-check on / off     {med['total'] / med['total, self-check off']:9.2f}  (whole call)")
     print(f"  keyframe_insert / bulk  {med['keyframe_insert write'] / med['write']:9.2f}"
           "  (writing the same 3200 poses)")
 

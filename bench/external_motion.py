@@ -1,6 +1,6 @@
 """Extend Motion on external motion (CMU mocap on a Character Creator "CC_Base" rig), in bpy 5.0:
 .venv-bpy50/bin/python bench/external_motion.py [--data DIR] [--windows 8] [--files PATTERN] [--json OUT.json]
-    [--observed N] [--model FILE ...]
+    [--observed N] [--clip-seconds S] [--model FILE ...]
 
 The data (../shared/data/external/cc_base_cmu, or $PVRED_DATA/external/cc_base_cmu) is for
 evaluation only: see its README.md. Method:
@@ -186,14 +186,16 @@ def restore(obj, action, rotation_modes):
         pb.rotation_mode = rotation_modes[pb.name]
 
 
-def evaluate_window(obj, first, k, offsets, observed=None):
-    """{method: per-horizon error in metres (a list), or the refusal message (a str)}."""
+def evaluate_window(obj, first, k, offsets, observed=None, clip_seconds=None):
+    """{method: per-horizon error in metres (a list), or the refusal message (a str)}. clip_seconds:
+    the truncated action also loses its keys more than that long before k (a short clip)."""
     original = obj.animation_data.action
     rotation_modes = {pb.name: pb.rotation_mode for pb in obj.pose.bones}
     frames = [k + o for o in offsets]
     truth = relative_positions(obj, frames)
     truncated = assign_copy(obj, original)
-    delete_keys_outside(obj, first, k)
+    start = first if clip_seconds is None else max(first, k - int(round(clip_seconds * scene_fps())))
+    delete_keys_outside(obj, start, k)
     results = {}
     for method in METHODS:
         work = assign_copy(obj, truncated)
@@ -213,7 +215,7 @@ def evaluate_window(obj, first, k, offsets, observed=None):
     return results
 
 
-def evaluate_file(path, n_windows, observed=None):
+def evaluate_file(path, n_windows, observed=None, clip_seconds=None):
     """The file's windows and, per method, its per-window errors and refusals."""
     stem = os.path.splitext(os.path.basename(path))[0]
     obj = import_bvh(path)
@@ -221,7 +223,7 @@ def evaluate_file(path, n_windows, observed=None):
     offsets = [int(round(ms * scene_fps() / 1000)) for ms in HORIZONS_MS]
     methods = {m: {"errors": [], "refused": []} for m in METHODS}
     for k in ends:
-        for method, result in evaluate_window(obj, first, k, offsets, observed).items():
+        for method, result in evaluate_window(obj, first, k, offsets, observed, clip_seconds).items():
             methods[method]["refused" if isinstance(result, str) else "errors"].append(result)
     return {"first_frame": first, "fps": scene_fps(), "horizon_frames": offsets, "windows": ends, "methods": methods}
 
@@ -243,7 +245,7 @@ def summarise(files, stems):
     return {"files": list(stems), "windows": sum(len(files[s]["windows"]) for s in stems), "rows": rows}
 
 
-def run_benchmark(data_dir=None, n_windows=WINDOWS, pattern="*", observed=None):
+def run_benchmark(data_dir=None, n_windows=WINDOWS, pattern="*", observed=None, clip_seconds=None):
     """All the numbers, as a dict: per file and per table (locomotion, all)."""
     start = time.perf_counter()
     data_dir = data_dir or default_data_dir()
@@ -251,7 +253,8 @@ def run_benchmark(data_dir=None, n_windows=WINDOWS, pattern="*", observed=None):
                    if fnmatch.fnmatch(os.path.splitext(os.path.basename(p))[0], pattern))
     if not paths:
         raise SystemExit(f"no .bvh file matching {pattern!r} in {data_dir}")
-    files = {os.path.splitext(os.path.basename(p))[0]: evaluate_file(p, n_windows, observed) for p in paths}
+    files = {os.path.splitext(os.path.basename(p))[0]: evaluate_file(p, n_windows, observed, clip_seconds)
+             for p in paths}
     used = [s for s in files if files[s]["windows"]]  # files too short for any window are skipped
     tables = {"locomotion": summarise(files, [s for s in used if s in LOCOMOTION]), "all": summarise(files, used)}
     return {"data": os.path.abspath(data_dir), "blender": bpy.app.version_string, "horizons_ms": list(HORIZONS_MS),
@@ -281,12 +284,17 @@ def main(argv=None):
     parser.add_argument("--json", help="write all the numbers to this file")
     parser.add_argument("--observed", type=int, default=None,
                         help="the models observe at most this many model frames (25 fps), e.g. 12 for 0.5 s")
+    parser.add_argument("--clip-seconds", type=float, default=None,
+                        help="the truncated action keeps only this many seconds before the window end (a short "
+                             "clip: nothing older for the model or its self-check), e.g. 0.5")
     parser.add_argument("--model", action="append", default=[],
                         help="also a row for this model file with automatic mapping (repeatable)")
     args = parser.parse_args(argv)
     METHODS[-2:-2] = [path + AUTOMATIC for path in args.model]
-    result = run_benchmark(args.data, args.windows, args.files, args.observed)
+    result = run_benchmark(args.data, args.windows, args.files, args.observed, args.clip_seconds)
     observed = f", models observe at most {args.observed} model frames" if args.observed else ""
+    if args.clip_seconds:
+        observed += f", clips of {args.clip_seconds:g} s"
     print(f"\nBlender {result['blender']}, {args.data}, at most {args.windows} windows per file{observed}"
           + (f", skipped (too short): {', '.join(result['skipped'])}" if result["skipped"] else ""))
     for name, title in (("locomotion", "locomotion"), ("all", "all files")):

@@ -6,7 +6,9 @@ Per sequence (S11: all 15 actions, both subactions, even frames at 25 fps; CMU v
 actions at 60 fps) numpy RandomState(1234) draws --windows ends e where the history and 1 s of
 continuation fit. The window is read as the extension reads a rig that plays the data set's own
 skeleton: joint exp maps with the root's absolute orientation. History: "full" = the frames the
-check asks for (selfcheck.history_frames), "short" = the model's context plus 0.5 s. Methods on the
+check asks for (selfcheck.history_frames), "short" = the model's context plus 0.5 s, "clip" = a
+0.5 s clip with nothing before it (12 frames at 25 fps, 30 at 60: the context and the check's
+whole history). Methods on the
 same windows: plain (the shipped inference settings), checked (plain + self-check), Linear
 continuation and holding (selfcheck.continuations). Error: joint positions of the model's skeleton
 relative to the root (root orientation included), metres, mean over the joints, at 80, 160, 320,
@@ -46,12 +48,15 @@ def run(dataset, data_dir, n_windows):
     context = engine.observed_length
     n_future = int(round(fps))
     frames_at = [int(round(ms * fps / 1000.0)) for ms in HORIZONS_MS]
-    histories = {"full": selfcheck.history_frames(context, fps), "short": context + int(round(0.5 * fps))}
+    # label: (frames read, the network's context): a 0.5 s clip has nothing before it
+    clip = max(MIN_CONTEXT, int(round(0.5 * fps)))
+    histories = {"full": (selfcheck.history_frames(context, fps), context),
+                 "short": (context + int(round(0.5 * fps)), context), "clip": (clip, clip)}
     per_action = {h: {} for h in histories}
     weights_seen = {h: [] for h in histories}
     for seq in sequences(dataset, data_dir):
         rng = np.random.RandomState(1234)
-        for label, n_hist in histories.items():
+        for label, (n_hist, n_context) in histories.items():
             lo, hi = n_hist - 1, len(seq.frames) - 1 - n_future
             if hi < lo:
                 continue
@@ -61,10 +66,10 @@ def run(dataset, data_dir, n_windows):
                 both = extension.window_from_clip(skel, seq.frames[e - n_hist + 1:e + 1 + n_future], fps)
                 window = both.frames(0, n_hist)
                 truth_q = rotations.expmap_to_quat(both.joint_expmaps[n_hist:])
-                ctx = window.frames(n_hist - context, n_hist)
+                ctx = window.frames(n_hist - n_context, n_hist)
                 prediction = engine.predict_clip(ctx.clip, n_future)
                 plain = extension.predicted_joints(prediction, skel, ctx)
-                check = extension.self_check(engine, window, context, n_future, MIN_CONTEXT)
+                check = extension.self_check(engine, window, n_context, n_future, MIN_CONTEXT)
                 checked = extension.checked_joints(plain, ctx, check)
                 q_last = rotations.expmap_to_quat(window.joint_expmaps[-2:])
                 linear, hold = selfcheck.continuations(q_last[0], q_last[1], n_future)
@@ -97,7 +102,7 @@ def main():
     results = {}
     for dataset in args.dataset:
         results[dataset] = r = run(dataset, args.data_dir, args.windows)
-        for label in ("full", "short"):
+        for label in ("full", "short", "clip"):
             print(f"\n{dataset}, {label} history, {r[label]['windows']} windows, {r[label]['actions']} actions (m)")
             print("| method | " + " | ".join(str(h) for h in HORIZONS_MS) + " |")
             for m in METHODS:

@@ -303,7 +303,7 @@ def extend_motion(obj, frames, model=AUTO, observed=None, start="end", key_every
     the prediction within it (the root's location within REDUCE_LOCATION units); None = every frame.
     self_check: test the network on the action's own earlier frames and blend its prediction with
     holding the pose and Linear continuation as far as that test says (core/selfcheck.py; reads up
-    to about 4 s before the observed end); False = plain PVRED.
+    to about 3 s before the observed end); False = plain PVRED.
     Returns a summary dict; summary["report"] is the line the operator shows.
     """
     notify_progress = progress or (lambda fraction: None)

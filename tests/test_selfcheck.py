@@ -149,3 +149,18 @@ def test_the_model_files_trust_table_is_used_and_checked(tmp_path, engine, cmu_c
     meta = dict(mf.meta, inference={"self_check_shrink": [[0.1, 1.5]]})
     with pytest.raises(PVREDError, match="bad inference settings"):
         modelfile.save_model(str(tmp_path / "bad.npz"), mf.weights, meta)
+
+
+def test_past_the_checked_horizon_linear_hands_over_to_the_network(engine, cmu_clip):
+    """A clip of 14 frames checks 4 frames ahead; a second's prediction keeps the last checked
+    weights, Linear's share moving to the network over the next 4 frames, with no jump."""
+    window = extension.window_from_clip(CMU, cmu_clip[::2][:14], FPS)
+    check = extension.self_check(engine, window, 14, 60, 10)
+    H = len(check.weights)
+    assert H == 4 and check.cuts == 1
+    w = check.fitted_for(60)
+    np.testing.assert_array_equal(w[:H], check.weights)
+    np.testing.assert_allclose(w[2 * H - 1:, 1], 0.0, atol=1e-15)
+    np.testing.assert_allclose(w[2 * H - 1:, 2], check.weights[-1, 2])
+    np.testing.assert_allclose(w.sum(axis=1), 1.0)
+    assert np.abs(np.diff(w, axis=0)).max() <= max(check.weights[-1, 1] / H, np.abs(np.diff(check.weights, axis=0)).max()) + 1e-12

@@ -16,7 +16,7 @@ worse than either. The self-check measures that on the observed motion itself:
    to the observed ones (forward kinematics of the model's skeleton, relative to the root, root
    orientation included: what an animator sees). Horizons within a factor POOL of t are pooled,
    so each weight rests on several horizons of every cut. Past the longest checked horizon the
-   last weights are kept.
+   last weights are kept, Linear's share going over to the network (Check.fitted_for).
 3. Trust: the least-squares weights of one clip follow its noise (a motion's past need not say
    how the network does on its future), so they are shrunk towards the network alone:
    w = (1 - s) (1, 0, 0) + s w_LS, with s a function of the horizon in seconds learnt on the
@@ -60,10 +60,20 @@ class Check:
     shrink: tuple = None  # the trust table (step 3): the model file's, else SHRINK
 
     def fitted_for(self, n):
-        """(n, 3) least-squares weights (step 2) for model frames 1..n after the last observed one."""
+        """(n, 3) least-squares weights (step 2) for model frames 1..n after the last observed one.
+        Past the longest checked horizon H the last weights are kept, except Linear's share: a
+        joint turning on at a constant speed is never a good guess for long, and nothing was
+        checked there, so that share goes over to the network, linearly over the next H frames
+        (no jump in the motion)."""
         if self.cuts == 0 or len(self.weights) == 0:
             return np.tile(NETWORK_ONLY, (n, 1))
-        return self.weights[np.minimum(np.arange(n), len(self.weights) - 1)]
+        H = len(self.weights)
+        t = np.arange(1, n + 1)
+        w = self.weights[np.minimum(t, H) - 1].copy()
+        moved = w[:, 1] * np.clip((t - H) / float(H), 0.0, 1.0)
+        w[:, 0] += moved
+        w[:, 1] -= moved
+        return w
 
     def weights_for(self, n, shrink=None):
         """(n, 3) weights of CANDIDATES used for model frames 1..n (steps 2-3); shrink: another
@@ -75,12 +85,13 @@ class Check:
     def summary(self):
         """One phrase for the report line: how far the network was trusted."""
         if self.cuts == 0:
-            return "self-check: too little motion observed to test the network, used plain"
+            return "self-check: too little motion observed to test the network, plain PVRED"
         H = len(self.weights)
         w = self.weights_for(H)
         t = min(H, max(1, int(round(0.16 * self.fps))))
-        return (f"self-check on {self.cuts} earlier points: network weight {w[t - 1, 0]:.0%} at "
-                f"{t / self.fps * 1000:.0f} ms, {w[-1, 0]:.0%} at {H / self.fps * 1000:.0f} ms")
+        points = "point" if self.cuts == 1 else "points"
+        return (f"self-check on {self.cuts} earlier {points}: network weight {w[t - 1, 0]:.0%} at "
+                f"{t / self.fps:.2f} s, {w[-1, 0]:.0%} at {H / self.fps:.2f} s")
 
 
 NETWORK_ONLY = np.array([1.0, 0.0, 0.0])
