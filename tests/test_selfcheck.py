@@ -163,4 +163,6 @@ def test_past_the_checked_horizon_linear_hands_over_to_the_network(engine, cmu_c
     np.testing.assert_allclose(w[2 * H - 1:, 1], 0.0, atol=1e-15)
     np.testing.assert_allclose(w[2 * H - 1:, 2], check.weights[-1, 2])
     np.testing.assert_allclose(w.sum(axis=1), 1.0)
-    assert np.abs(np.diff(w, axis=0)).max() <= max(check.weights[-1, 1] / H, np.abs(np.diff(check.weights, axis=0)).max()) + 1e-12
+    largest_checked_step = np.abs(np.diff(check.weights, axis=0)).max()
+    assert np.abs(np.diff(w, axis=0)).max() <= max(check.weights[-1, 1] / H, largest_checked_step) + 1e-12
+    assert np.all(np.diff(w[H - 1:, 1]) <= 1e-15)  # Linear's share only shrinks
