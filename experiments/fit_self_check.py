@@ -54,7 +54,7 @@ def errors_by_shrink(dataset, data_dir, n_windows):
             window = both.frames(0, n_hist)
             ctx = window.frames(n_hist - context, n_hist)
             plain = extension.predicted_joints(engine.predict_clip(ctx.clip, n_future), skel, ctx)
-            check = extension.self_check(engine, window, context, n_future, MIN_CONTEXT)
+            check = extension.self_check(engine, window, context, MIN_CONTEXT)
             truth = selfcheck.relative_positions(skel, rotations.expmap_to_quat(both.joint_expmaps[n_hist:]))
             for i, s in enumerate(GRID):
                 blended = extension.checked_joints(plain, ctx, check, shrink=((0.0, s), (1.0, s)))

@@ -69,7 +69,7 @@ def run(dataset, data_dir, n_windows):
                 ctx = window.frames(n_hist - n_context, n_hist)
                 prediction = engine.predict_clip(ctx.clip, n_future)
                 plain = extension.predicted_joints(prediction, skel, ctx)
-                check = extension.self_check(engine, window, n_context, n_future, MIN_CONTEXT)
+                check = extension.self_check(engine, window, n_context, MIN_CONTEXT)
                 checked = extension.checked_joints(plain, ctx, check)
                 q_last = rotations.expmap_to_quat(window.joint_expmaps[-2:])
                 linear, hold = selfcheck.continuations(q_last[0], q_last[1], n_future)

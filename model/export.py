@@ -71,8 +71,8 @@ def _shrink_table(text):
     except ValueError:
         table = None
     if table is None or not all(len(k) == 2 for k in table) or not modelfile.valid_shrink(table):
-        raise PVREDError(f"--self-check-shrink {text!r}: expected 'seconds:s,...' with seconds increasing above 0 "
-                         f"and every s from 0 to 1")
+        raise PVREDError(f"--self-check-shrink {text!r}: expected 1 to {modelfile.MAX_SHRINK_KNOTS} 'seconds:s' "
+                         f"pairs, comma-separated, with seconds increasing above 0 and every s from 0 to 1")
     return table
 
 

@@ -6,6 +6,7 @@
 
 Bad input raises PVREDError (a ValueError) with one line, before anything in the file changes.
 """
+import dataclasses
 import math
 import os
 import time
@@ -302,8 +303,9 @@ def extend_motion(obj, frames, model=AUTO, observed=None, start="end", key_every
     reduce: a tolerance in degrees: each bone keeps only the keys its Bezier curves need to play
     the prediction within it (the root's location within REDUCE_LOCATION units); None = every frame.
     self_check: test the network on the action's own earlier frames and blend its prediction with
-    holding the pose and Linear continuation as far as that test says (core/selfcheck.py; reads up
-    to about 3 s before the observed end); False = plain PVRED.
+    holding the pose and Linear continuation as far as that test says (core/selfcheck.py); it
+    reads up to about 3 s before the observed end (more than `observed`, which limits what the
+    network sees; observe_range limits both); False = plain PVRED.
     Returns a summary dict; summary["report"] is the line the operator shows.
     """
     notify_progress = progress or (lambda fraction: None)
@@ -401,15 +403,16 @@ MAX_SECONDS = 120.0
 REDUCE_LOCATION = 1e-3  # the root's location tolerance when keys are reduced: 1 mm on a metre-scale rig
 
 
-def _whole_number(value, what, lowest, highest=None):
-    """value as an int in [lowest, highest], or PVREDError with one line naming `what`."""
+def _whole_number(value, what, lowest, highest=None, why=""):
+    """value as an int in [lowest, highest], or PVREDError with one line naming `what` (and,
+    after the bounds, `why`)."""
     if isinstance(value, bool) or not isinstance(value, (int, float, np.integer, np.floating)):
         raise PVREDError(f"{what} must be a whole number, got {value!r}")
     if not math.isfinite(value) or value != int(value):
         raise PVREDError(f"{what} must be a whole number, got {value!r}")
     if value < lowest or (highest is not None and value > highest):
         bound = f"at least {lowest}" if highest is None else f"between {lowest} and {highest}"
-        raise PVREDError(f"{what} must be {bound}, got {int(value)}")
+        raise PVREDError(f"{what} must be {bound}{why}, got {int(value)}")
     return int(value)
 
 
@@ -417,7 +420,8 @@ def _check_arguments(frames, key_every, start, unmapped, observed, progress, all
     """(frames, key_every, observed) as whole numbers (observed may be None); PVREDError with one
     line for any bad argument."""
     longest = int(MAX_SECONDS * scene_fps(bpy.context.scene))
-    frames = _whole_number(frames, "frames to predict", 1, longest)  # the most: two minutes (MAX_SECONDS)
+    frames = _whole_number(frames, "frames to predict", 1, longest,
+                           f" ({MAX_SECONDS / 60:g} minutes at this scene's frame rate)")
     key_every = _whole_number(key_every, "key every", 1)
     if observed is not None:
         observed = _whole_number(observed, "observed frames", 2)
@@ -495,7 +499,7 @@ def _blended(obj, target, reader, plan, end, blend_frames):
     old_loc = anim.sample_location(reader, _root_bone(obj, target), plan.key_times)
     q, location = extension.blend_from_old(plan.key_times, end, blend_frames, old_q, plan.bone_quaternions,
                                            old_loc, plan.root_location)
-    return extension.ExtensionPlan(plan.key_times, q, location)
+    return dataclasses.replace(plan, bone_quaternions=q, root_location=location)
 
 
 def _keyed_range(obj, target):

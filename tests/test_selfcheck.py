@@ -75,7 +75,7 @@ def _plain_and_checked(engine, frames, n_history, n_future):
     window = both.frames(0, n_history)
     context = window.frames(n_history - CONTEXT, n_history)
     plain = extension.predicted_joints(engine.predict_clip(context.clip, n_future), CMU, context)
-    check = extension.self_check(engine, window, CONTEXT, n_future, 10)
+    check = extension.self_check(engine, window, CONTEXT, 10)
     return plain, extension.checked_joints(plain, context, check), check, both.joint_expmaps[n_history:], window
 
 
@@ -102,7 +102,7 @@ def test_on_motion_unlike_training_the_check_leans_on_the_floor_that_was_right(e
 def test_on_the_real_walk_the_first_frames_get_closer(engine, cmu_clip):
     """Measured on the validation data (BENCHMARKS.md, "Self-check"): Linear continuation beats
     the network at 80 ms on CMU walking, the check finds that on the walk's own past."""
-    clip = cmu_clip[::2]  # 165 frames: a half-second check (30 frames) leaves room for 3 windows
+    clip = cmu_clip[::2]  # 165 frames: 95 read + 30 predicted leave room for 3 windows (one backtest each)
     n_future = 30
     n_history = CONTEXT + n_future + int(round(selfcheck.CUT_SPREAD_S * FPS))
     at_80ms = int(round(0.08 * FPS)) - 1
@@ -118,9 +118,9 @@ def test_too_little_motion_for_a_check_is_plain_pvred(engine, cmu_clip):
     frames = cmu_clip[::2][:12]
     window = extension.window_from_clip(CMU, frames, FPS)
     plain = extension.predicted_joints(engine.predict_clip(frames, 30), CMU, window)
-    check = extension.self_check(engine, window, 12, 30, 10)  # 12 observed, 10 needed: 2 left, MIN_HORIZON 2 ...
+    check = extension.self_check(engine, window, 12, 10)  # 12 observed, 10 needed: 2 left, MIN_HORIZON 2 ...
     assert check.cuts <= 1
-    short = extension.self_check(engine, window.frames(1, 12), 11, 30, 10)  # ... 1 left: no check
+    short = extension.self_check(engine, window.frames(1, 12), 11, 10)  # ... 1 left: no check
     assert short.cuts == 0 and "too little motion" in short.summary()
     same = rotations.expmap_to_quat(extension.checked_joints(plain, window, short))
     np.testing.assert_allclose(np.abs(np.sum(same * rotations.expmap_to_quat(plain), axis=-1)), 1.0, atol=1e-12)
@@ -138,7 +138,7 @@ def test_the_model_files_trust_table_is_used_and_checked(tmp_path, engine, cmu_c
     assert mf.meta["inference"]["self_check_shrink"] == [[0.04, 1.0], [0.5, 0.0]]
     frames = cmu_clip[::2][:CONTEXT + 60 + 15]
     window = extension.window_from_clip(CMU, frames, FPS)
-    check = extension.self_check(Engine(mf), window, CONTEXT, 60, 10)
+    check = extension.self_check(Engine(mf), window, CONTEXT, 10)
     s = selfcheck.shrink_at(np.arange(1, 61) / FPS, check.shrink)
     assert s[0] == 1.0 and s[-1] == 0.0
     np.testing.assert_array_equal(check.weights_for(60)[30:], np.tile([1.0, 0.0, 0.0], (30, 1)))  # past 0.5 s: plain
@@ -155,7 +155,7 @@ def test_past_the_checked_horizon_linear_hands_over_to_the_network(engine, cmu_c
     """A clip of 14 frames checks 4 frames ahead; a second's prediction keeps the last checked
     weights, Linear's share moving to the network over the next 4 frames, with no jump."""
     window = extension.window_from_clip(CMU, cmu_clip[::2][:14], FPS)
-    check = extension.self_check(engine, window, 14, 60, 10)
+    check = extension.self_check(engine, window, 14, 10)
     H = len(check.weights)
     assert H == 4 and check.cuts == 1
     w = check.fitted_for(60)
@@ -166,3 +166,47 @@ def test_past_the_checked_horizon_linear_hands_over_to_the_network(engine, cmu_c
     largest_checked_step = np.abs(np.diff(check.weights, axis=0)).max()
     assert np.abs(np.diff(w, axis=0)).max() <= max(check.weights[-1, 1] / H, largest_checked_step) + 1e-12
     assert np.all(np.diff(w[H - 1:, 1]) <= 1e-15)  # Linear's share only shrinks
+
+
+def test_the_blend_has_no_jump_when_a_candidate_drifts_half_a_turn_away():
+    """A root turning on at 60 degrees a second against a held one: after 3 s they are 180 degrees
+    apart, and the blend must keep turning smoothly (no sign flip of one candidate)."""
+    t = np.arange(1, 241) / 60.0
+    turning = rotations.expmap_to_quat(np.stack([np.zeros_like(t), np.radians(60.0) * t, np.zeros_like(t)], -1))
+    held = np.tile([1.0, 0.0, 0.0, 0.0], (240, 1))
+    candidates = np.stack([turning, turning, held])[:, :, None]  # (3, n, 1 joint, 4)
+    out = selfcheck.combine(candidates, np.tile([0.8, 0.0, 0.2], (240, 1)))[:, 0]
+    step = 2 * np.degrees(np.arccos(np.clip(np.abs(np.sum(out[1:] * out[:-1], -1)), 0, 1)))
+    assert step.max() < 2.0, step.max()  # about 0.8 degrees a frame; a flip would be tens
+    opposite = selfcheck.combine(np.stack([turning, -held, held])[:, :1, None], np.array([[0.0, 0.5, 0.5]]))
+    assert np.all(np.isfinite(opposite))
+
+
+def test_the_first_frames_do_not_depend_on_how_many_are_asked_for(engine, cmu_clip):
+    frames = cmu_clip[::2][:CONTEXT + 60 + 15]
+    window = extension.window_from_clip(CMU, frames, FPS)
+    a = extension.self_check(engine, window, CONTEXT, 10)
+    context = window.frames(15 + 60, len(frames))
+    few = extension.checked_joints(extension.predicted_joints(engine.predict_clip(context.clip, 6), CMU, context),
+                                   context, a)
+    many = extension.checked_joints(extension.predicted_joints(engine.predict_clip(context.clip, 60), CMU, context),
+                                    context, a)
+    np.testing.assert_allclose(few, many[:6], atol=1e-9)
+
+
+def test_a_human36m_window_backtests_with_its_root_increments(shared_data):
+    """Human3.6M stores the root as increments: each cut's sub-window must give the absolute root
+    the network's increments start from. The true future fed as a 'prediction' gives back the
+    observed joints exactly, and the bundled model's check runs on real S11 walking."""
+    from model import data
+    skel = skeletons.H36M
+    seq = data.load_h36m(shared_data, [11], actions=["walking"])[0].frames
+    window = extension.window_from_clip(skel, seq[100:200], 25.0)
+    e = 60
+    truth = extension.predicted_joints(seq[100 + e + 1:100 + e + 21], skel, window.frames(0, e + 1))
+    q, want = rotations.expmap_to_quat(truth), rotations.expmap_to_quat(window.joint_expmaps[e + 1:e + 21])
+    np.testing.assert_allclose(np.abs(np.sum(q * want, -1)), 1.0, atol=1e-9)
+    h36m = Engine(os.path.join(os.path.dirname(MODEL), "h36m.npz"))
+    check = extension.self_check(h36m, window, 50, 10)
+    assert check.cuts == 7 and len(check.weights) == 25  # 0.25 s at 25 fps: 7 distinct cut frames
+    assert np.all(np.isfinite(check.weights)) and np.allclose(check.weights.sum(1), 1.0)

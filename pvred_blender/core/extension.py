@@ -105,15 +105,16 @@ def predicted_root(window, root_expmaps, model_fps):
                                     rotations.expmap_to_rotmat(root_expmaps), window=int(model_fps))
 
 
-def self_check(engine, window, n_context, n_model, min_context):
+def self_check(engine, window, n_context, min_context):
     """The self-check (core/selfcheck.py) of `engine` on the observed window: backtests from
-    earlier frames of it, the real call's context length where the window allows (at least
-    min_context frames)."""
+    earlier frames of it, one second ahead where the window allows, with the real call's context
+    length where it allows (at least min_context frames)."""
     skeleton, fps = engine.model.skeleton, float(engine.model.meta["fps"])
     shrink = engine.model.meta.get("inference", {}).get("self_check_shrink")
     shrink = None if shrink is None else tuple(tuple(k) for k in shrink)
     T = len(window.times)
-    horizon = min(n_model, int(round(selfcheck.CHECK_SECONDS * fps)), T - min_context)
+    # not limited by n_model: the first frames get the same weights however many are asked for
+    horizon = min(int(round(selfcheck.CHECK_SECONDS * fps)), T - min_context)
     none = selfcheck.Check(np.zeros((0, 3)), np.zeros((0, 3)), 0, 0, fps, shrink)
     if horizon < selfcheck.MIN_HORIZON:
         return none
@@ -204,6 +205,8 @@ def plan_extension(engine, target, window, n_scene_frames, key_every=1, unmapped
     n_model = model_frames_needed(n_scene_frames, window.step)
     history = window
     if n_context is not None:
+        if not 2 <= n_context <= len(window.times):
+            raise PVREDError(f"n_context must be from 2 to the window's {len(window.times)} frames, got {n_context}")
         window = window.frames(len(window.times) - n_context, len(window.times))
     with np.errstate(all="ignore"):  # a broken model's overflow is reported below, in one line
         prediction = engine.predict_clip(window.clip, n_model)
@@ -213,7 +216,7 @@ def plan_extension(engine, target, window, n_scene_frames, key_every=1, unmapped
     expmaps = predicted_joints(prediction, skeleton, window)
     check = None
     if check_min_context is not None:
-        check = self_check(engine, history, len(window.times), n_model, check_min_context)
+        check = self_check(engine, history, len(window.times), check_min_context)
         expmaps = checked_joints(expmaps, window, check)
     positions = predicted_root(window, expmaps[:, 0], engine.model.meta["fps"])
     if root_motion == "in_place":

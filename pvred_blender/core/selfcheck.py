@@ -14,8 +14,8 @@ worse than either. The self-check measures that on the observed motion itself:
 2. Weights: for every horizon t (model frames after the cut) the convex weights w(t) of
    (network, linear, hold) whose blend of joint positions is closest, in the least-squares sense,
    to the observed ones (forward kinematics of the model's skeleton, relative to the root, root
-   orientation included: what an animator sees). Horizons within a factor POOL of t are pooled,
-   so each weight rests on several horizons of every cut. Past the longest checked horizon the
+   orientation included: what an animator sees). Horizons floor(t / POOL) to ceil(t * POOL) are
+   pooled, so each weight rests on several horizons of every cut. Past the longest checked horizon the
    last weights are kept, Linear's share going over to the network (Check.fitted_for).
 3. Trust: the least-squares weights of one clip follow its noise (a motion's past need not say
    how the network does on its future), so they are shrunk towards the network alone:
@@ -41,7 +41,7 @@ CHECK_SECONDS = 1.0   # the longest horizon backtested
 CUTS = 8              # backtest points, spread over the observed window
 CUT_SPREAD_S = 0.25   # the cuts lie within the latest 0.25 s that leaves room for a checked second
 MIN_HORIZON = 2       # model frames: a shorter backtest says nothing, the network is used plain
-POOL = 1.25           # horizons t / POOL .. t * POOL share one weight fit
+POOL = 1.25           # horizons floor(t / POOL) .. ceil(t * POOL) share one weight fit
 _RIDGE = 1e-9         # relative: keeps the 3x3 systems solvable when two candidates coincide
 # (horizon in seconds, s), linear between the knots, held beyond them: step 3 of the docstring.
 SHRINK = ((0.04, 1.0), (0.08, 1.0), (0.16, 0.65), (0.32, 0.25), (0.56, 0.3), (1, 0.55))
@@ -121,12 +121,18 @@ def continuations(previous, last, n):
 
 
 def combine(candidates, weights):
-    """candidates (3, n, J, 4) quaternions, weights (n, 3) -> (n, J, 4): the normalised weighted sum,
-    each candidate first turned into the network's hemisphere."""
-    q = np.array(candidates, dtype=np.float64)
-    sign = np.where(np.sum(q * q[:1], axis=-1, keepdims=True) < 0, -1.0, 1.0)
-    mixed = np.einsum("cnjk,nc->njk", q * sign, weights)
-    return mixed / np.linalg.norm(mixed, axis=-1, keepdims=True)
+    """candidates (3, n, J, 4) quaternions, weights (n, 3) -> (n, J, 4): the normalised weighted sum.
+    Each candidate is made continuous in time and its first frame put in the network's first
+    frame's hemisphere (aligning frame by frame would flip a candidate that drifts more than half
+    a turn from the network, a jump in the motion: a turning root against a held one). Where the
+    sum vanishes (candidates half a turn apart with the network weighted 0) the network is kept."""
+    q = rotations.quat_continuity(np.array(candidates, dtype=np.float64), axis=1)
+    first = np.sum(q[:, :1] * q[:1, :1], axis=-1, keepdims=True)
+    q = np.where(first < 0, -q, q)
+    mixed = np.einsum("cnjk,nc->njk", q, weights)
+    norm = np.linalg.norm(mixed, axis=-1, keepdims=True)
+    network = q[0] / np.linalg.norm(q[0], axis=-1, keepdims=True)
+    return np.where(norm > 1e-6, mixed / np.maximum(norm, 1e-300), network)
 
 
 def relative_positions(skeleton, quaternions):
@@ -189,8 +195,9 @@ def fit_weights(predicted, truth):
 
 
 def cut_ends(n_history, n_context, horizon, fps, cuts=CUTS):
-    """Indices (into the observed window) of the last frame each backtest sees: up to `cuts`, the
-    latest one leaving `horizon` observed frames after it, the others within CUT_SPREAD_S before."""
+    """Indices (into the observed window) of the last frame each backtest sees: up to `cuts`
+    distinct frames (7 at 25 fps, whose 0.25 s is 6 frames), the latest one leaving `horizon`
+    observed frames after it, the others within CUT_SPREAD_S before."""
     last = n_history - 1 - horizon
     first = max(n_context - 1, last - int(round(CUT_SPREAD_S * fps)))
     if last < first:

@@ -185,26 +185,27 @@ def check_extend_motion_keys_prediction():
 
 def check_self_check_keys_the_checked_prediction():
     """With the self-check (the default) the keys are the numpy layer's checked prediction of the
-    whole action read back (history) and its last 50 frames (context); it says so in the report;
-    self_check must be a bool."""
+    history read back (selfcheck.history_frames: 125 of the action's 130 frames) and its last 50
+    frames (context); it says so in the report; self_check must be a bool."""
     from pvred_blender.core import extension, selfcheck
-    obj, last = cmu_rig(100)
-    clip = cmu_clip()[:100]
+    obj, last = cmu_rig(130)
+    n_read = selfcheck.history_frames(50, cmu_fps())
+    assert n_read == 125
+    clip = cmu_clip()[130 - n_read:130]
     engine = Engine(api.get_model(CMU_MODEL))
     s = api.extend_motion(obj, 25, CMU_MODEL)
     assert "self-check on 8 earlier points" in s["report"] and s["self_check"]["cuts"] == 8, s["report"]
     window = extension.window_from_clip(engine.model.skeleton, clip, cmu_fps())
-    context = window.frames(50, 100)
+    context = window.frames(n_read - 50, n_read)
     plain = extension.predicted_joints(engine.predict_clip(clip[-50:], 26), engine.model.skeleton, context)
-    check = extension.self_check(engine, window, 50, 26, api.MIN_OBSERVED)
-    reported = np.array(s["self_check"]["network_weight"])[:26]
-    assert check.cuts == 8 and np.abs(check.weights_for(26)[:, 0] - reported).max() < 1e-6
+    check = extension.self_check(engine, window, 50, api.MIN_OBSERVED)
+    reported = np.array(s["self_check"]["network_weight"])
+    assert check.cuts == 8 and np.abs(check.weights_for(len(reported))[:, 0] - reported).max() < 1e-6
     checked = extension.checked_joints(plain, context, check)
     got = api.read_clip(obj, CMU_MODEL, s["first_frame"], s["last_frame"])
     quat_close(rotations.expmap_to_quat(got[:, 6:].reshape(len(got), -1, 3)),
                rotations.expmap_to_quat(checked[:25, 1:]), 1e-4)
     assert np.abs(checked - plain).max() > 1e-3  # the check changed the prediction
-    assert selfcheck.history_frames(50, cmu_fps()) > 100  # so the whole action was read
     before = len(compat.action_fcurves(obj)[0].keyframe_points)
     for bad in ("yes", 1, None):
         try:
@@ -433,7 +434,8 @@ def check_bad_input_changes_nothing():
     # arguments of the wrong type or out of range: one line each, nothing changed
     longest = int(api.MAX_SECONDS * api.scene_fps(bpy.context.scene))  # two minutes
     for call, message in (
-            (lambda: api.extend_motion(obj, longest + 1, CMU_MODEL), f"between 1 and {longest}, got {longest + 1}"),
+            (lambda: api.extend_motion(obj, longest + 1, CMU_MODEL),
+             f"between 1 and {longest} (2 minutes at this scene's frame rate), got {longest + 1}"),
             (lambda: api.extend_motion(obj, float("inf"), CMU_MODEL), "frames to predict must be a whole number"),
             (lambda: api.extend_motion(obj, "ten", CMU_MODEL), "frames to predict must be a whole number"),
             (lambda: api.extend_motion(obj, 10, CMU_MODEL, key_every="abc"), "key every must be a whole number"),

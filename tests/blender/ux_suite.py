@@ -95,7 +95,7 @@ def check_blend_goes_from_the_old_motion_into_the_prediction():
     fps = api.scene_fps(bpy.context.scene)
     bpy.context.scene.frame_set(70)  # _evaluated_pose moved the current frame
     s = api.extend_motion(obj, 30, CMU_MODEL, start="current", blend=10 / fps)
-    assert "blended in over" in s["report"], s["report"]
+    assert "blended in over" in s["report"] and "self-check" in s["report"] and "self_check" in s, s["report"]
     got = _evaluated_pose(obj, np.arange(71, 101))
     assert _pose_change(got[:1], old[:1])[0] < 0.25 * _pose_change(plain[:1], old[:1])[0]
     assert _pose_change(got[10:], plain[10:])[0] < 0.01, _pose_change(got[10:], plain[10:])
