@@ -4,8 +4,7 @@ numpy: .venv/bin/python experiments/fit_self_check.py [--data-dir ../shared/data
 Windows: Human3.6M S1, S6, S7, S8, S9 (all actions, both subactions, even frames, 25 fps) and the
 CMU training split (all actions, 60 fps); per sequence numpy RandomState(1234) draws --windows
 ends with the full history the check reads (selfcheck.history_frames) and 1 s of continuation.
-Per window (--no-repeat: without the repeat candidate, as the fourth version): the check's
-least-squares weights, then for every s in {0, 0.05, ..., 1} the blended
+Per window: the check's least-squares weights, then for every s in {0, 0.05, ..., 1} the blended
 prediction (selfcheck.combine, as the extension does) and its joint-position error (model
 skeleton, relative to the root, metres) at every horizon. Per knot (SHRINK's horizons): the s with
 the lowest mean over the two data sets of (error with s) / (error of plain) at that horizon (the
@@ -14,7 +13,6 @@ model.export option is printed). Validation (S11, CMU validation) and held-back 
 (S5, CMU test) are not read.
 """
 import argparse
-import json
 import os
 import sys
 
@@ -39,7 +37,7 @@ def training_sequences(dataset, data_dir):
     return data.load_cmu(data_dir, "train")
 
 
-def errors_by_shrink(dataset, data_dir, n_windows, repeat=True):
+def errors_by_shrink(dataset, data_dir, n_windows):
     """(len(GRID), H) mean joint-position error (m) over the windows, for each s."""
     engine = Engine(MODELS[dataset])
     skel, fps = engine.model.skeleton, float(engine.model.meta["fps"])
@@ -56,10 +54,10 @@ def errors_by_shrink(dataset, data_dir, n_windows, repeat=True):
             window = both.frames(0, n_hist)
             ctx = window.frames(n_hist - context, n_hist)
             plain = extension.predicted_joints(engine.predict_clip(ctx.clip, n_future), skel, ctx)
-            check = extension.self_check(engine, window, context, MIN_CONTEXT, repeat=repeat)
+            check = extension.self_check(engine, window, context, MIN_CONTEXT)
             truth = selfcheck.relative_positions(skel, rotations.expmap_to_quat(both.joint_expmaps[n_hist:]))
             for i, s in enumerate(GRID):
-                blended = extension.checked_joints(plain, window, check, skel, shrink=((0.0, s), (1.0, s)))
+                blended = extension.checked_joints(plain, ctx, check, shrink=((0.0, s), (1.0, s)))
                 P = selfcheck.relative_positions(skel, rotations.expmap_to_quat(blended))
                 total[i] += np.linalg.norm(P - truth, axis=-1).mean(axis=-1) * skel.units_to_meters
             count += 1
@@ -71,11 +69,8 @@ def main():
     parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     parser.add_argument("--data-dir", default=os.path.join(ROOT, "..", "shared", "data"))
     parser.add_argument("--windows", type=int, default=16)
-    parser.add_argument("--no-repeat", action="store_true", help="without the repeat candidate (the fourth version)")
-    parser.add_argument("--json", help="write each model's own table here ({dataset: [[seconds, s], ...]})")
     args = parser.parse_args()
-    curves = {d: errors_by_shrink(d, args.data_dir, args.windows, not args.no_repeat) for d in ("h36m", "cmu")}
-    tables = {}
+    curves = {d: errors_by_shrink(d, args.data_dir, args.windows) for d in ("h36m", "cmu")}
     for dataset, (errors, fps) in curves.items():
         own = []
         for knot in KNOTS_S:
@@ -86,10 +81,6 @@ def main():
                                                            for k, s, r in own))
         print(f"  python -m model.export pvred_blender/models/{dataset}.npz OUT.npz --float16 --self-check-shrink "
               + ",".join(f"{k:g}:{s:g}" for k, s, _ in own))
-        tables[dataset] = [[k, s] for k, s, _ in own]
-    if args.json:
-        with open(args.json, "w") as f:
-            json.dump(tables, f)
     chosen = []
     for knot in KNOTS_S:
         ratios = []

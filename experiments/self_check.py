@@ -9,10 +9,8 @@ skeleton: joint exp maps with the root's absolute orientation. History: "full" =
 check asks for (selfcheck.history_frames), "short" = the model's context plus 0.5 s, "clip" = a
 0.5 s clip with nothing before it (12 frames at 25 fps, 30 at 60: the context and the check's
 whole history). Methods on the
-same windows: plain (the shipped inference settings), checked (plain + self-check with the
-repeat candidate, --shrink-json's trust table or the model file's), checked without the repeat
-candidate (the fourth version: the model file's table), Linear continuation and holding
-(selfcheck.continuations). Error: joint positions of the model's skeleton
+same windows: plain (the shipped inference settings), checked (plain + self-check), Linear
+continuation and holding (selfcheck.continuations). Error: joint positions of the model's skeleton
 relative to the root (root orientation included), metres, mean over the joints, at 80, 160, 320,
 400, 560, 1000 ms (rounded to model frames), then over windows and over actions.
 S5 and the CMU test split are never read.
@@ -35,7 +33,7 @@ HORIZONS_MS = (80, 160, 320, 400, 560, 1000)
 MODELS = {"h36m": os.path.join(ROOT, "pvred_blender", "models", "h36m.npz"),
           "cmu": os.path.join(ROOT, "pvred_blender", "models", "cmu.npz")}
 MIN_CONTEXT = 10  # api.MIN_OBSERVED
-METHODS = ("plain", "checked", "checked, no repeat", "linear", "hold")
+METHODS = ("plain", "checked", "linear", "hold")
 
 
 def sequences(dataset, data_dir):
@@ -44,9 +42,7 @@ def sequences(dataset, data_dir):
     return data.load_cmu(data_dir, "validation")
 
 
-def run(dataset, data_dir, n_windows, shrink=None):
-    """shrink: the trust table for the checked prediction with the repeat candidate (None: the
-    model file's); the one without it uses the model file's."""
+def run(dataset, data_dir, n_windows):
     engine = Engine(MODELS[dataset])
     skel, fps = engine.model.skeleton, float(engine.model.meta["fps"])
     context = engine.observed_length
@@ -74,19 +70,15 @@ def run(dataset, data_dir, n_windows, shrink=None):
                 prediction = engine.predict_clip(ctx.clip, n_future)
                 plain = extension.predicted_joints(prediction, skel, ctx)
                 check = extension.self_check(engine, window, n_context, MIN_CONTEXT)
-                checked = extension.checked_joints(plain, window, check, skel, shrink=shrink)
-                check3 = extension.self_check(engine, window, n_context, MIN_CONTEXT, repeat=False)
-                checked3 = extension.checked_joints(plain, window, check3, skel)
+                checked = extension.checked_joints(plain, ctx, check)
                 q_last = rotations.expmap_to_quat(window.joint_expmaps[-2:])
                 linear, hold = selfcheck.continuations(q_last[0], q_last[1], n_future)
                 truth = selfcheck.relative_positions(skel, truth_q)
                 for name, q in (("plain", rotations.expmap_to_quat(plain)),
-                                ("checked", rotations.expmap_to_quat(checked)),
-                                ("checked, no repeat", rotations.expmap_to_quat(checked3)),
-                                ("linear", linear), ("hold", hold)):
+                                ("checked", rotations.expmap_to_quat(checked)), ("linear", linear), ("hold", hold)):
                     d = np.linalg.norm(selfcheck.relative_positions(skel, q) - truth, axis=-1).mean(axis=-1)
                     errors[name].append(d[np.array(frames_at) - 1] * skel.units_to_meters)
-                weights_seen[label].append(check.weights_for(n_future, shrink)[np.array(frames_at) - 1])
+                weights_seen[label].append(check.weights_for(n_future)[np.array(frames_at) - 1])
             table = per_action[label].setdefault(seq.action, {m: [] for m in METHODS})
             for m in METHODS:
                 table[m].extend(errors[m])
@@ -106,16 +98,10 @@ def main():
     parser.add_argument("--windows", type=int, default=32)
     parser.add_argument("--dataset", nargs="+", default=["h36m", "cmu"])
     parser.add_argument("--json")
-    parser.add_argument("--shrink-json", help="trust tables for the repeat version ({dataset: [[seconds, s], ...]}, "
-                        "from experiments/fit_self_check.py --json); default: the model files'")
     args = parser.parse_args()
-    tables = {}
-    if args.shrink_json:
-        with open(args.shrink_json) as f:
-            tables = {d: tuple(tuple(k) for k in t) for d, t in json.load(f).items()}
     results = {}
     for dataset in args.dataset:
-        results[dataset] = r = run(dataset, args.data_dir, args.windows, tables.get(dataset))
+        results[dataset] = r = run(dataset, args.data_dir, args.windows)
         for label in ("full", "short", "clip"):
             print(f"\n{dataset}, {label} history, {r[label]['windows']} windows, {r[label]['actions']} actions (m)")
             print("| method | " + " | ".join(str(h) for h in HORIZONS_MS) + " |")
@@ -123,10 +109,8 @@ def main():
                 print(f"| {m} | " + " | ".join(f"{v:.4f}" for v in r[label][m]) + " |")
             ratio = np.array(r[label]["checked"]) / np.array(r[label]["plain"])
             print("| checked / plain | " + " | ".join(f"{v:.3f}" for v in ratio) + " |")
-            ratio = np.array(r[label]["checked"]) / np.array(r[label]["checked, no repeat"])
-            print("| checked / checked, no repeat | " + " | ".join(f"{v:.3f}" for v in ratio) + " |")
-            print("| mean weights (" + ", ".join(selfcheck.CANDIDATES) + ") | " + " | ".join(
-                " ".join("%.2f" % x for x in w) for w in r[label]["mean_weights"]) + " |")
+            print("| mean weights (network, linear, hold) | " + " | ".join(
+                "%.2f %.2f %.2f" % tuple(w) for w in r[label]["mean_weights"]) + " |")
     if args.json:
         with open(args.json, "w") as f:
             json.dump(results, f, indent=1)

@@ -76,7 +76,7 @@ def _plain_and_checked(engine, frames, n_history, n_future):
     context = window.frames(n_history - CONTEXT, n_history)
     plain = extension.predicted_joints(engine.predict_clip(context.clip, n_future), CMU, context)
     check = extension.self_check(engine, window, CONTEXT, 10)
-    return plain, extension.checked_joints(plain, window, check, CMU), check, both.joint_expmaps[n_history:], window
+    return plain, extension.checked_joints(plain, context, check), check, both.joint_expmaps[n_history:], window
 
 
 def test_on_motion_unlike_training_the_check_leans_on_the_floor_that_was_right(engine, cmu_clip):
@@ -85,15 +85,13 @@ def test_on_motion_unlike_training_the_check_leans_on_the_floor_that_was_right(e
     plain, checked, check, truth, window = _plain_and_checked(engine, frames, n_history, n_future)
     assert check.cuts == selfcheck.CUTS and check.context == CONTEXT
     fitted = check.fitted_for(n_future)
-    # Linear continuation was exact on the past, and so was the repeat candidate (a constant turn
-    # repeats itself after any lag)
-    assert np.all(fitted[:, 1] + fitted[:, 3] > 0.9), (fitted[:, 1] + fitted[:, 3]).min()
+    assert np.all(fitted[:, 1] > 0.9), fitted[:, 1].min()  # Linear continuation was exact on the past
     e_plain, e_checked = _errors(CMU, plain, truth), _errors(CMU, checked, truth)
     s = selfcheck.shrink_at(np.arange(1, n_future + 1) / FPS, check.shrink)
     trusted = s > 0  # the bundled CMU model's table trusts its backtests up to about 0.3 s
     assert trusted[:10].all() and np.all(e_checked[trusted] < e_plain[trusted])
     assert np.all(e_checked <= e_plain + 1e-9)
-    fully = extension.checked_joints(plain, window, check, CMU,
+    fully = extension.checked_joints(plain, window.frames(n_history - CONTEXT, n_history), check,
                                      shrink=((0.0, 1.0), (1.0, 1.0)))  # the least-squares weights themselves
     assert np.all(_errors(CMU, fully, truth) < 0.5 * e_plain)
     weights = check.weights_for(n_future)
@@ -124,7 +122,7 @@ def test_too_little_motion_for_a_check_is_plain_pvred(engine, cmu_clip):
     assert check.cuts <= 1
     short = extension.self_check(engine, window.frames(1, 12), 11, 10)  # ... 1 left: no check
     assert short.cuts == 0 and "too little motion" in short.summary()
-    same = rotations.expmap_to_quat(extension.checked_joints(plain, window, short, CMU))
+    same = rotations.expmap_to_quat(extension.checked_joints(plain, window, short))
     np.testing.assert_allclose(np.abs(np.sum(same * rotations.expmap_to_quat(plain), axis=-1)), 1.0, atol=1e-12)
 
 
@@ -143,7 +141,7 @@ def test_the_model_files_trust_table_is_used_and_checked(tmp_path, engine, cmu_c
     check = extension.self_check(Engine(mf), window, CONTEXT, 10)
     s = selfcheck.shrink_at(np.arange(1, 61) / FPS, check.shrink)
     assert s[0] == 1.0 and s[-1] == 0.0
-    np.testing.assert_array_equal(check.weights_for(60)[30:], np.tile([1.0, 0.0, 0.0, 0.0], (30, 1)))  # past 0.5 s
+    np.testing.assert_array_equal(check.weights_for(60)[30:], np.tile([1.0, 0.0, 0.0], (30, 1)))  # past 0.5 s: plain
     for bad in ("0.5:1,0.04:1", "0.04:2", "0.04", "a:b"):
         with pytest.raises(PVREDError, match="self-check-shrink"):
             export.main([MODEL, str(tmp_path / "bad.npz"), "--self-check-shrink", bad])
@@ -190,9 +188,9 @@ def test_the_first_frames_do_not_depend_on_how_many_are_asked_for(engine, cmu_cl
     a = extension.self_check(engine, window, CONTEXT, 10)
     context = window.frames(15 + 60, len(frames))
     few = extension.checked_joints(extension.predicted_joints(engine.predict_clip(context.clip, 6), CMU, context),
-                                   window, a, CMU)
+                                   context, a)
     many = extension.checked_joints(extension.predicted_joints(engine.predict_clip(context.clip, 60), CMU, context),
-                                    window, a, CMU)
+                                    context, a)
     np.testing.assert_allclose(few, many[:6], atol=1e-9)
 
 
@@ -212,20 +210,3 @@ def test_a_human36m_window_backtests_with_its_root_increments(shared_data):
     check = extension.self_check(h36m, window, 50, 10)
     assert check.cuts == 7 and len(check.weights) == 25  # 0.25 s at 25 fps: 7 distinct cut frames
     assert np.all(np.isfinite(check.weights)) and np.allclose(check.weights.sum(1), 1.0)
-
-
-def test_the_repeat_candidate_continues_a_walk_by_its_own_last_cycle(cmu_clip):
-    """On the shipped walk (a gait cycle of about 70 frames at 60 fps) the repeat candidate one
-    second ahead is closer to the real walk than holding the pose or Linear continuation; a clip
-    too short for the shortest lag has none."""
-    clip = cmu_clip[::2]
-    q = rotations.expmap_to_quat(extension.window_from_clip(CMU, clip, FPS).joint_expmaps)
-    T, n = 100, 60
-    again = selfcheck.repeat_continuation(CMU, q[:T], n, FPS)
-    linear, hold = selfcheck.continuations(q[T - 2], q[T - 1], n)
-    truth = selfcheck.relative_positions(CMU, q[T:T + n])
-
-    def error(c):
-        return np.linalg.norm(selfcheck.relative_positions(CMU, c) - truth, axis=-1).mean(axis=-1)
-    assert error(again)[40:].mean() < 0.5 * min(error(hold)[40:].mean(), error(linear)[40:].mean())
-    assert selfcheck.repeat_continuation(CMU, q[:25], n, FPS) is None  # 25 frames: no lag of 18 with 12 to match

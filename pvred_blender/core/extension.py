@@ -105,18 +105,17 @@ def predicted_root(window, root_expmaps, model_fps):
                                     rotations.expmap_to_rotmat(root_expmaps), window=int(model_fps))
 
 
-def self_check(engine, window, n_context, min_context, repeat=True):
+def self_check(engine, window, n_context, min_context):
     """The self-check (core/selfcheck.py) of `engine` on the observed window: backtests from
     earlier frames of it, one second ahead where the window allows, with the real call's context
-    length where it allows (at least min_context frames). repeat: the fourth candidate too."""
+    length where it allows (at least min_context frames)."""
     skeleton, fps = engine.model.skeleton, float(engine.model.meta["fps"])
     shrink = engine.model.meta.get("inference", {}).get("self_check_shrink")
     shrink = None if shrink is None else tuple(tuple(k) for k in shrink)
-    n_candidates = 4 if repeat else 3
     T = len(window.times)
     # not limited by n_model: the first frames get the same weights however many are asked for
     horizon = min(int(round(selfcheck.CHECK_SECONDS * fps)), T - min_context)
-    none = selfcheck.Check(np.zeros((0, n_candidates)), np.zeros((0, n_candidates)), 0, 0, fps, shrink)
+    none = selfcheck.Check(np.zeros((0, 3)), np.zeros((0, 3)), 0, 0, fps, shrink)
     if horizon < selfcheck.MIN_HORIZON:
         return none
     context = min(n_context, T - horizon)
@@ -128,36 +127,26 @@ def self_check(engine, window, n_context, min_context, repeat=True):
     if not np.all(np.isfinite(predictions)):
         return none  # the real prediction below reports a broken model
     observed = rotations.expmap_to_quat(window.joint_expmaps)
-    candidates, truth = [], []
+    network, linear, hold, truth = [], [], [], []
     for e, prediction in zip(ends, predictions):
-        network = rotations.expmap_to_quat(predicted_joints(prediction, skeleton, window.frames(0, e + 1)))
-        candidates.append([network, *floors(skeleton, observed[:e + 1], horizon, fps, repeat)])
+        network.append(rotations.expmap_to_quat(predicted_joints(prediction, skeleton, window.frames(0, e + 1))))
+        floors = selfcheck.continuations(observed[e - 1], observed[e], horizon)
+        linear.append(floors[0])
+        hold.append(floors[1])
         truth.append(observed[e + 1:e + 1 + horizon])
-    candidates = np.moveaxis(np.array(candidates), 1, 0)  # (C, K, H, J, 4)
+    candidates = np.array([network, linear, hold])
     weights, errors = selfcheck.fit_weights(selfcheck.relative_positions(skeleton, candidates),
                                             selfcheck.relative_positions(skeleton, np.array(truth)))
     return selfcheck.Check(weights, errors, len(ends), context, fps, shrink)
 
 
-def floors(skeleton, observed, n, fps, repeat=True):
-    """The candidates besides the network for frames 1..n after `observed` (T, J, 4): Linear
-    continuation, holding and (repeat) the repeat candidate, which is the held pose where the
-    frames are too few to look for a period."""
-    linear, hold = selfcheck.continuations(observed[-2], observed[-1], n)
-    if not repeat:
-        return [linear, hold]
-    again = selfcheck.repeat_continuation(skeleton, observed, n, fps)
-    return [linear, hold, hold if again is None else again]
-
-
-def checked_joints(expmaps, history, check, skeleton, shrink=None):
-    """Predicted joint exp maps (n, J, 3) blended with the other candidates by the check's weights
-    (history: the observed window the check read; shrink: another trust table than the check's)."""
+def checked_joints(expmaps, window, check, shrink=None):
+    """Predicted joint exp maps (n, J, 3) blended with the floors by the check's weights (shrink:
+    another trust table than the check's own)."""
     n = len(expmaps)
-    weights = check.weights_for(n, shrink)
-    others = floors(skeleton, rotations.expmap_to_quat(history.joint_expmaps), n, check.fps,
-                    repeat=weights.shape[1] == 4)
-    q = selfcheck.combine([rotations.expmap_to_quat(expmaps), *others], weights)
+    observed = rotations.expmap_to_quat(window.joint_expmaps[-2:])
+    linear, hold = selfcheck.continuations(observed[0], observed[1], n)
+    q = selfcheck.combine([rotations.expmap_to_quat(expmaps), linear, hold], check.weights_for(n, shrink))
     return rotations.quat_to_expmap(q)
 
 
@@ -228,7 +217,7 @@ def plan_extension(engine, target, window, n_scene_frames, key_every=1, unmapped
     check = None
     if check_min_context is not None:
         check = self_check(engine, history, len(window.times), check_min_context)
-        expmaps = checked_joints(expmaps, history, check, skeleton)
+        expmaps = checked_joints(expmaps, window, check)
     positions = predicted_root(window, expmaps[:, 0], engine.model.meta["fps"])
     if root_motion == "in_place":
         positions = root_in_place(positions, window.root_positions[-1], skeleton.up_axis)

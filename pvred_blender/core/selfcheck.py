@@ -36,14 +36,12 @@ import numpy as np
 
 from . import rotations, skeletons
 
-CANDIDATES = ("network", "linear", "hold", "repeat")
+CANDIDATES = ("network", "linear", "hold")
 CHECK_SECONDS = 1.0   # the longest horizon backtested
 CUTS = 8              # backtest points, spread over the observed window
 CUT_SPREAD_S = 0.25   # the cuts lie within the latest 0.25 s that leaves room for a checked second
 MIN_HORIZON = 2       # model frames: a shorter backtest says nothing, the network is used plain
 POOL = 1.25           # horizons floor(t / POOL) .. ceil(t * POOL) share one weight fit
-REPEAT_LAGS_S = (0.3, 1.5)  # the periods the repeat candidate looks for
-REPEAT_MATCH_S = 0.2        # how much of the latest motion the lag must match
 _RIDGE = 1e-9         # relative: keeps the 3x3 systems solvable when two candidates coincide
 # (horizon in seconds, s), linear between the knots, held beyond them: step 3 of the docstring.
 SHRINK = ((0.04, 1.0), (0.08, 1.0), (0.16, 0.65), (0.32, 0.25), (0.56, 0.3), (1, 0.55))
@@ -51,8 +49,8 @@ SHRINK = ((0.04, 1.0), (0.08, 1.0), (0.16, 0.65), (0.32, 0.25), (0.56, 0.3), (1,
 
 @dataclass
 class Check:
-    """What the self-check measured. weights (H, C): per checked horizon (model frames 1..H) the
-    weights of CANDIDATES; errors (H, C): each candidate's mean joint-position error there
+    """What the self-check measured. weights (H, 3): per checked horizon (model frames 1..H) the
+    weights of CANDIDATES; errors (H, 3): each candidate's mean joint-position error there
     (skeleton units); cuts: the number of backtests (0: no check, weights all network)."""
     weights: np.ndarray
     errors: np.ndarray
@@ -62,13 +60,13 @@ class Check:
     shrink: tuple = None  # the trust table (step 3): the model file's, else SHRINK
 
     def fitted_for(self, n):
-        """(n, C) least-squares weights (step 2) for model frames 1..n after the last observed one.
+        """(n, 3) least-squares weights (step 2) for model frames 1..n after the last observed one.
         Past the longest checked horizon H the last weights are kept, except Linear's share: a
         joint turning on at a constant speed is never a good guess for long, and nothing was
         checked there, so that share goes over to the network, linearly over the next H frames
         (no jump in the motion)."""
         if self.cuts == 0 or len(self.weights) == 0:
-            return np.tile(network_only(self.weights.shape[1]), (n, 1))
+            return np.tile(NETWORK_ONLY, (n, 1))
         H = len(self.weights)
         t = np.arange(1, n + 1)
         w = self.weights[np.minimum(t, H) - 1].copy()
@@ -78,11 +76,11 @@ class Check:
         return w
 
     def weights_for(self, n, shrink=None):
-        """(n, C) weights of CANDIDATES used for model frames 1..n (steps 2-3); shrink: another
+        """(n, 3) weights of CANDIDATES used for model frames 1..n (steps 2-3); shrink: another
         trust table than the check's."""
         table = shrink if shrink is not None else self.shrink if self.shrink is not None else SHRINK
         s = shrink_at(np.arange(1, n + 1) / self.fps, table)[:, None]
-        return (1.0 - s) * network_only(self.weights.shape[1]) + s * self.fitted_for(n)
+        return (1.0 - s) * NETWORK_ONLY + s * self.fitted_for(n)
 
     def summary(self):
         """One phrase for the report line: how far the network was trusted."""
@@ -96,9 +94,7 @@ class Check:
                 f"{t / self.fps:.2f} s, {w[-1, 0]:.0%} at {H / self.fps:.2f} s")
 
 
-def network_only(n_candidates):
-    """The weights of the network alone."""
-    return np.eye(n_candidates)[0]
+NETWORK_ONLY = np.array([1.0, 0.0, 0.0])
 
 
 def shrink_at(seconds, shrink=SHRINK):
@@ -110,7 +106,7 @@ def shrink_at(seconds, shrink=SHRINK):
 def history_frames(n_context, fps):
     """Model frames to read for a full check: the real context, one checked second, and room for
     the cuts to spread."""
-    return int(n_context + round(CHECK_SECONDS * fps) + round(CUT_SPREAD_S * fps) + round(REPEAT_LAGS_S[1] * fps))
+    return int(n_context + round(CHECK_SECONDS * fps) + round(CUT_SPREAD_S * fps))
 
 
 def continuations(previous, last, n):
@@ -124,32 +120,8 @@ def continuations(previous, last, n):
     return linear, hold
 
 
-def repeat_continuation(skeleton, observed, n, fps):
-    """The repeat candidate (n, J, 4) for frames 1..n after the last of `observed` (T, J, 4) joint
-    quaternions (joint 0 the absolute root), or None when the frames hold no lag to look for.
-    The lag L: REPEAT_LAGS_S, whose REPEAT_MATCH_S of root-relative joint positions before the
-    last frame best match the latest ones; frame t is observed frame T - 1 - L + t (cycling
-    through the last L frames past t = L), turned per joint by q_last q_(T-1-L)^-1."""
-    observed = np.asarray(observed, dtype=np.float64)
-    T = len(observed)
-    k = max(1, int(round(REPEAT_MATCH_S * fps)))
-    lo = max(2, int(round(REPEAT_LAGS_S[0] * fps)))
-    hi = min(int(round(REPEAT_LAGS_S[1] * fps)), T - 1 - k)
-    if hi < lo:
-        return None
-    P = relative_positions(skeleton, observed[T - 1 - k - hi:])  # only the frames a lag can reach
-    latest = P[-k - 1:]
-    lags = np.arange(lo, hi + 1)
-    cost = np.array([np.linalg.norm(P[len(P) - k - 1 - L:len(P) - L] - latest, axis=-1).mean() for L in lags])
-    L = int(lags[np.argmin(cost)])
-    t = np.arange(1, n + 1)
-    source = T - 1 - L + (t - 1) % L + 1
-    turn = rotations.quat_multiply(observed[-1], rotations.quat_conjugate(observed[T - 1 - L]))  # (J, 4)
-    return rotations.quat_multiply(turn[None], observed[source])
-
-
 def combine(candidates, weights):
-    """candidates (C, n, J, 4) quaternions, weights (n, C) -> (n, J, 4): the normalised weighted sum.
+    """candidates (3, n, J, 4) quaternions, weights (n, 3) -> (n, J, 4): the normalised weighted sum.
     Each candidate is made continuous in time and its first frame put in the network's first
     frame's hemisphere (aligning frame by frame would flip a candidate that drifts more than half
     a turn from the network, a jump in the motion: a turning root against a held one). Where the
@@ -170,7 +142,7 @@ def relative_positions(skeleton, quaternions):
 
 
 def simplex_least_squares(G, c):
-    """argmin w'Gw - 2c'w over w >= 0, sum(w) = 1 (a few variables): every active set is tried."""
+    """argmin w'Gw - 2c'w over w >= 0, sum(w) = 1 (three variables): every active set is tried."""
     k = len(c)
     best, best_value = None, np.inf
     subsets = [s for r in range(1, k + 1) for s in _subsets(k, r)]
@@ -204,21 +176,20 @@ def _subsets(k, r):
 
 
 def fit_weights(predicted, truth):
-    """predicted (C, K, H, J, 3) candidate positions, truth (K, H, J, 3) -> weights (H, C) (module
-    docstring, step 2) and each candidate's mean error (H, C)."""
+    """predicted (3, K, H, J, 3) candidate positions, truth (K, H, J, 3) -> weights (H, 3) (module
+    docstring, step 2) and each candidate's mean error (H, 3)."""
     predicted, truth = np.asarray(predicted, dtype=np.float64), np.asarray(truth, dtype=np.float64)
     H = truth.shape[1]
-    C = len(predicted)
-    A = np.moveaxis(predicted, 0, -1)  # (K, H, J, 3, C)
+    A = np.moveaxis(predicted, 0, -1)  # (K, H, J, 3, 3 candidates)
     G = np.einsum("khjxa,khjxb->hab", A, A)
     c = np.einsum("khjxa,khjx->ha", A, truth)
-    errors = np.linalg.norm(predicted - truth[None], axis=-1).mean(axis=(1, 3)).T  # (H, C)
-    weights = np.empty((H, C))
+    errors = np.linalg.norm(predicted - truth[None], axis=-1).mean(axis=(1, 3)).T  # (H, 3)
+    weights = np.empty((H, 3))
     for t in range(1, H + 1):
         lo, hi = int(np.floor(t / POOL)), int(np.ceil(t * POOL))
         rows = slice(max(lo, 1) - 1, min(hi, H))
         Gt, ct = G[rows].sum(axis=0), c[rows].sum(axis=0)
-        Gt = Gt + _RIDGE * max(np.trace(Gt), 1e-30) * np.eye(C)
+        Gt = Gt + _RIDGE * max(np.trace(Gt), 1e-30) * np.eye(3)
         weights[t - 1] = simplex_least_squares(Gt, ct)
     return weights, errors
 
