@@ -295,7 +295,8 @@ def extend_motion(obj, frames, model=AUTO, observed=None, start="end", key_every
     bones: key only these mapped bones (names; the model still reads the whole body), None = all.
     observe_range: (first, last) scene frames: observe the keys in that range only and predict
     after `last`, replacing the mapped bones' later keys (instead of `start`).
-    root_motion: "continue" (the root walks on) or "in_place" (its ground position held, its bob kept).
+    root_motion: "continue" (the root walks on at its last height) or "in_place" (its ground position
+    held too).
     blend: seconds over which the new keys go from the old motion (what the curves play there now)
     into the prediction (smoothstep; 0 = none).
     mark: the new keys get the keyframe type compat.PREDICTED_KEY_TYPE and a timeline marker
@@ -314,8 +315,9 @@ def extend_motion(obj, frames, model=AUTO, observed=None, start="end", key_every
     frames, key_every, observed = _check_arguments(frames, key_every, start, unmapped, observed, progress,
                                                    allow_partial)
     observe_range, blend_frames = _check_options(obj, start, observe_range, root_motion, blend, mark, reduce)
-    if not isinstance(self_check, bool):
-        raise PVREDError(f"self_check must be True or False, got {self_check!r}")
+    if not isinstance(self_check, (bool, np.bool_)):
+        raise PVREDError(f"self_check must be True or False, got {self_check!r} ({type(self_check).__name__})")
+    self_check = bool(self_check)
     auto_reason = target = None
     if isinstance(model, str) and model == AUTO:
         model, auto_reason, target = choose_model(obj, mapping, allow_partial)
@@ -338,6 +340,7 @@ def extend_motion(obj, frames, model=AUTO, observed=None, start="end", key_every
     future = extension.source_times(end, step, n_model) if unmapped == "keep" else None
     window, reader = _read_window(obj, target, timing.window_times(end, n_read, step), step, future)
     free_bones = [] if target.driven else _animated_free_bones(obj, target, reader)
+    moving_parents = [] if target.driven else _moving_root_parents(obj, target, reader, window.times)
     notify_progress(0.2)
     clock.append(time.perf_counter())
     # plan (numpy, core/extension.py)
@@ -374,7 +377,7 @@ def extend_motion(obj, frames, model=AUTO, observed=None, start="end", key_every
     if plan.check is not None:
         summary["self_check"] = {"cuts": plan.check.cuts, "network_weight": plan.check.weights_for(
             len(plan.check.weights))[:, 0].tolist(), "model_fps": plan.check.fps}
-        summary["report"] += "; " + plan.check.summary()
+        summary["report"] += "; " + plan.check.summary(max(1, int(math.ceil(frames / step))))
     if len(keyed) < len(target.mapped):
         summary["report"] += f"; keyed {len(keyed)} of the {len(target.mapped)} bones (the others left alone)"
     if root_motion == "in_place" and target.root_bone in keyed:
@@ -385,6 +388,12 @@ def extend_motion(obj, frames, model=AUTO, observed=None, start="end", key_every
         kept, written = reduction
         summary["reduced_keys"] = {"kept": kept, "of": written, "tolerance_degrees": reduce}
         summary["report"] += f"; kept {kept} of {written} rotation keys (within {reduce:g}\u00b0)"
+    summary["moving_root_parents"] = moving_parents
+    if moving_parents:
+        root = target.rig.names[target.root_bone]
+        summary["report"] += (f"; warning: {', '.join(moving_parents)} above the root bone {root} moves and is not "
+                              f"continued, so the character stops travelling at the seam (key the travel on the root "
+                              f"bone)")
     summary["overridden_bones"] = overridden
     if overridden:
         shown = ", ".join(overridden[:4]) + (", ..." if len(overridden) > 4 else "")
@@ -594,6 +603,16 @@ def _overridden_bones(obj, target):
                 chain = [pb] + list(pb.parent_recursive)
                 overridden.update(b.name for b in (chain[:c.chain_count] if c.chain_count else chain))
     return [n for n in names if n in overridden]
+
+
+def _moving_root_parents(obj, target, reader, times):
+    """Bones above the mapped root whose location changes over the observed window: the root's
+    travel is read from and written to the root bone alone (the trial's CC_Base files with an
+    RL_BoneRoot carrying the walk stopped dead at the seam)."""
+    root = _root_bone(obj, target)
+    ends = np.array([times[0], times[-1]])
+    return [pb.name for pb in root.parent_recursive
+            if np.abs(np.diff(anim.sample_location(reader, pb, ends), axis=0)).max() > 1e-6]
 
 
 def _animated_free_bones(obj, target, reader):

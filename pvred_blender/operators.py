@@ -45,7 +45,7 @@ RANGE_ITEMS = (
 )
 ROOT_ITEMS = (
     ("continue", "Walk On", "The root keeps travelling as predicted"),
-    ("in_place", "In Place", "The root stays where it was on the ground (its up-and-down bob kept): walking on the "
+    ("in_place", "In Place", "The root stays where it was on the ground, at the height it had: walking on the "
      "spot, for cycles and game clips"),
 )
 

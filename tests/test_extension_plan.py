@@ -77,7 +77,7 @@ def test_fallback_between_bones_come_from_the_last_two_frames(rng, cmu_clip):
         np.testing.assert_allclose(held[:, bone], np.repeat(window.bone_quaternions[-1:, bone], len(times), 0))
 
 
-def test_root_in_place_keeps_the_ground_position_and_the_bob(rng, cmu_clip):
+def test_root_in_place_keeps_the_ground_position_and_the_height(rng, cmu_clip):
     target = _dataset_rig_target(rng)
     window = _window(target, cmu_clip[::2][:80], end=100.0, scene_fps=25.0, n_frames=25)
     walking = extension.plan_extension(Engine(MODEL), target, window, 25)

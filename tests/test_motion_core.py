@@ -49,6 +49,11 @@ def test_root_continuation_follows_heading():
     steps = np.diff(np.concatenate([pos[-1:], turned]), axis=0)
     np.testing.assert_allclose(np.linalg.norm(steps, axis=1), 10.0)
     assert abs(steps[-1, 2]) < 1e-9 and abs(abs(steps[-1, 0]) - 10.0) < 1e-9
+    # rising while walking (the end of a bob, a step up): the height is held, the walk goes on
+    rising = pos + np.stack([np.zeros(T), 2.0 * np.arange(T), np.zeros(T)], 1)
+    on = rootmotion.continue_root(rising, G, _yaw(np.zeros(100)))
+    np.testing.assert_allclose(on[:, 1], rising[-1, 1])
+    np.testing.assert_allclose(on[:, 2], rising[-1, 2] + 10.0 * np.arange(1, 101))
     # standing still stays put
     still = rootmotion.continue_root(np.tile(pos[-1], (T, 1)), G, _yaw(np.zeros(5)))
     np.testing.assert_allclose(still, np.tile(pos[-1], (5, 1)))

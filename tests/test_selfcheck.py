@@ -121,7 +121,7 @@ def test_too_little_motion_for_a_check_is_plain_pvred(engine, cmu_clip):
     check = extension.self_check(engine, window, 12, 10)  # 12 observed, 10 needed: 2 left, MIN_HORIZON 2 ...
     assert check.cuts <= 1
     short = extension.self_check(engine, window.frames(1, 12), 11, 10)  # ... 1 left: no check
-    assert short.cuts == 0 and "too little motion" in short.summary()
+    assert short.cuts == 0 and "too little motion" in short.summary(30)
     same = rotations.expmap_to_quat(extension.checked_joints(plain, window, short))
     np.testing.assert_allclose(np.abs(np.sum(same * rotations.expmap_to_quat(plain), axis=-1)), 1.0, atol=1e-12)
 

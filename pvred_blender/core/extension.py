@@ -169,7 +169,7 @@ AXES = "xyz"
 
 def root_in_place(positions, last, up_axis):
     """Root positions (n, 3) whose ground-plane coordinates stay at `last`'s: the character walks
-    on the spot, its up-and-down bob kept."""
+    on the spot at the height the walk-on path has."""
     out = np.repeat(np.asarray(last, dtype=np.float64)[None], len(positions), axis=0)
     up = AXES.index(up_axis)
     out[:, up] = positions[:, up]

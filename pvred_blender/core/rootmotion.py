@@ -66,10 +66,14 @@ def _yaw(angle):
 
 
 def continue_root(observed_positions, observed_orientations, predicted_orientations, window=25):
-    """Root positions for the predicted frames: the mean velocity of the last `window` observed
-    frames, taken in the heading frame of each frame, applied in the predicted heading frames.
+    """Root positions for the predicted frames: the mean ground velocity of the last `window`
+    observed frames, taken in the heading frame of each frame, applied in the predicted heading
+    frames; the height stays at the last observed one.
 
-    A walk that turns keeps walking along its (predicted) facing; one that stands stays put.
+    A walk that turns keeps walking along its (predicted) facing; one that stands stays put. The
+    up component is not continued: a window that ends on the rising half of a bob (or a step up)
+    would otherwise float the character up, or sink it through the floor, over a long extension
+    (found in a trial: +0.5 m after 5 s on a CC_Base walk).
     """
     obs_p = np.asarray(observed_positions, dtype=np.float64)
     if len(obs_p) < 2:
@@ -78,6 +82,7 @@ def continue_root(observed_positions, observed_orientations, predicted_orientati
     steps = np.diff(obs_p[-w - 1:], axis=0)                          # (w, 3) world steps
     H = _yaw(heading(np.asarray(observed_orientations)[-w - 1:-1]))  # heading at each step's start
     local = np.einsum("tji,tj->ti", H, steps).mean(axis=0)          # H^T step
+    local[1] = 0.0                                                    # y is up: the height is held
     Hp = _yaw(heading(np.concatenate([np.asarray(observed_orientations)[-1:], predicted_orientations[:-1]])))
     world_steps = np.einsum("tij,j->ti", Hp, local)
     return obs_p[-1] + np.cumsum(world_steps, axis=0)

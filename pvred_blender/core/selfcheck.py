@@ -82,16 +82,19 @@ class Check:
         s = shrink_at(np.arange(1, n + 1) / self.fps, table)[:, None]
         return (1.0 - s) * NETWORK_ONLY + s * self.fitted_for(n)
 
-    def summary(self):
-        """One phrase for the report line: how far the network was trusted."""
+    def summary(self, n):
+        """One phrase for the report line: how far the network was trusted over the n predicted
+        model frames (its mean weight over the first 0.16 s, or fewer frames, and at the last)."""
         if self.cuts == 0:
             return "self-check: too little motion observed to test the network, plain PVRED"
-        H = len(self.weights)
-        w = self.weights_for(H)
-        t = min(H, max(1, int(round(0.16 * self.fps))))
+        w = self.weights_for(n)[:, 0]
+        first = min(n, max(1, int(round(0.16 * self.fps))))
         points = "point" if self.cuts == 1 else "points"
-        return (f"self-check on {self.cuts} earlier {points}: network weight {w[t - 1, 0]:.0%} at "
-                f"{t / self.fps:.2f} s, {w[-1, 0]:.0%} at {H / self.fps:.2f} s")
+        out = f"self-check on {self.cuts} earlier {points}: network weight {w[:first].mean():.0%} over the first " \
+              f"{first / self.fps:.2f} s"
+        if n > first:
+            out += f", {w[-1]:.0%} at {n / self.fps:.2f} s"
+        return out
 
 
 NETWORK_ONLY = np.array([1.0, 0.0, 0.0])

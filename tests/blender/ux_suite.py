@@ -77,7 +77,8 @@ def check_root_in_place_keeps_the_character_on_the_spot():
     api.extend_motion(obj, 30, CMU_MODEL)
     walking = _root_path(obj, frames)
     assert np.linalg.norm(walking[-1, :2] - walking[0, :2]) > 0.2  # the default walks on (metres)
-    np.testing.assert_allclose(spot[:, 2], walking[:, 2], atol=1e-5)  # the same bob
+    np.testing.assert_allclose(spot[:, 2], walking[:, 2], atol=1e-5)  # the same height
+    assert np.abs(walking[:, 2] - walking[0, 2]).max() < 1e-5  # held at the last observed one (no float, no sink)
 
 
 def check_blend_goes_from_the_old_motion_into_the_prediction():
@@ -99,6 +100,28 @@ def check_blend_goes_from_the_old_motion_into_the_prediction():
     got = _evaluated_pose(obj, np.arange(71, 101))
     assert _pose_change(got[:1], old[:1])[0] < 0.25 * _pose_change(plain[:1], old[:1])[0]
     assert _pose_change(got[10:], plain[10:])[0] < 0.01, _pose_change(got[10:], plain[10:])
+
+
+def check_a_moving_parent_of_the_root_is_named():
+    """A bone above the root carrying the travel (CC_Base's RL_BoneRoot): the call says it is not
+    continued; without it no warning."""
+    obj, last = cmu_rig(100)
+    s = api.extend_motion(obj, 10, CMU_MODEL)
+    assert s["moving_root_parents"] == [] and "above the root bone" not in s["report"], s["report"]
+    obj, last = cmu_rig(100)
+    root = obj.pose.bones[0].name
+    bpy.ops.object.mode_set(mode="EDIT")
+    mover = obj.data.edit_bones.new("Mover")
+    mover.head, mover.tail = (0.0, 0.0, 0.0), (0.0, 0.2, 0.0)
+    obj.data.edit_bones[root].parent = mover
+    bpy.ops.object.mode_set(mode="OBJECT")
+    pb = obj.pose.bones["Mover"]
+    for frame, x in ((1, 0.0), (last, 2.0)):
+        pb.location = (x, 0.0, 0.0)
+        pb.keyframe_insert("location", frame=frame)
+    s = api.extend_motion(obj, 10, CMU_MODEL)
+    assert s["moving_root_parents"] == ["Mover"], s
+    assert f"warning: Mover above the root bone {root} moves and is not continued" in s["report"], s["report"]
 
 
 def check_observed_range_predicts_after_it():
