@@ -33,7 +33,8 @@ HORIZONS_MS = (80, 160, 320, 400, 560, 1000)
 MODELS = {"h36m": os.path.join(ROOT, "pvred_blender", "models", "h36m.npz"),
           "cmu": os.path.join(ROOT, "pvred_blender", "models", "cmu.npz")}
 MIN_CONTEXT = 10  # api.MIN_OBSERVED
-METHODS = ("plain", "checked", "linear", "hold")
+METHODS = ("plain", "checked", "checked, fourth version", "linear", "hold")
+JERK_FRAMES = 30  # predicted frames whose jerk is measured (with the last two observed ones)
 
 
 def sequences(dataset, data_dir):
@@ -53,6 +54,7 @@ def run(dataset, data_dir, n_windows):
     histories = {"full": (selfcheck.history_frames(context, fps), context),
                  "short": (context + int(round(0.5 * fps)), context), "clip": (clip, clip)}
     per_action = {h: {} for h in histories}
+    per_action_jerk = {h: {} for h in histories}
     weights_seen = {h: [] for h in histories}
     for seq in sequences(dataset, data_dir):
         rng = np.random.RandomState(1234)
@@ -62,6 +64,7 @@ def run(dataset, data_dir, n_windows):
                 continue
             ends = rng.randint(lo, hi + 1, size=n_windows)
             errors = {m: [] for m in METHODS}
+            jerks = {m: [] for m in METHODS}
             for e in ends:
                 both = extension.window_from_clip(skel, seq.frames[e - n_hist + 1:e + 1 + n_future], fps)
                 window = both.frames(0, n_hist)
@@ -71,22 +74,34 @@ def run(dataset, data_dir, n_windows):
                 plain = extension.predicted_joints(prediction, skel, ctx)
                 check = extension.self_check(engine, window, n_context, MIN_CONTEXT)
                 checked = extension.checked_joints(plain, ctx, check)
+                check4 = extension.self_check(engine, window, n_context, MIN_CONTEXT, smooth=False)
+                checked4 = extension.checked_joints(plain, ctx, check4)
                 q_last = rotations.expmap_to_quat(window.joint_expmaps[-2:])
                 linear, hold = selfcheck.continuations(q_last[0], q_last[1], n_future)
                 truth = selfcheck.relative_positions(skel, truth_q)
                 for name, q in (("plain", rotations.expmap_to_quat(plain)),
-                                ("checked", rotations.expmap_to_quat(checked)), ("linear", linear), ("hold", hold)):
-                    d = np.linalg.norm(selfcheck.relative_positions(skel, q) - truth, axis=-1).mean(axis=-1)
+                                ("checked", rotations.expmap_to_quat(checked)),
+                                ("checked, fourth version", rotations.expmap_to_quat(checked4)),
+                                ("linear", linear), ("hold", hold)):
+                    P = selfcheck.relative_positions(skel, q)
+                    d = np.linalg.norm(P - truth, axis=-1).mean(axis=-1)
                     errors[name].append(d[np.array(frames_at) - 1] * skel.units_to_meters)
+                    # frames -1, 0 (observed), 1, 2, ... (predicted)
+                    seam = np.concatenate([selfcheck.relative_positions(skel, q_last), P[:JERK_FRAMES]])
+                    jerks[name].append(np.linalg.norm(np.diff(seam, 2, axis=0), axis=-1).max() * skel.units_to_meters)
                 weights_seen[label].append(check.weights_for(n_future)[np.array(frames_at) - 1])
             table = per_action[label].setdefault(seq.action, {m: [] for m in METHODS})
+            jerk_table = per_action_jerk[label].setdefault(seq.action, {m: [] for m in METHODS})
             for m in METHODS:
                 table[m].extend(errors[m])
+                jerk_table[m].extend(jerks[m])
     out = {}
     for label, actions in per_action.items():
         out[label] = {m: np.mean([np.mean(a[m], axis=0) for a in actions.values()], axis=0).tolist()
                       for m in METHODS}
         out[label]["mean_weights"] = np.mean(weights_seen[label], axis=0).tolist()
+        out[label]["jerk"] = {m: float(np.mean([np.mean(a[m]) for a in per_action_jerk[label].values()]))
+                              for m in METHODS}
         out[label]["actions"] = len(actions)
         out[label]["windows"] = sum(len(a["plain"]) for a in actions.values())
     return out
@@ -109,6 +124,10 @@ def main():
                 print(f"| {m} | " + " | ".join(f"{v:.4f}" for v in r[label][m]) + " |")
             ratio = np.array(r[label]["checked"]) / np.array(r[label]["plain"])
             print("| checked / plain | " + " | ".join(f"{v:.3f}" for v in ratio) + " |")
+            ratio = np.array(r[label]["checked"]) / np.array(r[label]["checked, fourth version"])
+            print("| checked / fourth version | " + " | ".join(f"{v:.3f}" for v in ratio) + " |")
+            print("| jerk (m per frame², frames 0-30) | "
+                  + ", ".join(f"{m} {v:.5f}" for m, v in r[label]["jerk"].items()) + " |")
             print("| mean weights (network, linear, hold) | " + " | ".join(
                 "%.2f %.2f %.2f" % tuple(w) for w in r[label]["mean_weights"]) + " |")
     if args.json:

@@ -105,10 +105,11 @@ def predicted_root(window, root_expmaps, model_fps):
                                     rotations.expmap_to_rotmat(root_expmaps), window=int(model_fps))
 
 
-def self_check(engine, window, n_context, min_context):
+def self_check(engine, window, n_context, min_context, smooth=True):
     """The self-check (core/selfcheck.py) of `engine` on the observed window: backtests from
     earlier frames of it, one second ahead where the window allows, with the real call's context
-    length where it allows (at least min_context frames)."""
+    length where it allows (at least min_context frames). smooth: the weights fitted at
+    selfcheck.KNOTS_S only, smooth between them (False: at every horizon)."""
     skeleton, fps = engine.model.skeleton, float(engine.model.meta["fps"])
     shrink = engine.model.meta.get("inference", {}).get("self_check_shrink")
     shrink = None if shrink is None else tuple(tuple(k) for k in shrink)
@@ -135,8 +136,9 @@ def self_check(engine, window, n_context, min_context):
         hold.append(floors[1])
         truth.append(observed[e + 1:e + 1 + horizon])
     candidates = np.array([network, linear, hold])
+    knots = [max(1, int(round(k * fps))) for k in selfcheck.KNOTS_S] if smooth else None
     weights, errors = selfcheck.fit_weights(selfcheck.relative_positions(skeleton, candidates),
-                                            selfcheck.relative_positions(skeleton, np.array(truth)))
+                                            selfcheck.relative_positions(skeleton, np.array(truth)), knots)
     return selfcheck.Check(weights, errors, len(ends), context, fps, shrink)
 
 
