@@ -12,7 +12,9 @@ whole history). Methods on the
 same windows: plain (the shipped inference settings), checked (plain + self-check), Linear
 continuation and holding (selfcheck.continuations). Error: joint positions of the model's skeleton
 relative to the root (root orientation included), metres, mean over the joints, at 80, 160, 320,
-400, 560, 1000 ms (rounded to model frames), then over windows and over actions.
+400, 560, 1000 ms (rounded to model frames), then over windows and over actions. Jerk: the
+largest root-relative joint-position second difference over the last two observed and the first
+JERK_FRAMES predicted frames, metres per frame², mean over windows and actions.
 S5 and the CMU test split are never read.
 """
 import argparse
@@ -33,7 +35,7 @@ HORIZONS_MS = (80, 160, 320, 400, 560, 1000)
 MODELS = {"h36m": os.path.join(ROOT, "pvred_blender", "models", "h36m.npz"),
           "cmu": os.path.join(ROOT, "pvred_blender", "models", "cmu.npz")}
 MIN_CONTEXT = 10  # api.MIN_OBSERVED
-METHODS = ("plain", "checked", "checked, fourth version", "linear", "hold")
+METHODS = ("plain", "checked", "linear", "hold")
 JERK_FRAMES = 30  # predicted frames whose jerk is measured (with the last two observed ones)
 
 
@@ -74,15 +76,11 @@ def run(dataset, data_dir, n_windows):
                 plain = extension.predicted_joints(prediction, skel, ctx)
                 check = extension.self_check(engine, window, n_context, MIN_CONTEXT)
                 checked = extension.checked_joints(plain, ctx, check)
-                check4 = extension.self_check(engine, window, n_context, MIN_CONTEXT, smooth=False)
-                checked4 = extension.checked_joints(plain, ctx, check4)
                 q_last = rotations.expmap_to_quat(window.joint_expmaps[-2:])
                 linear, hold = selfcheck.continuations(q_last[0], q_last[1], n_future)
                 truth = selfcheck.relative_positions(skel, truth_q)
                 for name, q in (("plain", rotations.expmap_to_quat(plain)),
-                                ("checked", rotations.expmap_to_quat(checked)),
-                                ("checked, fourth version", rotations.expmap_to_quat(checked4)),
-                                ("linear", linear), ("hold", hold)):
+                                ("checked", rotations.expmap_to_quat(checked)), ("linear", linear), ("hold", hold)):
                     P = selfcheck.relative_positions(skel, q)
                     d = np.linalg.norm(P - truth, axis=-1).mean(axis=-1)
                     errors[name].append(d[np.array(frames_at) - 1] * skel.units_to_meters)
@@ -124,8 +122,6 @@ def main():
                 print(f"| {m} | " + " | ".join(f"{v:.4f}" for v in r[label][m]) + " |")
             ratio = np.array(r[label]["checked"]) / np.array(r[label]["plain"])
             print("| checked / plain | " + " | ".join(f"{v:.3f}" for v in ratio) + " |")
-            ratio = np.array(r[label]["checked"]) / np.array(r[label]["checked, fourth version"])
-            print("| checked / fourth version | " + " | ".join(f"{v:.3f}" for v in ratio) + " |")
             print("| jerk (m per frame², frames 0-30) | "
                   + ", ".join(f"{m} {v:.5f}" for m, v in r[label]["jerk"].items()) + " |")
             print("| mean weights (network, linear, hold) | " + " | ".join(

@@ -105,11 +105,10 @@ def predicted_root(window, root_expmaps, model_fps):
                                     rotations.expmap_to_rotmat(root_expmaps), window=int(model_fps))
 
 
-def self_check(engine, window, n_context, min_context, smooth=True):
+def self_check(engine, window, n_context, min_context):
     """The self-check (core/selfcheck.py) of `engine` on the observed window: backtests from
     earlier frames of it, one second ahead where the window allows, with the real call's context
-    length where it allows (at least min_context frames). smooth: the weights fitted at
-    selfcheck.KNOTS_S only, smooth between them (False: at every horizon)."""
+    length where it allows (at least min_context frames)."""
     skeleton, fps = engine.model.skeleton, float(engine.model.meta["fps"])
     shrink = engine.model.meta.get("inference", {}).get("self_check_shrink")
     shrink = None if shrink is None else tuple(tuple(k) for k in shrink)
@@ -136,9 +135,8 @@ def self_check(engine, window, n_context, min_context, smooth=True):
         hold.append(floors[1])
         truth.append(observed[e + 1:e + 1 + horizon])
     candidates = np.array([network, linear, hold])
-    knots = [max(1, int(round(k * fps))) for k in selfcheck.KNOTS_S] if smooth else None
     weights, errors = selfcheck.fit_weights(selfcheck.relative_positions(skeleton, candidates),
-                                            selfcheck.relative_positions(skeleton, np.array(truth)), knots)
+                                            selfcheck.relative_positions(skeleton, np.array(truth)))
     return selfcheck.Check(weights, errors, len(ends), context, fps, shrink)
 
 

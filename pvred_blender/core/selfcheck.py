@@ -44,7 +44,6 @@ MIN_HORIZON = 2       # model frames: a shorter backtest says nothing, the netwo
 POOL = 1.25           # horizons floor(t / POOL) .. ceil(t * POOL) share one weight fit
 _RIDGE = 1e-9         # relative: keeps the 3x3 systems solvable when two candidates coincide
 # (horizon in seconds, s), linear between the knots, held beyond them: step 3 of the docstring.
-KNOTS_S = (0.04, 0.08, 0.16, 0.32, 0.56, 1.0)  # horizons (seconds) where the weights are fitted
 SHRINK = ((0.04, 1.0), (0.08, 1.0), (0.16, 0.65), (0.32, 0.25), (0.56, 0.3), (1, 0.55))
 
 
@@ -179,43 +178,23 @@ def _subsets(k, r):
             yield (first,) + tuple(first + 1 + x for x in rest)
 
 
-def fit_weights(predicted, truth, knots=None):
+def fit_weights(predicted, truth):
     """predicted (3, K, H, J, 3) candidate positions, truth (K, H, J, 3) -> weights (H, 3) (module
-    docstring, step 2) and each candidate's mean error (H, 3). knots: fit at these horizons (model
-    frames) only and go smoothly between them (smooth_between)."""
+    docstring, step 2) and each candidate's mean error (H, 3)."""
     predicted, truth = np.asarray(predicted, dtype=np.float64), np.asarray(truth, dtype=np.float64)
     H = truth.shape[1]
     A = np.moveaxis(predicted, 0, -1)  # (K, H, J, 3, 3 candidates)
     G = np.einsum("khjxa,khjxb->hab", A, A)
     c = np.einsum("khjxa,khjx->ha", A, truth)
     errors = np.linalg.norm(predicted - truth[None], axis=-1).mean(axis=(1, 3)).T  # (H, 3)
-
-    def fitted_at(t):
+    weights = np.empty((H, 3))
+    for t in range(1, H + 1):
         lo, hi = int(np.floor(t / POOL)), int(np.ceil(t * POOL))
         rows = slice(max(lo, 1) - 1, min(hi, H))
         Gt, ct = G[rows].sum(axis=0), c[rows].sum(axis=0)
-        Gt = Gt + _RIDGE * max(np.trace(Gt), 1e-30) * np.eye(len(ct))
-        return simplex_least_squares(Gt, ct)
-    if knots is None:
-        return np.array([fitted_at(t) for t in range(1, H + 1)]), errors
-    knots = np.unique(np.clip(np.asarray(knots, dtype=int), 1, H))
-    at_knots = np.array([fitted_at(k) for k in knots])
-    return smooth_between(knots, at_knots, H), errors
-
-
-def smooth_between(knots, values, H):
-    """(H, ...) values at horizons 1..H from values at the knot horizons: a smoothstep in
-    log-horizon between neighbouring knots (no kink at a knot), held before the first and after
-    the last."""
-    t = np.arange(1, H + 1, dtype=np.float64)
-    if len(knots) == 1:
-        return np.repeat(values[:1], H, axis=0)
-    idx = np.clip(np.searchsorted(knots, t, side="right") - 1, 0, len(knots) - 2)
-    a, b = np.log(knots[idx]), np.log(knots[idx + 1])
-    x = np.clip((np.log(t) - a) / (b - a), 0.0, 1.0)
-    x = x * x * (3.0 - 2.0 * x)
-    x = x.reshape((H,) + (1,) * (values.ndim - 1))
-    return (1.0 - x) * values[idx] + x * values[idx + 1]
+        Gt = Gt + _RIDGE * max(np.trace(Gt), 1e-30) * np.eye(3)
+        weights[t - 1] = simplex_least_squares(Gt, ct)
+    return weights, errors
 
 
 def cut_ends(n_history, n_context, horizon, fps, cuts=CUTS):
