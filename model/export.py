@@ -77,10 +77,11 @@ def _shrink_table(text):
 
 
 def main(argv=None):
-    """python -m model.export IN.npz OUT.npz [--float16] [--mirror-average]: re-save a model file
-    (in float16: and report how far the numpy engine's output moves on real windows, the bundled
-    files must stay < 1e-3; --mirror-average: with that inference setting, checked against the
-    skeleton)."""
+    """python -m model.export IN.npz OUT.npz [--float16] [--clip FILE] [--mirror-average]
+    [--seam-frames N] [--self-check-shrink T] [--fps F]: re-save a model file (in float16: and with
+    --clip report how far the numpy engine's output moves on real windows, the bundled files must
+    stay < 1e-3; --mirror-average: with that inference setting, checked against the skeleton;
+    --seam-frames, --self-check-shrink: those inference settings; --fps: a corrected frame rate)."""
     import argparse
 
     from pvred_blender.core import clips, mirror

@@ -305,8 +305,8 @@ def extend_motion(obj, frames, model=AUTO, observed=None, start="end", key_every
     the prediction within it (the root's location within REDUCE_LOCATION units); None = every frame.
     self_check: test the network on the action's own earlier frames and blend its prediction with
     holding the pose and Linear continuation as far as that test says (core/selfcheck.py); it
-    reads up to about 3 s before the observed end (more than `observed`, which limits what the
-    network sees; observe_range limits both); False = plain PVRED.
+    reads the context plus 1.25 s before the observed end (more than `observed`, which limits what
+    the network sees; observe_range limits both); False = plain inference.
     Returns a summary dict; summary["report"] is the line the operator shows.
     """
     notify_progress = progress or (lambda fraction: None)
@@ -391,7 +391,8 @@ def extend_motion(obj, frames, model=AUTO, observed=None, start="end", key_every
     summary["moving_root_parents"] = moving_parents
     if moving_parents:
         root = target.rig.names[target.root_bone]
-        summary["report"] += (f"; warning: {', '.join(moving_parents)} above the root bone {root} moves and is not "
+        verb = "moves and is" if len(moving_parents) == 1 else "move and are"
+        summary["report"] += (f"; warning: {', '.join(moving_parents)} above the root bone {root} {verb} not "
                               f"continued, so the character stops travelling at the seam (key the travel on the root "
                               f"bone)")
     summary["overridden_bones"] = overridden
@@ -606,7 +607,8 @@ def _overridden_bones(obj, target):
 
 
 def _moving_root_parents(obj, target, reader, times):
-    """Bones above the mapped root whose location changes over the observed window: the root's
+    """Bones above the mapped root whose location differs between the first and last frames read
+    (a parent that only turns, or comes back, is not named): the root's
     travel is read from and written to the root bone alone (the trial's CC_Base files with an
     RL_BoneRoot carrying the walk stopped dead at the seam)."""
     root = _root_bone(obj, target)

@@ -44,7 +44,7 @@ RANGE_ITEMS = (
      "mapped bones"),
 )
 ROOT_ITEMS = (
-    ("continue", "Walk On", "The root keeps travelling as predicted"),
+    ("continue", "Walk On", "The root keeps travelling at its last ground speed and heading, at its last height"),
     ("in_place", "In Place", "The root stays where it was on the ground, at the height it had: walking on the "
      "spot, for cycles and game clips"),
 )

@@ -2,7 +2,7 @@
 
 The Blender layer (api.extend_motion) checks its arguments, reads an ObservedWindow from the
 armature's curves, calls plan_extension, and only then writes the plan's keys. Everything between
-reading and writing lives here: inference, root motion, the fallback of bones between mapped
+reading and writing lives here: inference, the self-check, root motion, the fallback of bones between mapped
 ones, resampling to scene frames and quaternion hemisphere continuity.
 """
 import math
@@ -19,7 +19,8 @@ class ObservedWindow:
     """The observed motion at the model's frame rate, read from the armature.
 
     times: scene-frame times of the model frames (T,), the last is `end`.
-    clip: the dataset-layout clip (T, columns) the network sees.
+    clip: the dataset-layout clip (T, columns); the network sees its last n_context frames, the
+        self-check all of them (plan_extension).
     joint_expmaps: (T, J, 3) model-joint exp maps, joint 0 the absolute root orientation.
     bone_quaternions: (T, N, 4) the rig bones' own pose quaternions (identity where not read).
     root_positions, root_orientations: (T, 3) and (T, 3, 3) in dataset axes (rootmotion's convention).
@@ -61,7 +62,8 @@ def window_from_clip(skeleton, frames, fps):
 @dataclass
 class ExtensionPlan:
     """Keys to write: at key_times (scene frames), the mapped bones' quaternions (F, mapped, 4)
-    in the hemisphere of each bone's last observed quaternion, and the root bone's location (F, 3)."""
+    in the hemisphere of each bone's last observed quaternion, and the root bone's location (F, 3);
+    check: the selfcheck.Check the keys were blended by (None: self-check off)."""
     key_times: np.ndarray
     bone_quaternions: np.ndarray
     root_location: np.ndarray

@@ -38,7 +38,7 @@ from . import rotations, skeletons
 
 CANDIDATES = ("network", "linear", "hold")
 CHECK_SECONDS = 1.0   # the longest horizon backtested
-CUTS = 8              # backtest points, spread over the observed window
+CUTS = 8              # backtest points at most (7 at 25 fps), within the latest CUT_SPREAD_S
 CUT_SPREAD_S = 0.25   # the cuts lie within the latest 0.25 s that leaves room for a checked second
 MIN_HORIZON = 2       # model frames: a shorter backtest says nothing, the network is used plain
 POOL = 1.25           # horizons floor(t / POOL) .. ceil(t * POOL) share one weight fit
