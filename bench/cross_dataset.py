@@ -90,7 +90,7 @@ def evaluate_clip(dataset, clip, n_windows):
                 elif method.startswith(NAMES[other]):
                     api.extend_motion(obj, int(fps), model=other, self_check="self-check off" not in method)
                 elif method.startswith("Blender"):
-                    em.apply_method(obj, em.METHODS[-2])
+                    em.apply_method(obj, em.LINEAR)
                 errors[method].append(np.linalg.norm(bone_positions(obj, root, frames) - truth, axis=-1)
                                       .mean(axis=1).tolist())
             except PVREDError as err:

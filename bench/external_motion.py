@@ -90,8 +90,9 @@ for _side, _name in (("l", "Left"), ("r", "Right")):
 
 AUTOMATIC = ", automatic mapping"
 PLAIN = "default call, self-check off (plain PVRED)"
+LINEAR = "Blender: Linear extrapolation"
 METHODS = ["default call", PLAIN, "CMU model" + AUTOMATIC, "CMU model, hand mapping", "Human3.6M model, hand mapping",
-           "Blender: Linear extrapolation", "zero-velocity"]  # --model FILE adds "FILE, automatic mapping"
+           LINEAR, "zero-velocity"]  # --model FILE adds "FILE, automatic mapping"
 ZERO_VELOCITY = METHODS[-1]
 
 
@@ -172,7 +173,7 @@ def apply_method(obj, method, observed=None):
         api.extend_motion(obj, frames, model="cmu", mapping=CC_BASE_TO_CMU, observed=observed)
     elif method == "Human3.6M model, hand mapping":
         api.extend_motion(obj, frames, model="h36m", mapping=CC_BASE_TO_H36M, observed=observed)
-    elif method == "Blender: Linear extrapolation":
+    elif method == LINEAR:
         for fc in compat.action_fcurves(obj):
             fc.extrapolation = "LINEAR"
     elif method != ZERO_VELOCITY:

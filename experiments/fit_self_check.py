@@ -52,9 +52,8 @@ def errors_by_shrink(dataset, data_dir, n_windows):
         for e in rng.randint(n_hist - 1, hi + 1, size=n_windows):
             both = extension.window_from_clip(skel, seq.frames[e - n_hist + 1:e + 1 + n_future], fps)
             window = both.frames(0, n_hist)
-            ctx = window.frames(n_hist - context, n_hist)
-            plain = extension.predicted_joints(engine.predict_clip(ctx.clip, n_future), skel, ctx)
-            check = extension.self_check(engine, window, context, MIN_CONTEXT)
+            p = extension.predict(engine, window, context, n_future, MIN_CONTEXT)
+            plain, check, ctx = p.plain, p.check, p.context
             truth = selfcheck.relative_positions(skel, rotations.expmap_to_quat(both.joint_expmaps[n_hist:]))
             for i, s in enumerate(GRID):
                 blended = extension.checked_joints(plain, ctx, check, shrink=((0.0, s), (1.0, s)))

@@ -71,11 +71,8 @@ def run(dataset, data_dir, n_windows):
                 both = extension.window_from_clip(skel, seq.frames[e - n_hist + 1:e + 1 + n_future], fps)
                 window = both.frames(0, n_hist)
                 truth_q = rotations.expmap_to_quat(both.joint_expmaps[n_hist:])
-                ctx = window.frames(n_hist - n_context, n_hist)
-                prediction = engine.predict_clip(ctx.clip, n_future)
-                plain = extension.predicted_joints(prediction, skel, ctx)
-                check = extension.self_check(engine, window, n_context, MIN_CONTEXT)
-                checked = extension.checked_joints(plain, ctx, check)
+                p = extension.predict(engine, window, n_context, n_future, MIN_CONTEXT)
+                plain, checked, check = p.plain, p.joints, p.check
                 q_last = rotations.expmap_to_quat(window.joint_expmaps[-2:])
                 linear, hold = selfcheck.continuations(q_last[0], q_last[1], n_future)
                 truth = selfcheck.relative_positions(skel, truth_q)

@@ -314,10 +314,9 @@ def extend_motion(obj, frames, model=AUTO, observed=None, start="end", key_every
     _check_object(obj)
     frames, key_every, observed = _check_arguments(frames, key_every, start, unmapped, observed, progress,
                                                    allow_partial)
-    observe_range, blend_frames = _check_options(obj, start, observe_range, root_motion, blend, mark, reduce)
-    if not isinstance(self_check, (bool, np.bool_)):
-        raise PVREDError(f"self_check must be True or False, got {self_check!r} ({type(self_check).__name__})")
-    self_check = bool(self_check)
+    observe_range, blend_frames = _check_options(obj, start, observe_range, root_motion, blend, mark, reduce,
+                                                 self_check)
+    mark, self_check = bool(mark), bool(self_check)
     auto_reason = target = None
     if isinstance(model, str) and model == AUTO:
         model, auto_reason, target = choose_model(obj, mapping, allow_partial)
@@ -446,15 +445,21 @@ def _check_arguments(frames, key_every, start, unmapped, observed, progress, all
     return frames, key_every, observed
 
 
-def _check_options(obj, start, observe_range, root_motion, blend, mark, reduce=None):
+def _switch(value, name):
+    """PVREDError with one line unless value is True or False (numpy's bools too)."""
+    if not isinstance(value, (bool, np.bool_)):
+        raise PVREDError(f"{name} must be True or False, got {value!r} ({type(value).__name__})")
+
+
+def _check_options(obj, start, observe_range, root_motion, blend, mark, reduce=None, self_check=True):
     """(observe_range as two floats or None, blend in scene frames); PVREDError with one line."""
     if reduce is not None and (isinstance(reduce, bool) or not isinstance(reduce, (int, float, np.integer, np.floating))
                                or not math.isfinite(reduce) or not 0.0 < reduce <= 180.0):
         raise PVREDError(f"reduce must be a tolerance in degrees above 0 and at most 180, or None, got {reduce!r}")
     if root_motion not in extension.ROOT_MOTION:
         raise PVREDError(f"root_motion must be one of {', '.join(extension.ROOT_MOTION)}, got {root_motion!r}")
-    if not isinstance(mark, bool):
-        raise PVREDError(f"mark must be True or False, got {mark!r}")
+    _switch(mark, "mark")
+    _switch(self_check, "self_check")
     if isinstance(blend, bool) or not isinstance(blend, (int, float)) or not math.isfinite(blend) or \
             not 0.0 <= blend <= MAX_SECONDS:
         raise PVREDError(f"blend must be a number of seconds from 0 to {MAX_SECONDS:g}, got {blend!r}")

@@ -38,9 +38,8 @@ def test_simplex_least_squares_is_the_constrained_minimum(rng):
 def test_fit_weights_pick_the_candidate_that_was_right(rng):
     predicted = rng.normal(size=(3, 4, 6, CMU.n_joints, 3))
     for k in range(3):
-        weights, errors = selfcheck.fit_weights(predicted, predicted[k])
+        weights = selfcheck.fit_weights(predicted, predicted[k])
         np.testing.assert_allclose(weights, np.tile(np.eye(3)[k], (6, 1)), atol=1e-6)
-        assert np.all(errors[:, k] == 0) and np.all(errors[:, [i for i in range(3) if i != k]] > 0)
 
 
 def test_combine_with_one_weight_is_that_candidate(cmu_clip):
@@ -73,10 +72,8 @@ def _errors(skeleton, expmaps, truth_expmaps):
 def _plain_and_checked(engine, frames, n_history, n_future):
     both = extension.window_from_clip(CMU, frames, FPS)
     window = both.frames(0, n_history)
-    context = window.frames(n_history - CONTEXT, n_history)
-    plain = extension.predicted_joints(engine.predict_clip(context.clip, n_future), CMU, context)
-    check = extension.self_check(engine, window, CONTEXT, 10)
-    return plain, extension.checked_joints(plain, context, check), check, both.joint_expmaps[n_history:], window
+    p = extension.predict(engine, window, CONTEXT, n_future, 10)
+    return p.plain, p.joints, p.check, both.joint_expmaps[n_history:], window
 
 
 def test_on_motion_unlike_training_the_check_leans_on_the_floor_that_was_right(engine, cmu_clip):

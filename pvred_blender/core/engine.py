@@ -62,6 +62,9 @@ class Engine:
                 not 0 <= seam_frames <= modelfile.MAX_SEAM_FRAMES:
             raise PVREDError(f"seam_frames must be a number from 0 to {modelfile.MAX_SEAM_FRAMES}, got {seam_frames!r}")
         self.seam_frames = float(seam_frames)
+        # the self-check's trust table (core/selfcheck.py; None: its default), validated by the loader
+        shrink = meta.get("inference", {}).get("self_check_shrink")
+        self.self_check_shrink = None if shrink is None else tuple(tuple(float(x) for x in k) for k in shrink)
         # raises, naming the skeleton, when its left and right sides do not mirror
         self._mirror_perm = mirror.mirror_permutation(model.skeleton) if self.mirror_average else None
         self.pose_dim = int(meta["pose_dim"])

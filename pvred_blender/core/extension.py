@@ -111,13 +111,11 @@ def self_check(engine, window, n_context, min_context):
     """The self-check (core/selfcheck.py) of `engine` on the observed window: backtests from
     earlier frames of it, one second ahead where the window allows, with the real call's context
     length where it allows (at least min_context frames)."""
-    skeleton, fps = engine.model.skeleton, float(engine.model.meta["fps"])
-    shrink = engine.model.meta.get("inference", {}).get("self_check_shrink")
-    shrink = None if shrink is None else tuple(tuple(k) for k in shrink)
+    skeleton, fps, shrink = engine.model.skeleton, float(engine.model.meta["fps"]), engine.self_check_shrink
     T = len(window.times)
     # not limited by n_model: the first frames get the same weights however many are asked for
     horizon = min(int(round(selfcheck.CHECK_SECONDS * fps)), T - min_context)
-    none = selfcheck.Check(np.zeros((0, 3)), np.zeros((0, 3)), 0, 0, fps, shrink)
+    none = selfcheck.Check(np.zeros((0, 3)), 0, 0, fps, shrink)
     if horizon < selfcheck.MIN_HORIZON:
         return none
     context = min(n_context, T - horizon)
@@ -137,9 +135,9 @@ def self_check(engine, window, n_context, min_context):
         hold.append(floors[1])
         truth.append(observed[e + 1:e + 1 + horizon])
     candidates = np.array([network, linear, hold])
-    weights, errors = selfcheck.fit_weights(selfcheck.relative_positions(skeleton, candidates),
-                                            selfcheck.relative_positions(skeleton, np.array(truth)))
-    return selfcheck.Check(weights, errors, len(ends), context, fps, shrink)
+    weights = selfcheck.fit_weights(selfcheck.relative_positions(skeleton, candidates),
+                                    selfcheck.relative_positions(skeleton, np.array(truth)))
+    return selfcheck.Check(weights, len(ends), context, fps, shrink)
 
 
 def checked_joints(expmaps, window, check, shrink=None):
@@ -196,6 +194,36 @@ def blend_from_old(times, end, blend_frames, old_quaternions, new_quaternions, o
     return q, location
 
 
+@dataclass
+class Prediction:
+    """What predict returns: joints (n, J, 3) exp maps (joint 0 the absolute orientation), as keyed;
+    plain: the network's own (before the self-check); check: the selfcheck.Check or None; context:
+    the window's frames the network saw."""
+    joints: np.ndarray
+    plain: np.ndarray
+    check: selfcheck.Check
+    context: ObservedWindow
+
+
+def predict(engine, window, n_context, n_model, check_min_context=None):
+    """The network's n_model frames from the window's last n_context frames, then (unless
+    check_min_context is None) the self-check on the whole window and its blend: a Prediction.
+    The one sequence Extend Motion, the experiments and the tests run."""
+    if not 2 <= n_context <= len(window.times):
+        raise PVREDError(f"n_context must be from 2 to the window's {len(window.times)} frames, got {n_context}")
+    context = window.frames(len(window.times) - n_context, len(window.times))
+    with np.errstate(all="ignore"):  # a broken model's overflow is reported below, in one line
+        prediction = engine.predict_clip(context.clip, n_model)
+    if not np.all(np.isfinite(prediction)):
+        raise PVREDError(f"the model {engine.model.path or engine.model.name} predicted NaN or infinite values: "
+                         f"its file is broken (weights or metadata), nothing was keyed")
+    plain = predicted_joints(prediction, engine.model.skeleton, context)
+    if check_min_context is None:
+        return Prediction(plain, plain, None, context)
+    check = self_check(engine, window, n_context, check_min_context)
+    return Prediction(checked_joints(plain, context, check), plain, check, context)
+
+
 def plan_extension(engine, target, window, n_scene_frames, key_every=1, unmapped="keep", root_motion="continue",
                    n_context=None, check_min_context=None):
     """The keys Extend Motion writes (an ExtensionPlan), from an ObservedWindow. root_motion:
@@ -205,35 +233,23 @@ def plan_extension(engine, target, window, n_scene_frames, key_every=1, unmapped
     backtests of at least this many frames of context (None: no check, plain PVRED)."""
     skeleton = target.skeleton
     n_model = model_frames_needed(n_scene_frames, window.step)
-    history = window
-    if n_context is not None:
-        if not 2 <= n_context <= len(window.times):
-            raise PVREDError(f"n_context must be from 2 to the window's {len(window.times)} frames, got {n_context}")
-        window = window.frames(len(window.times) - n_context, len(window.times))
-    with np.errstate(all="ignore"):  # a broken model's overflow is reported below, in one line
-        prediction = engine.predict_clip(window.clip, n_model)
-    if not np.all(np.isfinite(prediction)):
-        raise PVREDError(f"the model {engine.model.path or engine.model.name} predicted NaN or infinite values: "
-                         f"its file is broken (weights or metadata), nothing was keyed")
-    expmaps = predicted_joints(prediction, skeleton, window)
-    check = None
-    if check_min_context is not None:
-        check = self_check(engine, history, len(window.times), check_min_context)
-        expmaps = checked_joints(expmaps, window, check)
-    positions = predicted_root(window, expmaps[:, 0], engine.model.meta["fps"])
+    n_context = len(window.times) if n_context is None else n_context
+    prediction = predict(engine, window, n_context, n_model, check_min_context)
+    expmaps, check, seen = prediction.joints, prediction.check, prediction.context
+    positions = predicted_root(seen, expmaps[:, 0], engine.model.meta["fps"])
     if root_motion == "in_place":
-        positions = root_in_place(positions, window.root_positions[-1], skeleton.up_axis)
-    times = source_times(window.end, window.step, n_model)
-    between = between_bones_future(target, window, times, unmapped)
+        positions = root_in_place(positions, seen.root_positions[-1], skeleton.up_axis)
+    times = source_times(seen.end, seen.step, n_model)
+    between = between_bones_future(target, seen, times, unmapped)
     mapped = target.mapped
-    all_expmaps = np.concatenate([window.joint_expmaps[-1:], expmaps])
+    all_expmaps = np.concatenate([seen.joint_expmaps[-1:], expmaps])
     all_quaternions = target.from_model(all_expmaps, between)[:, mapped]
-    all_positions = np.concatenate([window.root_positions[-1:], positions])
-    keys_at = key_times(window.end, n_scene_frames, key_every)
+    all_positions = np.concatenate([seen.root_positions[-1:], positions])
+    keys_at = key_times(seen.end, n_scene_frames, key_every)
     new_quaternions = timing.resample_quaternions(times, all_quaternions, keys_at)
     new_positions = timing.resample_linear(times, all_positions, keys_at)
     # continue in the hemisphere of each bone's own last observed quaternion (no flip at the seam)
-    flip = np.sum(new_quaternions[0] * window.bone_quaternions[-1, mapped], axis=-1) < 0
+    flip = np.sum(new_quaternions[0] * seen.bone_quaternions[-1, mapped], axis=-1) < 0
     new_quaternions = np.where(flip[None, :, None], -new_quaternions, new_quaternions)
     return ExtensionPlan(keys_at, new_quaternions, target.root_location(new_positions), check)
 

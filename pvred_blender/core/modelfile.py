@@ -22,16 +22,6 @@ FORMAT_VERSION = 1
 INFERENCE_KEYS = ("mirror_average", "seam_frames", "self_check_shrink")
 MAX_SEAM_FRAMES = 1000
 MAX_SHRINK_KNOTS = 32
-
-
-def valid_shrink(table):
-    """A self-check trust table: [[seconds, s], ...], seconds increasing above 0, s from 0 to 1."""
-    if not isinstance(table, (list, tuple)) or not 1 <= len(table) <= MAX_SHRINK_KNOTS:
-        return False
-    if not all(isinstance(k, (list, tuple)) and len(k) == 2 and _number(k[0], 1e-6, 1e6) and _number(k[1], 0.0, 1.0)
-               for k in table):
-        return False
-    return all(a[0] < b[0] for a, b in zip(table, table[1:]))
 REQUIRED_META = ("format", "format_version", "architecture", "switches", "hidden_size", "pose_dim",
                  "input_columns", "output_columns", "fps", "observed_length", "predicted_length",
                  "skeleton", "training", "validation")
@@ -84,6 +74,16 @@ def _whole(value, lo, hi):
 def _number(value, lo, hi):
     return isinstance(value, (int, float)) and not isinstance(value, bool) and np.isfinite(value) and \
         lo <= value <= hi
+
+
+def valid_shrink(table):
+    """A self-check trust table: [[seconds, s], ...], seconds increasing above 0, s from 0 to 1."""
+    if not isinstance(table, (list, tuple)) or not 1 <= len(table) <= MAX_SHRINK_KNOTS:
+        return False
+    if not all(isinstance(k, (list, tuple)) and len(k) == 2 and _number(k[0], 1e-6, 1e6) and _number(k[1], 0.0, 1.0)
+               for k in table):
+        return False
+    return all(a[0] < b[0] for a, b in zip(table, table[1:]))
 
 
 def _check_fields(meta, where):

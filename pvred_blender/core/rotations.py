@@ -70,6 +70,15 @@ def quat_power(q, t):
     return expmap_to_quat(quat_to_expmap(q) * np.asarray(t, dtype=np.float64)[..., None])
 
 
+def keep_turning(previous, last, n):
+    """Rotations (..., n, J, 4) for frames 1..n after `last` that keep the angular velocity of the
+    last two frames: (last previous^-1)^t last. previous, last: (..., J, 4). The one definition of
+    the constant-velocity continuation (the seam blend and the self-check use it)."""
+    step = quat_multiply(last, quat_conjugate(previous))
+    t = np.arange(1, int(n) + 1, dtype=np.float64)[:, None]  # (n, 1): against the joints
+    return quat_multiply(quat_power(step[..., None, :, :], t), last[..., None, :, :])
+
+
 def slerp(a, b, w):
     """Rotations (..., 4) from a (w = 0) to b (w = 1) along the shorter arc."""
     return quat_multiply(a, quat_power(quat_multiply(quat_conjugate(a), b), w))

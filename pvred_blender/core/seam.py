@@ -12,9 +12,6 @@ import numpy as np
 
 from . import rotations
 
-_qmul = rotations.quat_multiply
-_qinv = rotations.quat_conjugate
-
 
 def blend(observed, predicted, skeleton, seam_frames):
     """Dataset-layout frames: observed (..., M >= 2, columns), predicted (..., n, columns) -> the
@@ -28,12 +25,11 @@ def blend(observed, predicted, skeleton, seam_frames):
         return rotations.expmap_to_quat(frames[..., 3:].reshape(frames.shape[:-1] + (J, 3)))
 
     last_two = joints(np.asarray(observed, dtype=np.float64)[..., -2:, :])
-    q_prev, q_last = last_two[..., 0, :, :], last_two[..., 1, :, :]
-    step = _qmul(q_last, _qinv(q_prev))  # (..., J, 4): one frame of the last observed velocity
-    if skeleton.root_rotation == "increment":
-        step[..., 0, :] = (1.0, 0.0, 0.0, 0.0)
+    q_prev, q_last = last_two[..., 0, :, :].copy(), last_two[..., 1, :, :]
+    if skeleton.root_rotation == "increment":  # already a velocity: held
+        q_prev[..., 0, :] = q_last[..., 0, :]
+    steady = rotations.keep_turning(q_prev, q_last, n)  # (..., n, J, 4)
     t = np.arange(1, n + 1, dtype=np.float64)[:, None]  # (n, 1): frames after the last observed
-    steady = _qmul(rotations.quat_power(step[..., None, :, :], t), q_last[..., None, :, :])  # (..., n, J, 4)
     weight = np.broadcast_to(np.exp(-t / float(seam_frames)), steady.shape[:-1])
     q = rotations.slerp(joints(predicted), steady, weight)
     predicted[..., 3:] = rotations.quat_to_expmap(q).reshape(predicted.shape[:-1] + (3 * J,))

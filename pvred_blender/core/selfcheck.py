@@ -7,16 +7,16 @@ motion unlike its training data (another studio's rig, a retargeted skeleton) th
 worse than either. The self-check measures that on the observed motion itself:
 
 1. Backtests: up to CUTS earlier points e of the observed window, within CUT_SPREAD_S of the
-   latest one that leaves a checked second (older motion says less about what comes next); at each, the network sees the
-   frames up to e (the same context length as the real call, or what the window allows) and
+   latest one that leaves a checked second (older motion says less about what comes next); at
+   each, the network sees the frames up to e (the same context length as the real call, or what the window allows) and
    predicts up to one second (CHECK_SECONDS) of frames that were in fact observed; the two floors
    continue from e too.
 2. Weights: for every horizon t (model frames after the cut) the convex weights w(t) of
    (network, linear, hold) whose blend of joint positions is closest, in the least-squares sense,
    to the observed ones (forward kinematics of the model's skeleton, relative to the root, root
    orientation included: what an animator sees). Horizons floor(t / POOL) to ceil(t * POOL) are
-   pooled, so each weight rests on several horizons of every cut. Past the longest checked horizon the
-   last weights are kept, Linear's share going over to the network (Check.fitted_for).
+   pooled, so each weight rests on several horizons of every cut. Past the longest checked
+   horizon the last weights are kept, Linear's share going over to the network (Check.fitted_for).
 3. Trust: the least-squares weights of one clip follow its noise (a motion's past need not say
    how the network does on its future), so they are shrunk towards the network alone:
    w = (1 - s) (1, 0, 0) + s w_LS, with s a function of the horizon in seconds learnt on the
@@ -28,8 +28,9 @@ worse than either. The self-check measures that on the observed motion itself:
 
 Where the network is good the weights come out near (1, 0, 0) and change little; where it is not,
 they lean to the floor that was better on this character's own motion. Nothing of the future is
-used: only frames the call observed. switch: extend_motion(..., self_check=False) is plain PVRED.
+used: only frames the call observed. switch: extend_motion(..., self_check=False) is plain inference.
 """
+import itertools
 from dataclasses import dataclass
 
 import numpy as np
@@ -50,14 +51,13 @@ SHRINK = ((0.04, 1.0), (0.08, 1.0), (0.16, 0.65), (0.32, 0.25), (0.56, 0.3), (1,
 @dataclass
 class Check:
     """What the self-check measured. weights (H, 3): per checked horizon (model frames 1..H) the
-    weights of CANDIDATES; errors (H, 3): each candidate's mean joint-position error there
-    (skeleton units); cuts: the number of backtests (0: no check, weights all network)."""
+    weights of CANDIDATES; cuts: the number of backtests (0: no check, weights all network);
+    context: their context length in model frames."""
     weights: np.ndarray
-    errors: np.ndarray
     cuts: int
     context: int
     fps: float = 25.0
-    shrink: tuple = None  # the trust table (step 3): the model file's, else SHRINK
+    shrink: tuple = None  # the trust table (step 3): the model file's (Engine.self_check_shrink), else SHRINK
 
     def fitted_for(self, n):
         """(n, 3) least-squares weights (step 2) for model frames 1..n after the last observed one.
@@ -116,11 +116,7 @@ def continuations(previous, last, n):
     """Quaternions (n, J, 4) of the two floors for frames 1..n after `last`: (linear, hold).
     previous, last: (J, 4) joint quaternions of the last two observed frames, joint 0 the root's
     absolute orientation (so a turning root keeps turning)."""
-    step = rotations.quat_multiply(last, rotations.quat_conjugate(previous))
-    t = np.arange(1, n + 1, dtype=np.float64)[:, None]
-    linear = rotations.quat_multiply(rotations.quat_power(step[None], t), last[None])
-    hold = np.repeat(last[None], n, axis=0)
-    return linear, hold
+    return rotations.keep_turning(previous, last, n), np.repeat(np.asarray(last)[None], n, axis=0)
 
 
 def combine(candidates, weights):
@@ -148,8 +144,7 @@ def simplex_least_squares(G, c):
     """argmin w'Gw - 2c'w over w >= 0, sum(w) = 1 (three variables): every active set is tried."""
     k = len(c)
     best, best_value = None, np.inf
-    subsets = [s for r in range(1, k + 1) for s in _subsets(k, r)]
-    for s in subsets:
+    for s in (s for r in range(1, k + 1) for s in itertools.combinations(range(k), r)):
         s = list(s)
         m = len(s)
         K = np.zeros((m + 1, m + 1))
@@ -169,24 +164,14 @@ def simplex_least_squares(G, c):
     return best
 
 
-def _subsets(k, r):
-    if r == 0:
-        yield ()
-        return
-    for first in range(k):
-        for rest in _subsets(k - first - 1, r - 1):
-            yield (first,) + tuple(first + 1 + x for x in rest)
-
-
 def fit_weights(predicted, truth):
     """predicted (3, K, H, J, 3) candidate positions, truth (K, H, J, 3) -> weights (H, 3) (module
-    docstring, step 2) and each candidate's mean error (H, 3)."""
+    docstring, step 2)."""
     predicted, truth = np.asarray(predicted, dtype=np.float64), np.asarray(truth, dtype=np.float64)
     H = truth.shape[1]
     A = np.moveaxis(predicted, 0, -1)  # (K, H, J, 3, 3 candidates)
     G = np.einsum("khjxa,khjxb->hab", A, A)
     c = np.einsum("khjxa,khjx->ha", A, truth)
-    errors = np.linalg.norm(predicted - truth[None], axis=-1).mean(axis=(1, 3)).T  # (H, 3)
     weights = np.empty((H, 3))
     for t in range(1, H + 1):
         lo, hi = int(np.floor(t / POOL)), int(np.ceil(t * POOL))
@@ -194,7 +179,7 @@ def fit_weights(predicted, truth):
         Gt, ct = G[rows].sum(axis=0), c[rows].sum(axis=0)
         Gt = Gt + _RIDGE * max(np.trace(Gt), 1e-30) * np.eye(3)
         weights[t - 1] = simplex_least_squares(Gt, ct)
-    return weights, errors
+    return weights
 
 
 def cut_ends(n_history, n_context, horizon, fps, cuts=CUTS):
