@@ -37,6 +37,9 @@ class TrainConfig:
     mirror: bool = False             # also train on every sequence mirrored left to right (not in the paper)
     joint_offset_degrees: float = 0.0   # if > 0: constant per-joint rotation offsets up to this angle (not in paper;
     joint_offset_fraction: float = 0.5  # the calibration error of a foreign rig) on this share of each batch
+    extra_data: str = None           # comma-separated .npz files of another data set's motion converted to this
+                                     # one's skeleton (experiments/convert_datasets.py), also trained on (not in paper)
+    extra_fraction: float = 0.5      # share of each batch drawn from --extra-data
     train_subjects: str = ",".join(str(s) for s in data.H36M_TRAIN_SUBJECTS)  # "1,6,7,8,9"
     val_subject: int = data.H36M_VALIDATION_SUBJECT
     val_every: int = 500

@@ -196,6 +196,26 @@ def load_bvh(folder, units_to_meters=None):
     return skel, sequences(train), sequences(held_out or files)[:1], fps / step
 
 
+def load_converted(path, skeleton):
+    """Sequences of a converted data set (experiments/convert_datasets.py: "names", "clip_NNN"), checked
+    against the skeleton they must be in."""
+    import json
+    try:
+        with np.load(path, allow_pickle=False) as z:
+            names = json.loads(str(z["names"]))
+            clips_ = [np.asarray(z[f"clip_{i:03d}"], dtype=np.float64) for i in range(len(names))]
+    except (OSError, KeyError, ValueError) as err:
+        raise PVREDError(f"{path}: not a converted data set file ({err})") from None
+    out = []
+    for name, frames in zip(names, clips_):
+        if frames.ndim != 2 or frames.shape[1] != skeleton.n_columns:
+            raise PVREDError(f"{path}: {name} has shape {frames.shape}, expected (frames, {skeleton.n_columns}) "
+                             f"for the {skeleton.name} skeleton")
+        seq_name, _, action = name.partition("|")
+        out.append(Sequence(f"{os.path.basename(path)}:{seq_name}", action, frames))
+    return out
+
+
 def gait_cycle_frames(frames, joint):
     """Frames between a walk's repeats (dataset-layout frames): the first autocorrelation peak of
     one joint's exp map after its first negative value (the docstring's frame-rate measurement)."""
@@ -257,6 +277,20 @@ class WindowSampler:
         if n_still:
             idx = np.concatenate([idx, self.still_starts[self.rng.integers(0, len(self.still_starts), n_still)]])
         return self.data[idx[:, None] + np.arange(self.window)]
+
+
+class MixedSampler:
+    """Batches drawn from two samplers of the same window length: `fraction` of each from the second
+    (--extra-data), the rest from the first (the data set's own windows)."""
+
+    def __init__(self, first, second, fraction):
+        if not 0.0 <= fraction <= 1.0:
+            raise PVREDError(f"--extra-fraction must be between 0 and 1, got {fraction}")
+        self.first, self.second, self.fraction = first, second, float(fraction)
+
+    def sample(self, batch_size):
+        n_second = int(round(self.fraction * batch_size))
+        return np.concatenate([self.first.sample(batch_size - n_second), self.second.sample(n_second)])
 
 
 def active_columns(sequences, pose_columns, threshold=1e-4):

@@ -114,6 +114,10 @@ class TrainingRun:
     mask: np.ndarray = None              # the pose columns that are not always zero
 
 
+def extra_data_files(cfg):
+    return [p.strip() for p in (cfg.extra_data or "").split(",") if p.strip()]
+
+
 def check_arguments(cfg):
     """Bad numbers end the run before any data is read."""
     if not (cfg.weight_decay >= 0 and math.isfinite(cfg.weight_decay)):
@@ -124,6 +128,11 @@ def check_arguments(cfg):
     if not 0 <= cfg.joint_offset_fraction <= 1:
         raise PVREDError(f"--joint-offset-fraction must be between 0 and 1, got {cfg.joint_offset_fraction}")
     check_observed_min(cfg)
+    if not 0 <= cfg.extra_fraction <= 1:
+        raise PVREDError(f"--extra-fraction must be between 0 and 1, got {cfg.extra_fraction}")
+    for path in extra_data_files(cfg):
+        if not os.path.isfile(path):
+            raise PVREDError(f"--extra-data: no file {path}")
 
 
 def setup_distributed(cfg):
@@ -299,10 +308,15 @@ def start_run(cfg, argv):
     sequences, skel, fps, held_out = load_training_data(cfg)
     if cfg.mirror:
         sequences = augment.with_mirrored(sequences, skel)
-    mask = data.active_columns(sequences, skel.pose_columns)
+    extra = [s for path in extra_data_files(cfg) for s in data.load_converted(path, skel)]
+    mask = data.active_columns(sequences + extra, skel.pose_columns)
     longest = max(cfg.predicted, cfg.predicted_long or 0)
     sampler = data.WindowSampler(sequences, cfg.observed + longest, skel.pose_columns, rng, cfg.still_fraction,
                                  cfg.observed)
+    if extra:
+        sampler = data.MixedSampler(sampler, data.WindowSampler(extra, cfg.observed + longest, skel.pose_columns, rng),
+                                    cfg.extra_fraction)
+        sequences = sequences + extra
     net = build_network(cfg, skel.pose_columns, mask)
     init_info = warm_start(cfg, net, mask) if cfg.init else None
     model = wrap_for_devices(net, world, device)
@@ -347,6 +361,9 @@ def describe_data(cfg, sequences):
                 "CMU mocap training files except the highest-numbered file of each action")
         fps = data.FPS[cfg.dataset]
         desc += f", even and odd {fps:g} fps phases" if cfg.odd_frames else f", even {fps:g} fps phase"
+    if extra_data_files(cfg):
+        desc += (f"; {cfg.extra_fraction:g} of each batch from converted motion "
+                 + ", ".join(os.path.basename(p) for p in extra_data_files(cfg)))
     return {"description": desc + mirrored,
             "sequences": len(sequences), "frames": int(sum(len(s.frames) for s in sequences))}
 

@@ -1,0 +1,92 @@
+"""One data set's motion on the other's skeleton, through Blender as a user's rig goes (bpy 5.0):
+.venv-bpy50/bin/python experiments/convert_datasets.py SOURCE TARGET OUT.npz [--split ...]
+
+SOURCE, TARGET: h36m or cmu. Each source sequence (every second frame, model/data.py) is keyed
+whole onto the source data set's armature (`api.create_armature`) in a 60 fps scene, and read
+back with `api.read_clip(obj, TARGET)`: the target model's automatic mapping from the bone names,
+its rest-pose retargeting and its frame rate (Human3.6M 25 fps, CMU 60 fps), exactly what the
+extension hands the target model on that armature. Splits:
+- h36m: --subjects (default the training subjects 1,6,7,8,9; 11 is the validation subject;
+  S5 is refused: it is held back).
+- cmu: --split train | validation (the CMU test split is refused: it is held back).
+OUT.npz (no pickle): "names" (JSON list of "sequence name|action"), "clip_000", "clip_001", ...
+each (frames, TARGET's columns). Generated from ../shared/data: keep it under runs/ (ignored),
+never commit it. model.train --extra-data reads it (the joint model) and
+experiments/fit_self_check.py --windows-from reads it (the self-check's trust, out of sample).
+"""
+import argparse
+import json
+import os
+import sys
+import time
+
+ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+sys.path.insert(0, ROOT)
+
+import bpy
+import numpy as np
+
+from model import data
+from pvred_blender import api
+from pvred_blender.core.atomic import atomic_path
+from pvred_blender.core.errors import PVREDError
+
+SCENE_FPS = 60  # both data sets' rates divide into it closely enough (25 fps: a key every 2.4 frames)
+
+
+def source_sequences(source, data_dir, subjects, split):
+    if source == "h36m":
+        if data.H36M_TEST_SUBJECT in subjects:
+            raise PVREDError(f"S{data.H36M_TEST_SUBJECT} is held back: it is never converted")
+        return data.load_h36m(data_dir, subjects)
+    if split == "test":
+        raise PVREDError("the CMU test split is held back: it is never converted")
+    return data.load_cmu(data_dir, split)
+
+
+def convert(seq, source, target):
+    bpy.ops.wm.read_factory_settings(use_empty=True)
+    scene = bpy.context.scene
+    scene.render.fps, scene.render.fps_base = SCENE_FPS, 1.0
+    obj = api.create_armature(source)
+    bpy.context.view_layer.objects.active = obj
+    last = api.keyframe_clip(obj, seq.frames, source, start_frame=1)
+    return api.read_clip(obj, target, 1, last)
+
+
+def main(argv=None):
+    p = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    p.add_argument("source", choices=("h36m", "cmu"))
+    p.add_argument("target", choices=("h36m", "cmu"))
+    p.add_argument("out")
+    p.add_argument("--data-dir", default=os.path.join(ROOT, "..", "shared", "data"))
+    p.add_argument("--subjects", default=",".join(map(str, data.H36M_TRAIN_SUBJECTS)))
+    p.add_argument("--split", default="train")
+    p.add_argument("--limit", type=int, default=None, help="convert only the first N sequences (a quick look)")
+    a = p.parse_args(argv)
+    if a.source == a.target:
+        raise SystemExit("source and target must differ")
+    subjects = [int(s) for s in a.subjects.split(",") if s]
+    sequences = source_sequences(a.source, a.data_dir, subjects, a.split)[:a.limit]
+    start = time.perf_counter()
+    arrays, names = {}, []
+    for i, seq in enumerate(sequences):
+        arrays[f"clip_{i:03d}"] = convert(seq, a.source, a.target).astype(np.float32)
+        names.append(f"{seq.name}|{seq.action}")
+        print(f"{i + 1}/{len(sequences)} {seq.name}: {len(seq.frames)} -> {len(arrays[f'clip_{i:03d}'])} frames "
+              f"({time.perf_counter() - start:.0f} s)", flush=True)
+    arrays["names"] = np.array(json.dumps(names))
+    with atomic_path(a.out, suffix=".tmp.npz") as temporary:
+        np.savez_compressed(temporary, **arrays)
+    print(f"wrote {a.out}: {len(names)} sequences, {time.perf_counter() - start:.0f} s")
+
+
+if __name__ == "__main__":
+    try:
+        main()
+    except PVREDError as err:
+        print(f"error: {err}", file=sys.stderr)
+        sys.stdout.flush()
+        os._exit(1)
+    sys.stdout.flush()
+    os._exit(0)  # the bpy module can hang in its exit handlers
