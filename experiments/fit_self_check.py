@@ -11,6 +11,13 @@ the lowest mean over the two data sets of (error with s) / (error of plain) at t
 default SHRINK), and per model the s with its own lowest ratio (the model file's table: the
 model.export option is printed). Validation (S11, CMU validation) and held-back data
 (S5, CMU test) are not read.
+
+--windows-from cmu=FILE.npz [h36m=FILE.npz]: that model's windows come from a converted data set
+(experiments/convert_datasets.py, e.g. Human3.6M S1-S9 on the CMU skeleton: motion the CMU model
+was not trained on; BENCHMARKS.md "Self-check", seventh version) instead of its training windows.
+--model cmu=FILE.npz: fit another model file of that skeleton (e.g. the humanoid model); with
+--windows-from cmu=A.npz,B.npz several converted files, and "train" for the data set's own training
+windows, are pooled.
 """
 import argparse
 import os
@@ -24,27 +31,33 @@ import numpy as np
 from self_check import MIN_CONTEXT, MODELS
 
 from model import data
-from pvred_blender.core import extension, rotations, selfcheck
+from pvred_blender.core import extension, rotations, selfcheck, skeletons
 from pvred_blender.core.engine import Engine
 
 GRID = np.round(np.arange(0.0, 1.0001, 0.05), 2)
 KNOTS_S = tuple(k for k, _ in selfcheck.SHRINK)
 
 
-def training_sequences(dataset, data_dir):
-    if dataset == "h36m":
-        return data.load_h36m(data_dir, data.H36M_TRAIN_SUBJECTS)
-    return data.load_cmu(data_dir, "train")
+def training_sequences(dataset, data_dir, sources=("train",)):
+    """The windows' sequences: "train" = the data set's own training split, else a converted file."""
+    out = []
+    for source in sources:
+        if source == "train":
+            out += data.load_h36m(data_dir, data.H36M_TRAIN_SUBJECTS) if dataset == "h36m" else \
+                data.load_cmu(data_dir, "train")
+        else:
+            out += data.load_converted(source, skeletons.SKELETONS[dataset])
+    return out
 
 
-def errors_by_shrink(dataset, data_dir, n_windows):
+def errors_by_shrink(dataset, data_dir, n_windows, model_path=None, sources=("train",)):
     """(len(GRID), H) mean joint-position error (m) over the windows, for each s."""
-    engine = Engine(MODELS[dataset])
+    engine = Engine(model_path or MODELS[dataset])
     skel, fps = engine.model.skeleton, float(engine.model.meta["fps"])
     context, n_future = engine.observed_length, int(round(fps))
     n_hist = selfcheck.history_frames(context, fps)
     total, count = np.zeros((len(GRID), n_future)), 0
-    for seq in training_sequences(dataset, data_dir):
+    for seq in training_sequences(dataset, data_dir, sources):
         hi = len(seq.frames) - 1 - n_future
         if hi < n_hist - 1:
             continue
@@ -60,7 +73,7 @@ def errors_by_shrink(dataset, data_dir, n_windows):
                 P = selfcheck.relative_positions(skel, rotations.expmap_to_quat(blended))
                 total[i] += np.linalg.norm(P - truth, axis=-1).mean(axis=-1) * skel.units_to_meters
             count += 1
-    print(f"{dataset}: {count} training windows", flush=True)
+    print(f"{dataset}: {count} windows from {', '.join(sources)}", flush=True)
     return total / count, fps
 
 
@@ -68,8 +81,14 @@ def main():
     parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     parser.add_argument("--data-dir", default=os.path.join(ROOT, "..", "shared", "data"))
     parser.add_argument("--windows", type=int, default=16)
+    parser.add_argument("--windows-from", nargs="*", default=[], metavar="DATASET=FILE[,FILE]")
+    parser.add_argument("--model", nargs="*", default=[], metavar="DATASET=FILE")
+    parser.add_argument("--dataset", nargs="+", default=["h36m", "cmu"])
     args = parser.parse_args()
-    curves = {d: errors_by_shrink(d, args.data_dir, args.windows) for d in ("h36m", "cmu")}
+    sources = {k: tuple(v.split(",")) for k, v in (a.split("=", 1) for a in args.windows_from)}
+    models = dict(a.split("=", 1) for a in args.model)
+    curves = {d: errors_by_shrink(d, args.data_dir, args.windows, models.get(d), sources.get(d, ("train",)))
+              for d in args.dataset}
     for dataset, (errors, fps) in curves.items():
         own = []
         for knot in KNOTS_S:

@@ -15,6 +15,9 @@ relative to the root (root orientation included), metres, mean over the joints, 
 400, 560, 1000 ms (rounded to model frames), then over windows and over actions. Jerk: the
 largest root-relative joint-position second difference over the last two observed and the first
 JERK_FRAMES predicted frames, metres per frame², mean over windows and actions.
+--model FILE: another model file of the data set's skeleton (one --dataset); --converted FILE:
+the windows come from a converted data set (experiments/convert_datasets.py, e.g. S11 on the CMU
+skeleton) instead of the data set's validation files; --histories: only these histories.
 S5 and the CMU test split are never read.
 """
 import argparse
@@ -28,7 +31,7 @@ sys.path.insert(0, ROOT)
 import numpy as np
 
 from model import data
-from pvred_blender.core import extension, rotations, selfcheck
+from pvred_blender.core import extension, rotations, selfcheck, skeletons
 from pvred_blender.core.engine import Engine
 
 HORIZONS_MS = (80, 160, 320, 400, 560, 1000)
@@ -39,14 +42,16 @@ METHODS = ("plain", "checked", "linear", "hold")
 JERK_FRAMES = 30  # predicted frames whose jerk is measured (with the last two observed ones)
 
 
-def sequences(dataset, data_dir):
+def sequences(dataset, data_dir, converted=None):
+    if converted:
+        return data.load_converted(converted, skeletons.SKELETONS[dataset])
     if dataset == "h36m":
         return data.load_h36m(data_dir, [data.H36M_VALIDATION_SUBJECT])
     return data.load_cmu(data_dir, "validation")
 
 
-def run(dataset, data_dir, n_windows):
-    engine = Engine(MODELS[dataset])
+def run(dataset, data_dir, n_windows, model_path=None, converted=None, only=None, plain_only=False):
+    engine = Engine(model_path or MODELS[dataset])
     skel, fps = engine.model.skeleton, float(engine.model.meta["fps"])
     context = engine.observed_length
     n_future = int(round(fps))
@@ -55,10 +60,11 @@ def run(dataset, data_dir, n_windows):
     clip = max(MIN_CONTEXT, int(round(0.5 * fps)))
     histories = {"full": (selfcheck.history_frames(context, fps), context),
                  "short": (context + int(round(0.5 * fps)), context), "clip": (clip, clip)}
+    histories = {k: v for k, v in histories.items() if not only or k in only}
     per_action = {h: {} for h in histories}
     per_action_jerk = {h: {} for h in histories}
     weights_seen = {h: [] for h in histories}
-    for seq in sequences(dataset, data_dir):
+    for seq in sequences(dataset, data_dir, converted):
         rng = np.random.RandomState(1234)
         for label, (n_hist, n_context) in histories.items():
             lo, hi = n_hist - 1, len(seq.frames) - 1 - n_future
@@ -71,7 +77,7 @@ def run(dataset, data_dir, n_windows):
                 both = extension.window_from_clip(skel, seq.frames[e - n_hist + 1:e + 1 + n_future], fps)
                 window = both.frames(0, n_hist)
                 truth_q = rotations.expmap_to_quat(both.joint_expmaps[n_hist:])
-                p = extension.predict(engine, window, n_context, n_future, MIN_CONTEXT)
+                p = extension.predict(engine, window, n_context, n_future, None if plain_only else MIN_CONTEXT)
                 plain, checked, check = p.plain, p.joints, p.check
                 q_last = rotations.expmap_to_quat(window.joint_expmaps[-2:])
                 linear, hold = selfcheck.continuations(q_last[0], q_last[1], n_future)
@@ -84,7 +90,8 @@ def run(dataset, data_dir, n_windows):
                     # frames -1, 0 (observed), 1, 2, ... (predicted)
                     seam = np.concatenate([selfcheck.relative_positions(skel, q_last), P[:JERK_FRAMES]])
                     jerks[name].append(np.linalg.norm(np.diff(seam, 2, axis=0), axis=-1).max() * skel.units_to_meters)
-                weights_seen[label].append(check.weights_for(n_future)[np.array(frames_at) - 1])
+                if check is not None:
+                    weights_seen[label].append(check.weights_for(n_future)[np.array(frames_at) - 1])
             table = per_action[label].setdefault(seq.action, {m: [] for m in METHODS})
             jerk_table = per_action_jerk[label].setdefault(seq.action, {m: [] for m in METHODS})
             for m in METHODS:
@@ -94,7 +101,7 @@ def run(dataset, data_dir, n_windows):
     for label, actions in per_action.items():
         out[label] = {m: np.mean([np.mean(a[m], axis=0) for a in actions.values()], axis=0).tolist()
                       for m in METHODS}
-        out[label]["mean_weights"] = np.mean(weights_seen[label], axis=0).tolist()
+        out[label]["mean_weights"] = np.mean(weights_seen[label], axis=0).tolist() if weights_seen[label] else []
         out[label]["jerk"] = {m: float(np.mean([np.mean(a[m]) for a in per_action_jerk[label].values()]))
                               for m in METHODS}
         out[label]["actions"] = len(actions)
@@ -108,11 +115,18 @@ def main():
     parser.add_argument("--windows", type=int, default=32)
     parser.add_argument("--dataset", nargs="+", default=["h36m", "cmu"])
     parser.add_argument("--json")
+    parser.add_argument("--model")
+    parser.add_argument("--converted")
+    parser.add_argument("--histories", nargs="+", default=["full", "short", "clip"])
+    parser.add_argument("--plain-only", action="store_true", help="no self-check (its rows repeat plain)")
     args = parser.parse_args()
+    if (args.model or args.converted) and len(args.dataset) != 1:
+        parser.error("--model and --converted need one --dataset (the skeleton they are in)")
     results = {}
     for dataset in args.dataset:
-        results[dataset] = r = run(dataset, args.data_dir, args.windows)
-        for label in ("full", "short", "clip"):
+        results[dataset] = r = run(dataset, args.data_dir, args.windows, args.model, args.converted, args.histories,
+                                        args.plain_only)
+        for label in args.histories:
             print(f"\n{dataset}, {label} history, {r[label]['windows']} windows, {r[label]['actions']} actions (m)")
             print("| method | " + " | ".join(str(h) for h in HORIZONS_MS) + " |")
             for m in METHODS:

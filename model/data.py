@@ -208,10 +208,10 @@ def load_converted(path, skeleton):
         raise PVREDError(f"{path}: not a converted data set file ({err})") from None
     out = []
     for name, frames in zip(names, clips_):
-        if frames.ndim != 2 or frames.shape[1] != skeleton.n_columns:
-            raise PVREDError(f"{path}: {name} has shape {frames.shape}, expected (frames, {skeleton.n_columns}) "
-                             f"for the {skeleton.name} skeleton")
         seq_name, _, action = name.partition("|")
+        if frames.ndim != 2 or frames.shape[1] != skeleton.n_columns:
+            raise PVREDError(f"{path}: {seq_name} has shape {frames.shape}, expected (frames, {skeleton.n_columns}) "
+                             f"for the {skeleton.name} skeleton")
         out.append(Sequence(f"{os.path.basename(path)}:{seq_name}", action, frames))
     return out
 

@@ -263,3 +263,44 @@ def test_joint_offsets_are_recorded_and_checked(tiny_cmu, tmp_path):
         with pytest.raises(PVREDError, match=f"{flag} must be between"):
             run_train(tiny_cmu, tmp_path / "m.npz", flag, value)
         assert not (tmp_path / "m.npz").exists()
+
+
+def _converted_file(path, frames, names=("S1/walking_1/even|walking",)):
+    """A converted data set file as experiments/convert_datasets.py writes it."""
+    arrays = {f"clip_{i:03d}": f.astype(np.float32) for i, f in enumerate(frames)}
+    np.savez(path, names=np.array(json.dumps(list(names))), **arrays)
+    return str(path)
+
+
+def test_extra_data_fills_its_share_of_every_batch(tiny_cmu, tmp_path, monkeypatch):
+    """--extra-data (another data set's motion on this skeleton): the run records it, and a quarter
+    of every batch comes from it (its windows are told apart by a constant marker column)."""
+    from model import data
+    from pvred_blender.core import clips, skeletons
+    clip = clips.read_clip(SAMPLE_CLIP, skeletons.CMU.n_columns)[::2]
+    marked = clip.copy()
+    marked[:, 60] = 7.0  # no real exp map holds 7 rad
+    extra = _converted_file(tmp_path / "conv.npz", [marked])
+    seen = []
+    original = data.MixedSampler.sample
+
+    def spy(self, n):
+        batch = original(self, n)
+        seen.append(float(np.mean(np.all(batch[:, :, 57] == 7.0, axis=1))))
+        return batch
+    monkeypatch.setattr(data.MixedSampler, "sample", spy)
+    mf = run_train(tiny_cmu, tmp_path / "x.npz", "--extra-data", extra, "--extra-fraction", "0.25")
+    assert seen and all(abs(s - 0.25) < 1e-9 for s in seen), seen
+    described = mf.meta["training"]["data"]["description"]
+    assert "0.25 of each batch from converted motion conv.npz" in described, described
+
+
+def test_extra_data_in_the_wrong_layout_gives_one_line_and_no_file(tiny_cmu, tmp_path):
+    wrong = _converted_file(tmp_path / "h36m.npz", [np.zeros((200, 99))])
+    with pytest.raises(PVREDError, match=r"h36m.npz: S1/walking_1/even has shape \(200, 99\), expected \(frames, 117\)"):
+        run_train(tiny_cmu, tmp_path / "m.npz", "--extra-data", wrong)
+    with pytest.raises(PVREDError, match="--extra-data: no file"):
+        run_train(tiny_cmu, tmp_path / "m.npz", "--extra-data", str(tmp_path / "none.npz"))
+    with pytest.raises(PVREDError, match="--extra-fraction must be between 0 and 1"):
+        run_train(tiny_cmu, tmp_path / "m.npz", "--extra-data", wrong, "--extra-fraction", "2")
+    assert not (tmp_path / "m.npz").exists()

@@ -1,0 +1,60 @@
+"""The humanoid model's selection rule (BENCHMARKS.md "A model for any humanoid"), in numpy:
+.venv/bin/python experiments/humanoid_selection.py CANDIDATE.npz [...] [--converted-s11 FILE]
+
+Each candidate and the shipped CMU model: plain inference (no self-check), joint-position error
+of the CMU skeleton relative to the root (m) at 80-1000 ms, full history, 32 windows per sequence
+(experiments/self_check.py), on (a) CMU validation (all actions) and (b) S11 converted to the CMU
+skeleton (experiments/convert_datasets.py h36m cmu ... --subjects 11). Prints the tables, each
+candidate's mean over the 12 cells of (error / the CMU model's), the chosen one (the lowest), and
+whether it passes: better than the CMU model at every horizon on (b), no more than 3% worse at
+any horizon on (a).
+"""
+import argparse
+import os
+import sys
+
+ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+sys.path.insert(0, ROOT)
+sys.path.insert(0, os.path.join(ROOT, "experiments"))
+
+import numpy as np
+from self_check import HORIZONS_MS, MODELS, run
+
+TOLERANCE_A = 1.03
+
+
+def score(model_path, data_dir, converted, windows):
+    a = run("cmu", data_dir, windows, model_path, None, ["full"], plain_only=True)["full"]["plain"]
+    b = run("cmu", data_dir, windows, model_path, converted, ["full"], plain_only=True)["full"]["plain"]
+    return np.array(a), np.array(b)
+
+
+def main():
+    parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    parser.add_argument("candidates", nargs="+")
+    parser.add_argument("--data-dir", default=os.path.join(ROOT, "..", "shared", "data"))
+    parser.add_argument("--converted-s11", default=os.path.join(ROOT, "runs", "converted", "h36m_s11_as_cmu.npz"))
+    parser.add_argument("--windows", type=int, default=32)
+    args = parser.parse_args()
+    base_a, base_b = score(MODELS["cmu"], args.data_dir, args.converted_s11, args.windows)
+    header = "| model | set | " + " | ".join(map(str, HORIZONS_MS)) + " |"
+    print(header + "\n" + "|---" * (len(HORIZONS_MS) + 2) + "|")
+    print("| shipped CMU model | (a) CMU validation | " + " | ".join(f"{v:.4f}" for v in base_a) + " |")
+    print("| shipped CMU model | (b) S11 on the CMU skeleton | " + " | ".join(f"{v:.4f}" for v in base_b) + " |")
+    scores = []
+    for path in args.candidates:
+        a, b = score(path, args.data_dir, args.converted_s11, args.windows)
+        ra, rb = a / base_a, b / base_b
+        mean = float(np.mean(np.concatenate([ra, rb])))
+        passes = bool(np.all(rb < 1.0) and np.all(ra <= TOLERANCE_A))
+        scores.append((mean, path, passes))
+        name = os.path.basename(path)
+        print(f"| {name} | (a) | " + " | ".join(f"{v:.4f} ({r:.3f})" for v, r in zip(a, ra)) + " |")
+        print(f"| {name} | (b) | " + " | ".join(f"{v:.4f} ({r:.3f})" for v, r in zip(b, rb)) + " |")
+        print(f"  {name}: mean ratio {mean:.4f}, passes the ship condition: {passes}", flush=True)
+    mean, path, passes = min(scores)
+    print(f"chosen: {path} (mean ratio {mean:.4f}); ships as the humanoid model: {passes}")
+
+
+if __name__ == "__main__":
+    main()
