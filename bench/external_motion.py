@@ -277,6 +277,25 @@ def format_table(title, table):
     return "\n".join(lines)
 
 
+def per_file_lines(files, method="default call"):
+    """Per file: `method`'s error / the better floor's (holding, Linear) at each horizon, and
+    whether it beats both up to 400 ms and holding at 1000 ms."""
+    lines = [f"| file | {method} / the better of holding and Linear at " + " | ".join(map(str, HORIZONS_MS))
+             + " | beats both to 400 ms | no worse than holding at 1000 ms |", "|---" * (len(HORIZONS_MS) + 3) + "|"]
+    for stem, f in files.items():
+        rows = {m: np.mean(f["methods"][m]["errors"], axis=0) for m in (method, LINEAR, ZERO_VELOCITY)
+                if f["methods"][m]["errors"]}
+        if len(rows) < 3:
+            continue
+        ratio = rows[method] / np.minimum(rows[LINEAR], rows[ZERO_VELOCITY])
+        short = [i for i, ms in enumerate(HORIZONS_MS) if ms <= 400]
+        motion = "walk" if stem in LOCOMOTION else "other"
+        lines.append(f"| {stem} ({motion}) | " + " | ".join(f"{r:.2f}" for r in ratio)
+                     + f" | {'yes' if np.all(ratio[short] < 1) else 'no'}"
+                     + f" | {'yes' if rows[method][-1] <= rows[ZERO_VELOCITY][-1] else 'no'} |")
+    return "\n".join(lines)
+
+
 def main(argv=None):
     parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     parser.add_argument("--data", default=default_data_dir(), help="folder of the CC_Base .bvh files")
@@ -288,6 +307,7 @@ def main(argv=None):
     parser.add_argument("--clip-seconds", type=float, default=None,
                         help="the truncated action keeps only this many seconds before the window end (a short "
                              "clip: nothing older for the model or its self-check), e.g. 0.5")
+    parser.add_argument("--per-file", action="store_true", help="also the default call per file against the floors")
     parser.add_argument("--model", action="append", default=[],
                         help="also a row for this model file with automatic mapping (repeatable)")
     args = parser.parse_args(argv)
@@ -301,6 +321,8 @@ def main(argv=None):
     for name, title in (("locomotion", "locomotion"), ("all", "all files")):
         if result["tables"][name]["windows"]:
             print(f"\n{format_table(title, result['tables'][name])}")
+    if args.per_file:
+        print("\n" + per_file_lines(result["files"]))
     if args.json:
         with open(args.json, "w") as f:
             json.dump(result, f, indent=1)

@@ -98,6 +98,7 @@ def main(argv=None):
     p.add_argument("--self-check-shrink",
                    help="store the self-check's trust table (core/selfcheck.py, SHRINK) as 'seconds:s,...', "
                         "e.g. 0.04:1,0.08:1,0.16:0.65 (experiments/fit_self_check.py prints it)")
+    p.add_argument("--name", help="the model's name (the report line and summary['model'] say it), e.g. humanoid")
     p.add_argument("--fps", type=float,
                    help="the model's frame rate, where its file recorded it wrong (CMU models trained before "
                         "the data set's 60 fps was known were marked 25)")
@@ -106,6 +107,8 @@ def main(argv=None):
     meta = dict(mf.meta)
     if a.fps is not None:
         meta["fps"] = a.fps
+    if a.name is not None:
+        meta["name"] = a.name
     if a.seam_frames is not None:
         meta["inference"] = {**meta.get("inference", {}), "seam_frames": a.seam_frames}
     if a.self_check_shrink is not None:

@@ -297,7 +297,8 @@ def test_extra_data_fills_its_share_of_every_batch(tiny_cmu, tmp_path, monkeypat
 
 def test_extra_data_in_the_wrong_layout_gives_one_line_and_no_file(tiny_cmu, tmp_path):
     wrong = _converted_file(tmp_path / "h36m.npz", [np.zeros((200, 99))])
-    with pytest.raises(PVREDError, match=r"h36m.npz: S1/walking_1/even has shape \(200, 99\), expected \(frames, 117\)"):
+    shape = r"h36m.npz: S1/walking_1/even has shape \(200, 99\), expected \(frames, 117\)"
+    with pytest.raises(PVREDError, match=shape):
         run_train(tiny_cmu, tmp_path / "m.npz", "--extra-data", wrong)
     with pytest.raises(PVREDError, match="--extra-data: no file"):
         run_train(tiny_cmu, tmp_path / "m.npz", "--extra-data", str(tmp_path / "none.npz"))
