@@ -10,7 +10,9 @@ Method (as bench/external_motion.py, on the project's own armatures):
   the start (2 s at 25 fps, 0.83 s at 60 fps) to 1 s before the end); keys after k deleted from
   a copy of the action; each method extends 1 s.
 - Methods: the armature's own model, the other data set's model (default call with that model:
-  its mapping found from the bone names; self-check on, then off), Blender's Linear extrapolation, zero-velocity.
+  its mapping found from the bone names; self-check on, then off), the humanoid model (trained on
+  CMU and Human3.6M S1-S9 motion on the CMU skeleton; S11 and the CMU validation files are not in
+  its training data), Blender's Linear extrapolation, zero-velocity.
 - Error: world positions of every bone head relative to the root bone's, metres, mean over the
   bones, at 80, 160, 320, 400, 560, 1000 ms; then the mean over windows.
 S5 and the CMU test split are never read.
@@ -37,6 +39,7 @@ from pvred_blender.core.errors import PVREDError
 HORIZONS_MS = em.HORIZONS_MS
 OBSERVED = 50  # model frames before the first window end
 NAMES = {"h36m": "Human3.6M", "cmu": "CMU"}
+HUMANOID = "humanoid model"
 
 
 def walking_clips(dataset, data_dir):
@@ -64,6 +67,8 @@ def evaluate_clip(dataset, clip, n_windows):
     other = "cmu" if dataset == "h36m" else "h36m"
     methods = [f"{NAMES[dataset]} model (its own data)", f"{NAMES[other]} model",
                f"{NAMES[other]} model, self-check off (plain PVRED)", "Blender: Linear extrapolation", "zero-velocity"]
+    if "humanoid" in api.bundled_models():
+        methods[3:3] = [HUMANOID]
     bpy.ops.wm.read_factory_settings(use_empty=True)
     fps = data.FPS[dataset]
     bpy.context.scene.render.fps, bpy.context.scene.render.fps_base = int(fps), 1.0
@@ -85,7 +90,9 @@ def evaluate_clip(dataset, clip, n_windows):
         for method in methods:
             work = em.assign_copy(obj, truncated)
             try:
-                if method.startswith(NAMES[dataset]):
+                if method == HUMANOID:
+                    api.extend_motion(obj, int(fps), model="humanoid")
+                elif method.startswith(NAMES[dataset]):
                     api.extend_motion(obj, int(fps), model=dataset)
                 elif method.startswith(NAMES[other]):
                     api.extend_motion(obj, int(fps), model=other, self_check="self-check off" not in method)

@@ -51,9 +51,9 @@ def main():
         name = os.path.basename(path)
         print(f"| {name} | (a) | " + " | ".join(f"{v:.4f} ({r:.3f})" for v, r in zip(a, ra)) + " |")
         print(f"| {name} | (b) | " + " | ".join(f"{v:.4f} ({r:.3f})" for v, r in zip(b, rb)) + " |")
-        print(f"  {name}: mean ratio {mean:.4f}, passes the ship condition: {passes}", flush=True)
+        print(f"  {name}: mean ratio {mean:.5f}, passes the ship condition: {passes}", flush=True)
     mean, path, passes = min(scores)
-    print(f"chosen: {path} (mean ratio {mean:.4f}); ships as the humanoid model: {passes}")
+    print(f"chosen: {path} (mean ratio {mean:.5f}); ships as the humanoid model: {passes}")
 
 
 if __name__ == "__main__":

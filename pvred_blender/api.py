@@ -22,8 +22,9 @@ from .core.errors import PVREDError
 from .core.modelfile import ModelFile, load_model
 
 MODELS_DIR = os.path.join(os.path.dirname(os.path.abspath(__file__)), "models")
-BUNDLED = ("h36m", "cmu")
+BUNDLED = ("h36m", "cmu", "humanoid")
 AUTO = "auto"  # the bundled model chosen from the armature (choose_model)
+CMU_NAMINGS = ("dataset", "cmu_bvh")  # the CMU model's own names, the CMU database's BVH names
 # The shortest observed window, in model frames (0.4 s at 25 fps), for model files that do not
 # say (observed_min): the bundled models beat holding the pose from 12 observed frames on
 # (BENCHMARKS.md, "Short clips").
@@ -41,7 +42,7 @@ def get_model(model="h36m"):
     if isinstance(model, ModelFile):
         return model
     if model == AUTO:
-        raise PVREDError("Auto picks a bundled model when motion is extended: pick Human3.6M or CMU here")
+        raise PVREDError("Auto picks a bundled model when motion is extended: pick Human3.6M, CMU or Humanoid here")
     path = os.path.join(MODELS_DIR, model + ".npz") if model in BUNDLED else bpy.path.abspath(str(model))
     if model in BUNDLED and not os.path.isfile(path):
         raise PVREDError(f"the bundled {model} model is not installed ({path})")
@@ -58,16 +59,33 @@ def is_h36m_armature(obj):
     return set(get_model("h36m").skeleton.joint_names) <= {b.name for b in obj.data.bones}
 
 
+def is_cmu_armature(obj):
+    """True when a CMU naming (the CMU model's joint names, as its Add Model Armature makes them, or
+    the CMU database's BVH names: Hips, LHipJoint, LowerBack, Neck1, ...) maps the whole body."""
+    skel, names = get_model("cmu").skeleton, [b.name for b in obj.data.bones]
+    return any(not mapping_core.missing_parts(skel, mapping_core.preset_mapping(skel, naming, names))
+               for naming in CMU_NAMINGS)
+
+
+def auto_choice(obj, mapping=None):
+    """(bundled model name, why) that Model: Auto tries first on the armature: the Human3.6M model
+    on an armature with every Human3.6M joint name (end joints too), the CMU model on a CMU-named
+    one, and on every other rig the humanoid model (trained on CMU and Human3.6M motion on one
+    skeleton: it continues motion of either kind, BENCHMARKS.md "A model for any humanoid"), or
+    the CMU model where the humanoid one is not installed."""
+    if mapping is None and is_h36m_armature(obj):
+        return "h36m", "the armature has its joint names"
+    if mapping is None and is_cmu_armature(obj):
+        return "cmu", "the armature has the CMU data's bone names"
+    return ("humanoid" if "humanoid" in bundled_models() else "cmu"), "the armature is named like neither data set"
+
+
 def choose_model(obj, mapping=None, allow_partial=False):
-    """(bundled model name, why, its Retarget onto the armature) for Model: Auto. An armature
-    with every Human3.6M joint name, end joints too (made by Add Model Armature for it), gets that model;
-    every other armature, the CMU model's own and foreign rigs alike, gets the CMU model, which
-    continues motion it was not trained on better (BENCHMARKS.md "External motion": on a
-    Character Creator rig 0.56x of holding the pose at 400 ms where the Human3.6M model is 1.38x).
-    If the chosen model's skeleton cannot be mapped onto the armature, the other is tried."""
-    own = mapping is None and is_h36m_armature(obj)
-    order = ("h36m", "cmu") if own else ("cmu", "h36m")
-    why = "the armature has its joint names" if own else "the armature is not the Human3.6M one"
+    """(bundled model name, why, its Retarget onto the armature) for Model: Auto (auto_choice).
+    If the chosen model's skeleton cannot be mapped onto the armature, the other skeleton's model
+    is tried."""
+    first, why = auto_choice(obj, mapping)
+    order = (first, "cmu" if first == "h36m" else "h36m")
     refusal = None
     for name in order:
         try:
@@ -279,8 +297,8 @@ def extend_motion(obj, frames, model=AUTO, observed=None, start="end", key_every
     """Predict `frames` scene frames after the action's last key (start="end") or after the current
     frame (start="current", replacing later keys of the bones it keys) and key them as quaternions.
 
-    model: "auto" (the bundled model chosen from the armature, see choose_model), a
-    bundled name ("h36m", "cmu"), a model file's path or a loaded ModelFile.
+    model: "auto" (the bundled model chosen from the armature, see auto_choice), a
+    bundled name ("h36m", "cmu", "humanoid"), a model file's path or a loaded ModelFile.
     observed: at most this many model frames of context (default: the model's training length,
     50: 2 s at Human3.6M's 25 fps, 0.83 s at CMU's 60); a shorter action is observed whole, down
     to the model's shortest (MIN_OBSERVED model frames unless its file says).

@@ -56,15 +56,15 @@ def _beside(layout, settings, prop, text):
 
 
 def _model_fps(settings, obj):
-    """The chosen bundled model's frame rate for the seconds shown (Auto: the Human3.6M model's on
-    an armature whose bones are its joints, else the CMU model's, as api.choose_model picks);
-    None for a model file."""
-    name = {"auto": "cmu", "h36m": "h36m", "cmu": "cmu"}.get(settings.model)
-    if name is None:
+    """The chosen bundled model's frame rate for the seconds shown (Auto: the model api.auto_choice
+    picks for the active armature); None for a model file."""
+    if settings.model not in ("auto", "h36m", "cmu", "humanoid"):
         return None
     import pvred_blender.api as api  # lazily: the model's metadata is read once and cached
-    if settings.model == "auto" and obj is not None and obj.type == "ARMATURE" and api.is_h36m_armature(obj):
-        name = "h36m"
+    name = settings.model
+    if name == "auto":
+        armature = obj is not None and obj.type == "ARMATURE"
+        name = api.auto_choice(obj)[0] if armature else "cmu"
     return api.get_model(name).meta["fps"]
 
 

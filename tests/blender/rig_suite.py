@@ -124,18 +124,23 @@ def check_drivers_and_constraints_on_mapped_bones_are_named():
 
 def check_auto_picks_each_dataset_model_on_its_own_armature():
     """Model Auto (the default) on the bundled models' own armatures playing their own data picks
-    that model (a real S11 walk on the Human3.6M armature, the CMU sample walk on the CMU one);
-    on a foreign rig (Unreal names, CMU BVH names) it picks the CMU model; the report says why."""
+    that model (a real S11 walk on the Human3.6M armature, the CMU sample walk on the CMU one, and
+    on the armature Add Model Armature makes for the humanoid model, which has the CMU names); a rig
+    with the CMU database's BVH names gets the CMU model too; a foreign rig (Unreal names) gets the
+    humanoid model; the report says which and why."""
     from pvred_blender.core import clips
     from tests.blender.suite import H36M_CLIP
     set_fps(cmu_fps())
-    cases = [("cmu", cmu_clip()[:60], None)]
+    cmu_names = "the armature has the CMU data's bone names"
+    cases = [("cmu", cmu_clip()[:60], None, "cmu", cmu_names),
+             ("humanoid", cmu_clip()[:60], None, "cmu", cmu_names)]
     if H36M_CLIP:
-        cases.append(("h36m", clips.read_clip(H36M_CLIP, skeletons.H36M.n_columns)[::2][:60], None))
-    cases.append(("foreign", cmu_clip()[:60], rig_conventions.build("unreal")[0]))
-    # the CMU database's BVH names are Human3.6M's body names (Hips, LeftUpLeg, ...): still a foreign rig
-    cases.append(("foreign", cmu_clip()[:60], rig_conventions.build("cmu_bvh")[0]))
-    for model, clip, spec in cases:
+        cases.append(("h36m", clips.read_clip(H36M_CLIP, skeletons.H36M.n_columns)[::2][:60], None, "h36m",
+                      "the armature has its joint names"))
+    cases.append(("foreign", cmu_clip()[:60], rig_conventions.build("unreal")[0], "humanoid",
+                  "the armature is named like neither data set"))
+    cases.append(("foreign", cmu_clip()[:60], rig_conventions.build("cmu_bvh")[0], "cmu", cmu_names))
+    for model, clip, spec, expected, reason in cases:
         if spec is None:
             obj = api.create_armature(model, f"{model}_armature")
             api.keyframe_clip(obj, clip, model)
@@ -143,10 +148,10 @@ def check_auto_picks_each_dataset_model_on_its_own_armature():
             obj = build_rig(spec, "Mannequin")
             api.keyframe_clip(obj, clip, "cmu")
         bpy.context.view_layer.objects.active = obj
+        assert api.auto_choice(obj) == (expected, reason), (model, api.auto_choice(obj))
         s = api.extend_motion(obj, 10)
-        assert s["model"] == ("cmu" if spec is not None else model), (model, s["report"])
-        reason = "the armature has its joint names" if model == "h36m" else "the armature is not the Human3.6M one"
-        assert s["report"].endswith(f"; Auto chose {s['model']}: {reason}"), s["report"]
+        assert s["model"] == expected, (model, s["report"])
+        assert s["report"].endswith(f"; Auto chose {expected}: {reason}"), s["report"]
 
 
 def _copy_armature(src, name, turn, scale):
