@@ -117,7 +117,7 @@ def main():
     parser.add_argument("--json")
     parser.add_argument("--model")
     parser.add_argument("--converted")
-    parser.add_argument("--histories", nargs="+", default=["full", "short", "clip"])
+    parser.add_argument("--histories", nargs="+", default=["full", "short", "clip"], choices=("full", "short", "clip"))
     parser.add_argument("--plain-only", action="store_true", help="no self-check (its rows repeat plain)")
     args = parser.parse_args()
     if (args.model or args.converted) and len(args.dataset) != 1:

@@ -25,6 +25,9 @@ MODELS_DIR = os.path.join(os.path.dirname(os.path.abspath(__file__)), "models")
 BUNDLED = ("h36m", "cmu", "humanoid")
 AUTO = "auto"  # the bundled model chosen from the armature (choose_model)
 CMU_NAMINGS = ("dataset", "cmu_bvh")  # the CMU model's own names, the CMU database's BVH names
+# joints only the CMU skeleton has (its BVH names LHipJoint, RHipJoint, LowerBack, Neck1): the rest of
+# the cmu_bvh names (Hips, Spine, LeftUpLeg, ...) are common BVH and Mixamo names
+CMU_ONLY_JOINTS = ("lhipjoint", "rhipjoint", "lowerback", "upperneck")
 # The shortest observed window, in model frames (0.4 s at 25 fps), for model files that do not
 # say (observed_min): the bundled models beat holding the pose from 12 observed frames on
 # (BENCHMARKS.md, "Short clips").
@@ -61,10 +64,14 @@ def is_h36m_armature(obj):
 
 def is_cmu_armature(obj):
     """True when a CMU naming (the CMU model's joint names, as its Add Model Armature makes them, or
-    the CMU database's BVH names: Hips, LHipJoint, LowerBack, Neck1, ...) maps the whole body."""
+    the CMU database's BVH names) maps the whole body and the joints only the CMU skeleton has
+    (CMU_ONLY_JOINTS: LHipJoint, RHipJoint, LowerBack, Neck1), so a Mixamo or plain BVH rig is not one."""
     skel, names = get_model("cmu").skeleton, [b.name for b in obj.data.bones]
-    return any(not mapping_core.missing_parts(skel, mapping_core.preset_mapping(skel, naming, names))
-               for naming in CMU_NAMINGS)
+    for naming in CMU_NAMINGS:
+        found = mapping_core.preset_mapping(skel, naming, names)
+        if not mapping_core.missing_parts(skel, found) and all(j in found for j in CMU_ONLY_JOINTS):
+            return True
+    return False
 
 
 def auto_choice(obj, mapping=None):
@@ -72,12 +79,16 @@ def auto_choice(obj, mapping=None):
     on an armature with every Human3.6M joint name (end joints too), the CMU model on a CMU-named
     one, and on every other rig the humanoid model (trained on CMU and Human3.6M motion on one
     skeleton: it continues motion of either kind, BENCHMARKS.md "A model for any humanoid"), or
-    the CMU model where the humanoid one is not installed."""
-    if mapping is None and is_h36m_armature(obj):
+    the CMU model where the humanoid one is not installed. With a mapping given the names are not
+    looked at: the CMU skeleton's model for rigs named like neither is tried first."""
+    foreign = "humanoid" if "humanoid" in bundled_models() else "cmu"
+    if mapping is not None:
+        return foreign, "a bone mapping was given"
+    if is_h36m_armature(obj):
         return "h36m", "the armature has its joint names"
-    if mapping is None and is_cmu_armature(obj):
+    if is_cmu_armature(obj):
         return "cmu", "the armature has the CMU data's bone names"
-    return ("humanoid" if "humanoid" in bundled_models() else "cmu"), "the armature is named like neither data set"
+    return foreign, "the armature is named like neither data set"
 
 
 def choose_model(obj, mapping=None, allow_partial=False):

@@ -126,8 +126,8 @@ def check_auto_picks_each_dataset_model_on_its_own_armature():
     """Model Auto (the default) on the bundled models' own armatures playing their own data picks
     that model (a real S11 walk on the Human3.6M armature, the CMU sample walk on the CMU one, and
     on the armature Add Model Armature makes for the humanoid model, which has the CMU names); a rig
-    with the CMU database's BVH names gets the CMU model too; a foreign rig (Unreal names) gets the
-    humanoid model; the report says which and why."""
+    with the CMU database's BVH names gets the CMU model too; foreign rigs (Unreal, Mixamo names)
+    get the humanoid model; the report says which and why."""
     from pvred_blender.core import clips
     from tests.blender.suite import H36M_CLIP
     set_fps(cmu_fps())
@@ -137,8 +137,9 @@ def check_auto_picks_each_dataset_model_on_its_own_armature():
     if H36M_CLIP:
         cases.append(("h36m", clips.read_clip(H36M_CLIP, skeletons.H36M.n_columns)[::2][:60], None, "h36m",
                       "the armature has its joint names"))
-    cases.append(("foreign", cmu_clip()[:60], rig_conventions.build("unreal")[0], "humanoid",
-                  "the armature is named like neither data set"))
+    for convention in ("unreal", "mixamo"):  # Mixamo's Hips, Spine, LeftUpLeg, ... are BVH names, not CMU's
+        cases.append(("foreign", cmu_clip()[:60], rig_conventions.build(convention)[0], "humanoid",
+                      "the armature is named like neither data set"))
     cases.append(("foreign", cmu_clip()[:60], rig_conventions.build("cmu_bvh")[0], "cmu", cmu_names))
     for model, clip, spec, expected, reason in cases:
         if spec is None:
