@@ -9,13 +9,12 @@ extension hands the target model on that armature. Splits:
 - h36m: --subjects (default the training subjects 1,6,7,8,9; 11 is the validation subject;
   S5 is refused: it is held back).
 - cmu: --split train | validation (the CMU test split is refused: it is held back).
-OUT.npz (no pickle): "names" (JSON list of "sequence name|action"), "clip_000", "clip_001", ...
-each (frames, TARGET's columns). Generated from ../shared/data: keep it under runs/ (ignored),
+OUT.npz: model.data.save_converted's format (no pickle), each clip (frames, TARGET's columns).
+Generated from ../shared/data: keep it under runs/ (ignored),
 never commit it. model.train --extra-data reads it (the joint model) and
 experiments/fit_self_check.py --windows-from reads it (the self-check's trust, out of sample).
 """
 import argparse
-import json
 import os
 import sys
 import time
@@ -24,11 +23,9 @@ ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 sys.path.insert(0, ROOT)
 
 import bpy
-import numpy as np
 
 from model import data
 from pvred_blender import api
-from pvred_blender.core.atomic import atomic_path
 from pvred_blender.core.errors import PVREDError
 
 SCENE_FPS = 60  # both data sets' rates divide into it closely enough (25 fps: a key every 2.4 frames)
@@ -69,16 +66,13 @@ def main(argv=None):
     subjects = [int(s) for s in a.subjects.split(",") if s]
     sequences = source_sequences(a.source, a.data_dir, subjects, a.split)[:a.limit]
     start = time.perf_counter()
-    arrays, names = {}, []
+    converted = []
     for i, seq in enumerate(sequences):
-        arrays[f"clip_{i:03d}"] = convert(seq, a.source, a.target).astype(np.float32)
-        names.append(f"{seq.name}|{seq.action}")
-        print(f"{i + 1}/{len(sequences)} {seq.name}: {len(seq.frames)} -> {len(arrays[f'clip_{i:03d}'])} frames "
+        converted.append(data.Sequence(seq.name, seq.action, convert(seq, a.source, a.target)))
+        print(f"{i + 1}/{len(sequences)} {seq.name}: {len(seq.frames)} -> {len(converted[-1].frames)} frames "
               f"({time.perf_counter() - start:.0f} s)", flush=True)
-    arrays["names"] = np.array(json.dumps(names))
-    with atomic_path(a.out, suffix=".tmp.npz") as temporary:
-        np.savez_compressed(temporary, **arrays)
-    print(f"wrote {a.out}: {len(names)} sequences, {time.perf_counter() - start:.0f} s")
+    data.save_converted(a.out, converted)
+    print(f"wrote {a.out}: {len(converted)} sequences, {time.perf_counter() - start:.0f} s")
 
 
 if __name__ == "__main__":

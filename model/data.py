@@ -15,6 +15,7 @@ CMU horizons in frames (its "80 ms" is 2 frames); a model's file records the rea
 plays its frames at the speed they were captured.
 """
 import hashlib
+import json
 import os
 import warnings
 from dataclasses import dataclass
@@ -196,10 +197,20 @@ def load_bvh(folder, units_to_meters=None):
     return skel, sequences(train), sequences(held_out or files)[:1], fps / step
 
 
+def save_converted(path, sequences):
+    """Write sequences (of one skeleton, at its model's fps) as a converted data set file:
+    "names" (a JSON list of "sequence name|action") and "clip_000", "clip_001", ... (float32), no
+    pickle; written whole or not at all. experiments/convert_datasets.py makes them, load_converted
+    reads them."""
+    arrays = {f"clip_{i:03d}": np.asarray(s.frames, dtype=np.float32) for i, s in enumerate(sequences)}
+    arrays["names"] = np.array(json.dumps([f"{s.name}|{s.action}" for s in sequences]))
+    with atomic_path(path, suffix=".tmp.npz") as temporary:
+        np.savez_compressed(temporary, **arrays)
+
+
 def load_converted(path, skeleton):
-    """Sequences of a converted data set (experiments/convert_datasets.py: "names", "clip_NNN"), checked
-    against the skeleton they must be in."""
-    import json
+    """Sequences of a converted data set file (save_converted), checked against the skeleton they
+    must be in."""
     try:
         with np.load(path, allow_pickle=False) as z:
             names = json.loads(str(z["names"]))
@@ -226,10 +237,15 @@ def gait_cycle_frames(frames, joint):
     return 1 + first_negative + int(np.argmax(ac[first_negative:]))
 
 
-def check_still_fraction(value):
-    """The trainer calls this before reading any data; WindowSampler again for other callers."""
+def check_fraction(value, flag):
+    """A share of each batch; the trainer calls this before reading any data, the samplers again
+    for other callers."""
     if not 0.0 <= value <= 1.0:
-        raise PVREDError(f"--still-fraction must be between 0 and 1, got {value}")
+        raise PVREDError(f"{flag} must be between 0 and 1, got {value}")
+
+
+def check_still_fraction(value):
+    check_fraction(value, "--still-fraction")
 
 
 class WindowSampler:
@@ -284,8 +300,7 @@ class MixedSampler:
     (--extra-data), the rest from the first (the data set's own windows)."""
 
     def __init__(self, first, second, fraction):
-        if not 0.0 <= fraction <= 1.0:
-            raise PVREDError(f"--extra-fraction must be between 0 and 1, got {fraction}")
+        check_fraction(fraction, "--extra-fraction")
         self.first, self.second, self.fraction = first, second, float(fraction)
 
     def sample(self, batch_size):

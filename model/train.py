@@ -128,8 +128,7 @@ def check_arguments(cfg):
     if not 0 <= cfg.joint_offset_fraction <= 1:
         raise PVREDError(f"--joint-offset-fraction must be between 0 and 1, got {cfg.joint_offset_fraction}")
     check_observed_min(cfg)
-    if not 0 <= cfg.extra_fraction <= 1:
-        raise PVREDError(f"--extra-fraction must be between 0 and 1, got {cfg.extra_fraction}")
+    data.check_fraction(cfg.extra_fraction, "--extra-fraction")
     for path in extra_data_files(cfg):
         if not os.path.isfile(path):
             raise PVREDError(f"--extra-data: no file {path}")

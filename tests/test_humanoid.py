@@ -4,8 +4,9 @@ import os
 
 import numpy as np
 import pytest
+from helpers import joint_position_errors, plain_and_checked
 
-from pvred_blender.core import extension, rotations, selfcheck, skeletons
+from pvred_blender.core import selfcheck, skeletons
 from pvred_blender.core.engine import Engine
 
 MODELS = os.path.join(os.path.dirname(os.path.dirname(os.path.abspath(__file__))), "pvred_blender", "models")
@@ -33,14 +34,11 @@ def test_it_beats_holding_the_pose_on_the_shipped_walk(engine, cmu_clip):
     n_history = selfcheck.history_frames(50, FPS)
     errors = {"plain": [], "checked": [], "hold": []}
     for e in np.linspace(n_history - 1, len(clip) - 1 - n_future, 12).astype(int):
-        both = extension.window_from_clip(skeletons.CMU, clip[e - n_history + 1:e + 1 + n_future], FPS)
-        window = both.frames(0, n_history)
-        p = extension.predict(engine, window, 50, n_future, 10)
+        plain, checked, _, truth, window = plain_and_checked(engine, clip[e - n_history + 1:e + 1 + n_future],
+                                                             n_history, n_future)
         hold = np.repeat(window.joint_expmaps[-1:], n_future, axis=0)
-        truth = selfcheck.relative_positions(skeletons.CMU, rotations.expmap_to_quat(both.joint_expmaps[n_history:]))
-        for name, expmaps in (("plain", p.plain), ("checked", p.joints), ("hold", hold)):
-            P = selfcheck.relative_positions(skeletons.CMU, rotations.expmap_to_quat(expmaps))
-            errors[name].append(np.linalg.norm(P - truth, axis=-1).mean(axis=-1))
+        for name, expmaps in (("plain", plain), ("checked", checked), ("hold", hold)):
+            errors[name].append(joint_position_errors(skeletons.CMU, expmaps, truth))
     at = np.array([5, 10, 19, 24]) - 1  # 80, 160, 320, 400 ms at 60 fps
     mean = {k: np.mean(v, axis=0)[at] for k, v in errors.items()}
     assert np.all(mean["plain"] < mean["hold"]) and np.all(mean["checked"] < mean["hold"]), mean

@@ -4,6 +4,7 @@ import os
 
 import numpy as np
 import pytest
+from helpers import joint_position_errors, plain_and_checked
 
 from pvred_blender.core import extension, rotations, selfcheck, skeletons
 from pvred_blender.core.engine import Engine
@@ -63,34 +64,21 @@ def _constant_velocity_clip(cmu_clip, n):
     return frames
 
 
-def _errors(skeleton, expmaps, truth_expmaps):
-    P = selfcheck.relative_positions(skeleton, rotations.expmap_to_quat(expmaps))
-    T = selfcheck.relative_positions(skeleton, rotations.expmap_to_quat(truth_expmaps))
-    return np.linalg.norm(P - T, axis=-1).mean(axis=-1)
-
-
-def _plain_and_checked(engine, frames, n_history, n_future):
-    both = extension.window_from_clip(CMU, frames, FPS)
-    window = both.frames(0, n_history)
-    p = extension.predict(engine, window, CONTEXT, n_future, 10)
-    return p.plain, p.joints, p.check, both.joint_expmaps[n_history:], window
-
-
 def test_on_motion_unlike_training_the_check_leans_on_the_floor_that_was_right(engine, cmu_clip):
     n_history, n_future = selfcheck.history_frames(CONTEXT, FPS), 60
     frames = _constant_velocity_clip(cmu_clip, n_history + n_future)
-    plain, checked, check, truth, window = _plain_and_checked(engine, frames, n_history, n_future)
+    plain, checked, check, truth, window = plain_and_checked(engine, frames, n_history, n_future)
     assert check.cuts == selfcheck.CUTS and check.context == CONTEXT
     fitted = check.fitted_for(n_future)
     assert np.all(fitted[:, 1] > 0.9), fitted[:, 1].min()  # Linear continuation was exact on the past
-    e_plain, e_checked = _errors(CMU, plain, truth), _errors(CMU, checked, truth)
+    e_plain, e_checked = joint_position_errors(CMU, plain, truth), joint_position_errors(CMU, checked, truth)
     s = selfcheck.shrink_at(np.arange(1, n_future + 1) / FPS, check.shrink)
     trusted = s > 0  # the bundled CMU model's table trusts its backtests up to about 0.3 s
     assert trusted[:10].all() and np.all(e_checked[trusted] < e_plain[trusted])
     assert np.all(e_checked <= e_plain + 1e-9)
     fully = extension.checked_joints(plain, window.frames(n_history - CONTEXT, n_history), check,
                                      shrink=((0.0, 1.0), (1.0, 1.0)))  # the least-squares weights themselves
-    assert np.all(_errors(CMU, fully, truth) < 0.5 * e_plain)
+    assert np.all(joint_position_errors(CMU, fully, truth) < 0.5 * e_plain)
     weights = check.weights_for(n_future)
     np.testing.assert_allclose(weights.sum(axis=1), 1.0)
     np.testing.assert_allclose(weights[:, 0], 1 - s + s * fitted[:, 0])
@@ -105,9 +93,10 @@ def test_on_the_real_walk_the_first_frames_get_closer(engine, cmu_clip):
     at_80ms = int(round(0.08 * FPS)) - 1
     gains = []
     for end in range(n_history, len(clip) - n_future + 1, 20):
-        plain, checked, _, truth, _ = _plain_and_checked(engine, clip[end - n_history:end + n_future], n_history,
+        plain, checked, _, truth, _ = plain_and_checked(engine, clip[end - n_history:end + n_future], n_history,
                                                          n_future)
-        gains.append(_errors(CMU, plain, truth)[at_80ms] - _errors(CMU, checked, truth)[at_80ms])
+        gains.append(joint_position_errors(CMU, plain, truth)[at_80ms]
+                     - joint_position_errors(CMU, checked, truth)[at_80ms])
     assert len(gains) >= 3 and np.mean(gains) > 0
 
 

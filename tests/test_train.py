@@ -266,9 +266,9 @@ def test_joint_offsets_are_recorded_and_checked(tiny_cmu, tmp_path):
 
 
 def _converted_file(path, frames, names=("S1/walking_1/even|walking",)):
-    """A converted data set file as experiments/convert_datasets.py writes it."""
-    arrays = {f"clip_{i:03d}": f.astype(np.float32) for i, f in enumerate(frames)}
-    np.savez(path, names=np.array(json.dumps(list(names))), **arrays)
+    """A converted data set file as experiments/convert_datasets.py writes it (data.save_converted)."""
+    from model import data
+    data.save_converted(path, [data.Sequence(n.split("|")[0], n.split("|")[1], f) for n, f in zip(names, frames)])
     return str(path)
 
 
