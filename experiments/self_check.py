@@ -15,7 +15,7 @@ relative to the root (root orientation included), metres, mean over the joints, 
 400, 560, 1000 ms (rounded to model frames), then over windows and over actions. Jerk: the
 largest root-relative joint-position second difference over the last two observed and the first
 JERK_FRAMES predicted frames, metres per frame², mean over windows and actions.
---model FILE: another model file of the data set's skeleton (one --dataset); --converted FILE:
+--model FILE: another model file of the data set's skeleton (one --dataset); --per-action: each action's rows too. --converted FILE:
 the windows come from a converted data set (experiments/convert_datasets.py, e.g. S11 on the CMU
 skeleton) instead of the data set's validation files; --histories: only these histories.
 S5 and the CMU test split are never read.
@@ -105,6 +105,7 @@ def run(dataset, data_dir, n_windows, model_path=None, converted=None, only=None
         out[label]["jerk"] = {m: float(np.mean([np.mean(a[m]) for a in per_action_jerk[label].values()]))
                               for m in METHODS}
         out[label]["actions"] = len(actions)
+        out[label]["per_action"] = {a: {m: np.mean(v[m], axis=0).tolist() for m in METHODS} for a, v in actions.items()}
         out[label]["windows"] = sum(len(a["plain"]) for a in actions.values())
     return out
 
@@ -119,6 +120,7 @@ def main():
     parser.add_argument("--converted")
     parser.add_argument("--histories", nargs="+", default=["full", "short", "clip"], choices=("full", "short", "clip"))
     parser.add_argument("--plain-only", action="store_true", help="no self-check (its rows repeat plain)")
+    parser.add_argument("--per-action", action="store_true", help="also each action's errors")
     args = parser.parse_args()
     if (args.model or args.converted) and len(args.dataset) != 1:
         parser.error("--model and --converted need one --dataset (the skeleton they are in)")
@@ -137,6 +139,10 @@ def main():
                   + ", ".join(f"{m} {v:.5f}" for m, v in r[label]["jerk"].items()) + " |")
             print("| mean weights (network, linear, hold) | " + " | ".join(
                 "%.2f %.2f %.2f" % tuple(w) for w in r[label]["mean_weights"]) + " |")
+            if args.per_action:
+                for action, errors in r[label]["per_action"].items():
+                    for m in METHODS:
+                        print(f"| {action}: {m} | " + " | ".join(f"{v:.4f}" for v in errors[m]) + " |")
     if args.json:
         with open(args.json, "w") as f:
             json.dump(results, f, indent=1)

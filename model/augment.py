@@ -1,9 +1,12 @@
 """Training-time augmentation (not in the paper): left-right mirrored motion (--mirror; the
-mirroring itself is pvred_blender/core/mirror.py) and constant per-joint rotation offsets
-(--joint-offset-degrees), the error a foreign rig's rest-pose calibration puts into the input."""
+mirroring itself is pvred_blender/core/mirror.py), constant per-joint rotation offsets
+(--joint-offset-degrees), the error a foreign rig's rest-pose calibration puts into the input, and
+the same motion played faster or slower (--speeds): a user's clip need not move at the pace of
+the data set's actors."""
 import numpy as np
 
 from pvred_blender.core import rotations
+from pvred_blender.core.errors import PVREDError
 from pvred_blender.core.mirror import mirror_frames, mirror_permutation
 
 from .data import Sequence
@@ -14,6 +17,48 @@ def with_mirrored(sequences, skeleton):
     perm = mirror_permutation(skeleton)
     return list(sequences) + [Sequence(s.name + "/mirrored", s.action, mirror_frames(skeleton, s.frames, perm))
                               for s in sequences]
+
+
+def resampled(frames, speed):
+    """frames (T, 3 + 3J): root position, then joint exp maps, played `speed` times as fast (1.25:
+    a quarter faster, 0.8 slower), at the same frame rate. Joint rotations are interpolated
+    between neighbouring frames on the quaternion sphere (normalised linear: neighbours are close),
+    root positions linearly; columns that are exactly zero throughout (a hinge's missing axes, an
+    unused joint) stay exactly zero."""
+    frames = np.asarray(frames, dtype=np.float64)
+    T, C = frames.shape
+    t = np.arange(0.0, T - 1 + 1e-9, float(speed))
+    i = np.minimum(np.floor(t).astype(int), T - 2)
+    w = (t - i)[:, None]
+    out = np.empty((len(t), C))
+    out[:, :3] = (1.0 - w) * frames[i, :3] + w * frames[i + 1, :3]
+    q = rotations.quat_continuity(rotations.expmap_to_quat(frames[:, 3:].reshape(T, -1, 3)))
+    mixed = (1.0 - w)[..., None] * q[i] + w[..., None] * q[i + 1]
+    out[:, 3:] = rotations.quat_to_expmap(mixed).reshape(len(t), C - 3)
+    out[:, np.all(frames == 0.0, axis=0)] = 0.0
+    return out
+
+
+def check_speeds(speeds):
+    """--speeds as floats; each must lie in [0.5, 2] (further, the motion stops looking human)."""
+    values = []
+    for item in (speeds or "").split(","):
+        if not item.strip():
+            continue
+        try:
+            v = float(item)
+        except ValueError:
+            raise PVREDError(f"--speeds must be comma-separated numbers, got {speeds!r}") from None
+        if not 0.5 <= v <= 2.0 or v == 1.0:
+            raise PVREDError(f"--speeds: each speed must lie between 0.5 and 2 and not be 1, got {item.strip()}")
+        values.append(v)
+    return values
+
+
+def with_speeds(sequences, speeds):
+    """The sequences followed by copies played at each of `speeds` (names end in '/speed1.25')."""
+    return list(sequences) + [Sequence(f"{s.name}/speed{v:g}", s.action, resampled(s.frames, v))
+                              for v in speeds for s in sequences if len(s.frames) >= 2]
 
 
 def offset_joints(batch, skeleton, active, max_degrees, fraction, rng):

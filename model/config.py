@@ -40,6 +40,8 @@ class TrainConfig:
     extra_data: str = None           # comma-separated .npz files of another data set's motion converted to this
                                      # one's skeleton (experiments/convert_datasets.py), also trained on (not in paper)
     extra_fraction: float = 0.5      # share of each batch drawn from --extra-data
+    speeds: str = None               # comma-separated playback speeds, e.g. "0.8,1.25": each sequence (own
+                                     # and --extra-data) is also trained on played at them (not in the paper)
     train_subjects: str = ",".join(str(s) for s in data.H36M_TRAIN_SUBJECTS)  # "1,6,7,8,9"
     val_subject: int = data.H36M_VALIDATION_SUBJECT
     val_every: int = 500

@@ -129,6 +129,7 @@ def check_arguments(cfg):
         raise PVREDError(f"--joint-offset-fraction must be between 0 and 1, got {cfg.joint_offset_fraction}")
     check_observed_min(cfg)
     data.check_fraction(cfg.extra_fraction, "--extra-fraction")
+    augment.check_speeds(cfg.speeds)
     for path in extra_data_files(cfg):
         if not os.path.isfile(path):
             raise PVREDError(f"--extra-data: no file {path}")
@@ -308,6 +309,9 @@ def start_run(cfg, argv):
     if cfg.mirror:
         sequences = augment.with_mirrored(sequences, skel)
     extra = [s for path in extra_data_files(cfg) for s in data.load_converted(path, skel)]
+    speeds = augment.check_speeds(cfg.speeds)
+    if speeds:
+        sequences, extra = augment.with_speeds(sequences, speeds), augment.with_speeds(extra, speeds)
     mask = data.active_columns(sequences + extra, skel.pose_columns)
     longest = max(cfg.predicted, cfg.predicted_long or 0)
     sampler = data.WindowSampler(sequences, cfg.observed + longest, skel.pose_columns, rng, cfg.still_fraction,
@@ -363,6 +367,8 @@ def describe_data(cfg, sequences):
     if extra_data_files(cfg):
         desc += (f"; {cfg.extra_fraction:g} of each batch from converted motion "
                  + ", ".join(os.path.basename(p) for p in extra_data_files(cfg)))
+    if augment.check_speeds(cfg.speeds):
+        mirrored += ", and each also played at speeds " + cfg.speeds
     return {"description": desc + mirrored,
             "sequences": len(sequences), "frames": int(sum(len(s.frames) for s in sequences))}
 
