@@ -15,9 +15,10 @@ relative to the root (root orientation included), metres, mean over the joints, 
 400, 560, 1000 ms (rounded to model frames), then over windows and over actions. Jerk: the
 largest root-relative joint-position second difference over the last two observed and the first
 JERK_FRAMES predicted frames, metres per frame², mean over windows and actions.
---model FILE: another model file of the data set's skeleton (one --dataset); --per-action: each action's rows too. --converted FILE:
+--model FILE: another model file of the data set's skeleton (one --dataset); --converted FILE:
 the windows come from a converted data set (experiments/convert_datasets.py, e.g. S11 on the CMU
-skeleton) instead of the data set's validation files; --histories: only these histories.
+skeleton) instead of the data set's validation files; --histories: only these histories;
+--per-action: each action's rows too.
 S5 and the CMU test split are never read.
 """
 import argparse

@@ -21,26 +21,25 @@ def with_mirrored(sequences, skeleton):
 
 def resampled(frames, speed):
     """frames (T, 3 + 3J): root position, then joint exp maps, played `speed` times as fast (1.25:
-    a quarter faster, 0.8 slower), at the same frame rate. Joint rotations are interpolated
-    between neighbouring frames on the quaternion sphere (normalised linear: neighbours are close),
-    root positions linearly; columns that are exactly zero throughout (a hinge's missing axes, an
-    unused joint) stay exactly zero."""
+    a quarter faster, 0.8 slower), at the same frame rate: floor((T - 1) / speed) + 1 frames, the
+    first and (where it falls on the grid) the last kept. Joint rotations are interpolated between
+    neighbouring frames on the quaternion sphere (rotations.nlerp, so a hinge's always-zero axes
+    stay zero), root positions linearly."""
     frames = np.asarray(frames, dtype=np.float64)
     T, C = frames.shape
     t = np.arange(0.0, T - 1 + 1e-9, float(speed))
     i = np.minimum(np.floor(t).astype(int), T - 2)
-    w = (t - i)[:, None]
+    w = t - i
     out = np.empty((len(t), C))
-    out[:, :3] = (1.0 - w) * frames[i, :3] + w * frames[i + 1, :3]
-    q = rotations.quat_continuity(rotations.expmap_to_quat(frames[:, 3:].reshape(T, -1, 3)))
-    mixed = (1.0 - w)[..., None] * q[i] + w[..., None] * q[i + 1]
-    out[:, 3:] = rotations.quat_to_expmap(mixed).reshape(len(t), C - 3)
-    out[:, np.all(frames == 0.0, axis=0)] = 0.0
+    out[:, :3] = (1.0 - w)[:, None] * frames[i, :3] + w[:, None] * frames[i + 1, :3]
+    q = rotations.expmap_to_quat(frames[:, 3:].reshape(T, -1, 3))
+    out[:, 3:] = rotations.quat_to_expmap(rotations.nlerp(q[i], q[i + 1], w[:, None])).reshape(len(t), C - 3)
     return out
 
 
 def check_speeds(speeds):
-    """--speeds as floats; each must lie in [0.5, 2] (further, the motion stops looking human)."""
+    """--speeds ("0.8,1.25") as distinct floats, each in [0.5, 2] and not 1 (1 is the data itself;
+    beyond 0.5-2 the motion stops looking human); bad input ends the run in one line."""
     values = []
     for item in (speeds or "").split(","):
         if not item.strip():
@@ -51,12 +50,20 @@ def check_speeds(speeds):
             raise PVREDError(f"--speeds must be comma-separated numbers, got {speeds!r}") from None
         if not 0.5 <= v <= 2.0 or v == 1.0:
             raise PVREDError(f"--speeds: each speed must lie between 0.5 and 2 and not be 1, got {item.strip()}")
+        if v in values:
+            raise PVREDError(f"--speeds: {item.strip()} is given twice")
         values.append(v)
     return values
 
 
+def speeds_label(speeds):
+    """The speeds as the model file records them: "0.8,1.25"."""
+    return ",".join(f"{v:g}" for v in speeds)
+
+
 def with_speeds(sequences, speeds):
-    """The sequences followed by copies played at each of `speeds` (names end in '/speed1.25')."""
+    """The sequences followed by copies played at each of `speeds` (names end in '/speed1.25');
+    a sequence of one frame has no motion to play and gets none."""
     return list(sequences) + [Sequence(f"{s.name}/speed{v:g}", s.action, resampled(s.frames, v))
                               for v in speeds for s in sequences if len(s.frames) >= 2]
 

@@ -309,8 +309,8 @@ def start_run(cfg, argv):
     if cfg.mirror:
         sequences = augment.with_mirrored(sequences, skel)
     extra = [s for path in extra_data_files(cfg) for s in data.load_converted(path, skel)]
-    speeds = augment.check_speeds(cfg.speeds)
-    if speeds:
+    if cfg.speeds:
+        speeds = augment.check_speeds(cfg.speeds)
         sequences, extra = augment.with_speeds(sequences, speeds), augment.with_speeds(extra, speeds)
     mask = data.active_columns(sequences + extra, skel.pose_columns)
     longest = max(cfg.predicted, cfg.predicted_long or 0)
@@ -356,7 +356,9 @@ def validation_set(cfg, held_out=None):
 
 
 def describe_data(cfg, sequences):
-    mirrored = ", and each mirrored left to right" if cfg.mirror else ""
+    augmented = ", and each mirrored left to right" if cfg.mirror else ""
+    if cfg.speeds:
+        augmented += ", and each also played at speeds " + augment.speeds_label(augment.check_speeds(cfg.speeds))
     if cfg.dataset == "bvh":
         desc = f"BVH files of {os.path.abspath(cfg.bvh_dir)} except the validation file"
     else:
@@ -367,9 +369,7 @@ def describe_data(cfg, sequences):
     if extra_data_files(cfg):
         desc += (f"; {cfg.extra_fraction:g} of each batch from converted motion "
                  + ", ".join(os.path.basename(p) for p in extra_data_files(cfg)))
-    if augment.check_speeds(cfg.speeds):
-        mirrored += ", and each also played at speeds " + cfg.speeds
-    return {"description": desc + mirrored,
+    return {"description": desc + augmented,
             "sequences": len(sequences), "frames": int(sum(len(s.frames) for s in sequences))}
 
 

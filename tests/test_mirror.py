@@ -3,7 +3,7 @@ import os
 import numpy as np
 import pytest
 
-from model import augment
+from model import augment, data
 from model.data import Sequence
 from pvred_blender.core import clips, mirror, rootmotion, rotations, skeletons
 from pvred_blender.core.errors import PVREDError
@@ -105,3 +105,43 @@ def test_joint_offsets_on_no_window_change_nothing(shared_data):
     windows = _s11_walk(shared_data)[None, :30, 3:].astype(np.float32)
     active = np.ones(windows.shape[-1], bool)
     assert np.array_equal(augment.offset_joints(windows, skel, active, 90.0, 0.0, np.random.default_rng(0)), windows)
+
+
+def test_resampled_walk_repeats_sooner_and_keeps_its_poses(shared_data):
+    """--speeds on a real S11 walk: played 1.25 times as fast its gait cycle is 1.25 times
+    shorter; at speed 2 it is every second frame exactly; at 0.5 the original frames come back at
+    the even frames and each odd one lies halfway (in rotation) between its neighbours; always-zero
+    columns stay exactly zero."""
+    frames = clips.read_clip(os.path.join(shared_data, "h3.6m", "dataset", "S11", "walking_1.txt.gz"),
+                             skeletons.H36M.n_columns)[::2]
+    lfemur = skeletons.H36M.joint_names.index("LeftUpLeg")
+    cycle = data.gait_cycle_frames(frames, lfemur)
+    faster = augment.resampled(frames, 1.25)
+    assert len(faster) == (len(frames) - 1) * 4 // 5 + 1
+    assert abs(data.gait_cycle_frames(faster, lfemur) - cycle / 1.25) <= 1.0, (cycle, faster.shape)
+    assert np.allclose(augment.resampled(frames, 2.0), frames[::2], atol=1e-9)
+    slower = augment.resampled(frames, 0.5)
+    q = rotations.expmap_to_quat(frames[:, 3:].reshape(len(frames), -1, 3))
+    q_slow = rotations.expmap_to_quat(slower[:, 3:].reshape(len(slower), -1, 3))
+    assert np.allclose(np.abs(np.sum(q_slow[::2] * q, axis=-1)), 1.0, atol=1e-9)
+    to_prev = np.abs(np.sum(q_slow[1::2] * q[:-1], axis=-1))
+    to_next = np.abs(np.sum(q_slow[1::2] * q[1:], axis=-1))
+    assert np.allclose(to_prev, to_next, atol=1e-9)
+    zero = np.all(frames == 0.0, axis=0)
+    assert zero.sum() > 30 and np.all(faster[:, zero] == 0.0) and np.all(slower[:, zero] == 0.0)
+
+
+def test_resampled_turns_through_the_half_turn_between_frames():
+    """A joint turning from 170 to 190 degrees about x: its exp map jumps from +170 to -170 degrees
+    (the same rotation stored the short way), and half-way lies 180 degrees, not 0."""
+    frames = np.zeros((2, 6))
+    frames[:, 3] = np.radians([170.0, -170.0])
+    mid = augment.resampled(frames, 0.5)[1, 3:]
+    assert np.isclose(np.linalg.norm(mid), np.pi) and np.allclose(mid[1:], 0.0)
+
+
+@pytest.mark.parametrize("speeds", ["1", "3", "0.8,x", "0.2", "0.8,0.8"])
+def test_bad_speeds_give_one_line(speeds):
+    with pytest.raises(PVREDError, match="--speeds") as err:
+        augment.check_speeds(speeds)
+    assert "\n" not in str(err.value)

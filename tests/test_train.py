@@ -305,3 +305,16 @@ def test_extra_data_in_the_wrong_layout_gives_one_line_and_no_file(tiny_cmu, tmp
     with pytest.raises(PVREDError, match="--extra-fraction must be between 0 and 1"):
         run_train(tiny_cmu, tmp_path / "m.npz", "--extra-data", wrong, "--extra-fraction", "2")
     assert not (tmp_path / "m.npz").exists()
+
+
+def test_speeds_add_played_copies_and_are_recorded(tiny_cmu, tmp_path):
+    """--speeds 0.8,1.25: three times the training sequences (each also played slower and faster),
+    said in the model file; a bad list ends the run in one line before any file is written."""
+    plain = run_train(tiny_cmu, tmp_path / "p.npz").meta["training"]["data"]
+    played = run_train(tiny_cmu, tmp_path / "s.npz", "--speeds", "0.8,1.25").meta["training"]["data"]
+    assert played["sequences"] == 3 * plain["sequences"]
+    assert abs(played["frames"] - plain["frames"] * (1 + 1 / 0.8 + 1 / 1.25)) <= 2 * plain["sequences"]
+    assert "played at speeds 0.8,1.25" in played["description"] and "speeds" not in plain["description"]
+    with pytest.raises(PVREDError, match="--speeds: each speed must lie between 0.5 and 2"):
+        run_train(tiny_cmu, tmp_path / "m.npz", "--speeds", "4")
+    assert not (tmp_path / "m.npz").exists()

@@ -107,25 +107,34 @@ def predicted_root(window, root_expmaps, model_fps):
                                     rotations.expmap_to_rotmat(root_expmaps), window=int(model_fps))
 
 
-def self_check(engine, window, n_context, min_context):
-    """The self-check (core/selfcheck.py) of `engine` on the observed window: backtests from
-    earlier frames of it, one second ahead where the window allows, with the real call's context
-    length where it allows (at least min_context frames)."""
-    skeleton, fps, shrink = engine.model.skeleton, float(engine.model.meta["fps"]), engine.self_check_shrink
+@dataclass
+class Backtests:
+    """The self-check's backtests: positions (3, K, H, J, 3) of CANDIDATES and truth (K, H, J, 3)
+    (model skeleton, relative to the root) from K cuts, H model frames each; context: their context."""
+    positions: np.ndarray
+    truth: np.ndarray
+    context: int
+
+
+def backtests(engine, window, n_context, min_context):
+    """Step 1 of the self-check (core/selfcheck.py) of `engine` on the observed window: backtests
+    from earlier frames of it, one second ahead where the window allows, with the real call's
+    context length where it allows (at least min_context frames). None where the window is too
+    short or the model returns no finite prediction (the real prediction then reports it)."""
+    skeleton, fps = engine.model.skeleton, float(engine.model.meta["fps"])
     T = len(window.times)
     # not limited by n_model: the first frames get the same weights however many are asked for
     horizon = min(int(round(selfcheck.CHECK_SECONDS * fps)), T - min_context)
-    none = selfcheck.Check(np.zeros((0, 3)), 0, 0, fps, shrink)
     if horizon < selfcheck.MIN_HORIZON:
-        return none
+        return None
     context = min(n_context, T - horizon)
     ends = selfcheck.cut_ends(T, context, horizon, fps)
     if len(ends) == 0:
-        return none
+        return None
     with np.errstate(all="ignore"):
         predictions = engine.predict_clip(np.stack([window.clip[e - context + 1:e + 1] for e in ends]), horizon)
     if not np.all(np.isfinite(predictions)):
-        return none  # the real prediction below reports a broken model
+        return None
     observed = rotations.expmap_to_quat(window.joint_expmaps)
     network, linear, hold, truth = [], [], [], []
     for e, prediction in zip(ends, predictions):
@@ -134,10 +143,23 @@ def self_check(engine, window, n_context, min_context):
         linear.append(floors[0])
         hold.append(floors[1])
         truth.append(observed[e + 1:e + 1 + horizon])
-    candidates = np.array([network, linear, hold])
-    weights = selfcheck.fit_weights(selfcheck.relative_positions(skeleton, candidates),
-                                    selfcheck.relative_positions(skeleton, np.array(truth)))
-    return selfcheck.Check(weights, len(ends), context, fps, shrink)
+    return Backtests(selfcheck.relative_positions(skeleton, np.array([network, linear, hold])),
+                     selfcheck.relative_positions(skeleton, np.array(truth)), context)
+
+
+def self_check(engine, window, n_context, min_context):
+    """The self-check (core/selfcheck.py) of `engine` on the observed window."""
+    return check_of(engine, backtests(engine, window, n_context, min_context))
+
+
+def check_of(engine, tests):
+    """The selfcheck.Check of `engine`'s Backtests (step 2: the least-squares weights); no tests
+    (None): no check, the network alone."""
+    fps, shrink = float(engine.model.meta["fps"]), engine.self_check_shrink
+    if tests is None:
+        return selfcheck.Check(np.zeros((0, 3)), 0, 0, fps, shrink)
+    return selfcheck.Check(selfcheck.fit_weights(tests.positions, tests.truth), tests.positions.shape[1],
+                           tests.context, fps, shrink)
 
 
 def checked_joints(expmaps, window, check, shrink=None):
