@@ -307,7 +307,8 @@ def main(argv=None):
     parser.add_argument("--clip-seconds", type=float, default=None,
                         help="the truncated action keeps only this many seconds before the window end (a short "
                              "clip: nothing older for the model or its self-check), e.g. 0.5")
-    parser.add_argument("--per-file", action="store_true", help="also the default call per file against the floors")
+    parser.add_argument("--per-file", action="store_true",
+                        help="also the default call (and each --model row) per file against the floors")
     parser.add_argument("--model", action="append", default=[],
                         help="also a row for this model file with automatic mapping (repeatable)")
     args = parser.parse_args(argv)
@@ -322,7 +323,8 @@ def main(argv=None):
         if result["tables"][name]["windows"]:
             print(f"\n{format_table(title, result['tables'][name])}")
     if args.per_file:
-        print("\n" + per_file_lines(result["files"]))
+        for method in ["default call"] + [path + AUTOMATIC for path in args.model]:
+            print("\n" + per_file_lines(result["files"], method))
     if args.json:
         with open(args.json, "w") as f:
             json.dump(result, f, indent=1)
