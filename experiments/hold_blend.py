@@ -21,7 +21,7 @@ sys.path.insert(0, ROOT)
 sys.path.insert(0, os.path.join(ROOT, "experiments"))
 
 import numpy as np
-from self_check import HORIZONS_MS, MIN_CONTEXT, sequences
+from self_check import HORIZONS_MS, MIN_CONTEXT, horizon_errors, observed_and_truth, sequences, window_ends
 
 from pvred_blender.core import extension, rotations, selfcheck
 from pvred_blender.core.engine import Engine
@@ -34,18 +34,13 @@ def measure(model_path, data_dir, converted, n_windows):
     engine = Engine(model_path)
     skel, fps = engine.model.skeleton, float(engine.model.meta["fps"])
     context, n_future = engine.observed_length, int(round(fps))
-    at = np.array([int(round(ms * fps / 1000.0)) for ms in HORIZONS_MS]) - 1
+    frames_at = [int(round(ms * fps / 1000.0)) for ms in HORIZONS_MS]
     n_hist, half, long_from = selfcheck.history_frames(context, fps), int(round(0.5 * fps)), int(round(0.32 * fps)) - 1
     rows = {"action": [], "rho": [], "root_speed": [], "errors": []}
     for seq in sequences("cmu", data_dir, converted):
         rng = np.random.RandomState(1234)
-        lo, hi = n_hist - 1, len(seq.frames) - 1 - n_future
-        if hi < lo:
-            continue
-        for e in rng.randint(lo, hi + 1, size=n_windows):
-            both = extension.window_from_clip(skel, seq.frames[e - n_hist + 1:e + 1 + n_future], fps)
-            window = both.frames(0, n_hist)
-            truth = selfcheck.relative_positions(skel, rotations.expmap_to_quat(both.joint_expmaps[n_hist:]))
+        for e in window_ends(rng, len(seq.frames), n_hist, n_future, n_windows):
+            window, truth = observed_and_truth(skel, seq.frames, e, n_hist, n_future, fps)
             tests = extension.backtests(engine, window, context, MIN_CONTEXT)
             if tests is None:  # the full history always leaves room for them
                 raise RuntimeError(f"{seq.name}: no backtests at frame {e}")
@@ -62,7 +57,7 @@ def measure(model_path, data_dir, converted, n_windows):
                 w[:, 0] -= moved
                 w[:, 2] += moved
                 P = selfcheck.relative_positions(skel, selfcheck.combine([network, linear, hold], w))
-                errors.append(np.linalg.norm(P - truth, axis=-1).mean(axis=-1)[at] * skel.units_to_meters)
+                errors.append(horizon_errors(skel, P, truth, frames_at))
             step = (window.root_positions[-1] - window.root_positions[-half]) * skel.units_to_meters
             rows["action"].append(seq.action)
             rows["rho"].append(bt[0, long_from:].mean() / bt[2, long_from:].mean())

@@ -51,6 +51,28 @@ def sequences(dataset, data_dir, converted=None):
     return data.load_cmu(data_dir, "validation")
 
 
+def window_ends(rng, n_frames, n_history, n_future, n_windows):
+    """The windows' last observed frames in a sequence of n_frames: n_windows drawn uniformly where
+    the history and the continuation fit (none where they do not)."""
+    lo, hi = n_history - 1, n_frames - 1 - n_future
+    return rng.randint(lo, hi + 1, size=n_windows) if hi >= lo else np.zeros(0, dtype=int)
+
+
+def observed_and_truth(skel, frames, end, n_history, n_future, fps):
+    """The observed window ending at frame `end` of dataset-layout frames, read as the extension
+    reads the data set's own rig, and the real continuation's root-relative joint positions."""
+    both = extension.window_from_clip(skel, frames[end - n_history + 1:end + 1 + n_future], fps)
+    truth = selfcheck.relative_positions(skel, rotations.expmap_to_quat(both.joint_expmaps[n_history:]))
+    return both.frames(0, n_history), truth
+
+
+def horizon_errors(skel, positions, truth, frames_at):
+    """Mean joint distance (m) of root-relative positions (n, J, 3) to the truth at model frames
+    frames_at (1 = the first predicted)."""
+    d = np.linalg.norm(positions - truth, axis=-1).mean(axis=-1)
+    return d[np.asarray(frames_at) - 1] * skel.units_to_meters
+
+
 def run(dataset, data_dir, n_windows, model_path=None, converted=None, only=None, plain_only=False):
     engine = Engine(model_path or MODELS[dataset])
     skel, fps = engine.model.skeleton, float(engine.model.meta["fps"])
@@ -68,26 +90,21 @@ def run(dataset, data_dir, n_windows, model_path=None, converted=None, only=None
     for seq in sequences(dataset, data_dir, converted):
         rng = np.random.RandomState(1234)
         for label, (n_hist, n_context) in histories.items():
-            lo, hi = n_hist - 1, len(seq.frames) - 1 - n_future
-            if hi < lo:
+            ends = window_ends(rng, len(seq.frames), n_hist, n_future, n_windows)
+            if not len(ends):
                 continue
-            ends = rng.randint(lo, hi + 1, size=n_windows)
             errors = {m: [] for m in METHODS}
             jerks = {m: [] for m in METHODS}
             for e in ends:
-                both = extension.window_from_clip(skel, seq.frames[e - n_hist + 1:e + 1 + n_future], fps)
-                window = both.frames(0, n_hist)
-                truth_q = rotations.expmap_to_quat(both.joint_expmaps[n_hist:])
+                window, truth = observed_and_truth(skel, seq.frames, e, n_hist, n_future, fps)
                 p = extension.predict(engine, window, n_context, n_future, None if plain_only else MIN_CONTEXT)
                 plain, checked, check = p.plain, p.joints, p.check
                 q_last = rotations.expmap_to_quat(window.joint_expmaps[-2:])
                 linear, hold = selfcheck.continuations(q_last[0], q_last[1], n_future)
-                truth = selfcheck.relative_positions(skel, truth_q)
                 for name, q in (("plain", rotations.expmap_to_quat(plain)),
                                 ("checked", rotations.expmap_to_quat(checked)), ("linear", linear), ("hold", hold)):
                     P = selfcheck.relative_positions(skel, q)
-                    d = np.linalg.norm(P - truth, axis=-1).mean(axis=-1)
-                    errors[name].append(d[np.array(frames_at) - 1] * skel.units_to_meters)
+                    errors[name].append(horizon_errors(skel, P, truth, frames_at))
                     # frames -1, 0 (observed), 1, 2, ... (predicted)
                     seam = np.concatenate([selfcheck.relative_positions(skel, q_last), P[:JERK_FRAMES]])
                     jerks[name].append(np.linalg.norm(np.diff(seam, 2, axis=0), axis=-1).max() * skel.units_to_meters)

@@ -309,8 +309,8 @@ def start_run(cfg, argv):
     if cfg.mirror:
         sequences = augment.with_mirrored(sequences, skel)
     extra = [s for path in extra_data_files(cfg) for s in data.load_converted(path, skel)]
-    if cfg.speeds:
-        speeds = augment.check_speeds(cfg.speeds)
+    speeds = augment.check_speeds(cfg.speeds)
+    if speeds:
         sequences, extra = augment.with_speeds(sequences, speeds), augment.with_speeds(extra, speeds)
     mask = data.active_columns(sequences + extra, skel.pose_columns)
     longest = max(cfg.predicted, cfg.predicted_long or 0)
@@ -357,8 +357,9 @@ def validation_set(cfg, held_out=None):
 
 def describe_data(cfg, sequences):
     augmented = ", and each mirrored left to right" if cfg.mirror else ""
-    if cfg.speeds:
-        augmented += ", and each also played at speeds " + augment.speeds_label(augment.check_speeds(cfg.speeds))
+    speeds = augment.check_speeds(cfg.speeds)
+    if speeds:
+        augmented += ", and each also played at speeds " + augment.speeds_label(speeds)
     if cfg.dataset == "bvh":
         desc = f"BVH files of {os.path.abspath(cfg.bvh_dir)} except the validation file"
     else:

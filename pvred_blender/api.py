@@ -74,6 +74,12 @@ def is_cmu_armature(obj):
     return False
 
 
+def foreign_model():
+    """The bundled model Auto gives a rig named like neither data set: the humanoid model, or the
+    CMU model where the humanoid one is not installed."""
+    return "humanoid" if "humanoid" in bundled_models() else "cmu"
+
+
 def auto_choice(obj, mapping=None):
     """(bundled model name, why) that Model: Auto tries first on the armature: the Human3.6M model
     on an armature with every Human3.6M joint name (end joints too), the CMU model on a CMU-named
@@ -81,7 +87,7 @@ def auto_choice(obj, mapping=None):
     skeleton: it continues motion of either kind, BENCHMARKS.md "A model for any humanoid"), or
     the CMU model where the humanoid one is not installed. With a mapping given the names are not
     looked at: the CMU skeleton's model for rigs named like neither is tried first."""
-    foreign = "humanoid" if "humanoid" in bundled_models() else "cmu"
+    foreign = foreign_model()
     if mapping is not None:
         return foreign, "a bone mapping was given"
     if is_h36m_armature(obj):

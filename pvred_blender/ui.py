@@ -58,14 +58,11 @@ def _beside(layout, settings, prop, text):
 def _model_fps(settings, obj):
     """The chosen bundled model's frame rate for the seconds shown (Auto: the model api.auto_choice
     picks for the active armature); None for a model file."""
-    if settings.model not in ("auto", "h36m", "cmu", "humanoid"):
-        return None
     import pvred_blender.api as api  # lazily: the model's metadata is read once and cached
     name = settings.model
-    if name == "auto":
-        armature = obj is not None and obj.type == "ARMATURE"
-        name = api.auto_choice(obj)[0] if armature else "cmu"
-    return api.get_model(name).meta["fps"]
+    if name == api.AUTO:
+        name = api.auto_choice(obj)[0] if obj is not None and obj.type == "ARMATURE" else api.foreign_model()
+    return api.get_model(name).meta["fps"] if name in api.BUNDLED else None
 
 
 def _draw_panel(self, context):

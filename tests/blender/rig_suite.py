@@ -128,9 +128,12 @@ def check_auto_picks_each_dataset_model_on_its_own_armature():
     on the armature Add Model Armature makes for the humanoid model, which has the CMU names); a rig
     with the CMU database's BVH names gets the CMU model too; foreign rigs (Unreal, Mixamo names)
     get the humanoid model; the report says which and why."""
+    from pvred_blender import ui
     from pvred_blender.core import clips
     from tests.blender.suite import H36M_CLIP
     set_fps(cmu_fps())
+    settings = bpy.context.scene.pvred
+    settings.model = "auto"
     cmu_names = "the armature has the CMU data's bone names"
     cases = [("cmu", cmu_clip()[:60], None, "cmu", cmu_names),
              ("humanoid", cmu_clip()[:60], None, "cmu", cmu_names)]
@@ -150,9 +153,14 @@ def check_auto_picks_each_dataset_model_on_its_own_armature():
             api.keyframe_clip(obj, clip, "cmu")
         bpy.context.view_layer.objects.active = obj
         assert api.auto_choice(obj) == (expected, reason), (model, api.auto_choice(obj))
+        # the sidebar's seconds are those of the model Auto picks (Human3.6M 25 fps, the others 60)
+        assert ui._model_fps(settings, obj) == api.get_model(expected).meta["fps"], (model, expected)
         s = api.extend_motion(obj, 10)
         assert s["model"] == expected, (model, s["report"])
         assert s["report"].endswith(f"; Auto chose {expected}: {reason}"), s["report"]
+    assert ui._model_fps(settings, None) == api.get_model(api.foreign_model()).meta["fps"]
+    settings.model = "FILE"
+    assert ui._model_fps(settings, obj) is None
 
 
 def _copy_armature(src, name, turn, scale):
