@@ -13,7 +13,7 @@ import mathutils
 import numpy as np
 
 from . import compat
-from .core import rotations
+from .core import bezier, rotations
 from .core.errors import PVREDError
 
 ROTATION_PATHS = {"QUATERNION": ("rotation_quaternion", 4), "AXIS_ANGLE": ("rotation_axis_angle", 4)}
@@ -126,16 +126,19 @@ def write_keys(obj, pose_bone, prop, frames, values, replace_after=None, replace
     hold_at: the frame up to which the channel must look as before (the observed window's end):
     a channel without keys, or whose keys end earlier, first gets a key there holding what it
     showed (the segment up to it made constant), and the last old key's automatic handles are
-    frozen, so the new keys cannot reshape any earlier frame. (Where keys after hold_at were
-    removed first, start="current", the segment up to hold_at ends at its old value there but is
-    re-interpolated in between.)
+    frozen, so the new keys cannot reshape any earlier frame. Where keys after hold_at were
+    removed first (start="current" between two keys), the Bezier segment across hold_at is cut
+    there (core/bezier.py): the key at hold_at and the kept key before it get the handles that
+    play its first part exactly as before.
     key_type: the keyframe type of the new keys at `frames` (the hold key stays a plain keyframe).
+    Returns the number of old keys removed (replace_after, replace_range).
     """
     frames = np.asarray(frames, dtype=np.float64)
     values = np.asarray(values, dtype=np.float64)
     path = pose_bone.path_from_id(prop)
     curves = curve_index(obj) if curves is None else curves
     static = list(pose_bone.path_resolve(prop)) if hold_at is not None else None
+    n_removed = 0
     for i in range(values.shape[1]):
         fc = curves.get((path, i))
         channel_frames, channel_values = frames, values[:, i]
@@ -145,28 +148,64 @@ def write_keys(obj, pose_bone, prop, frames, values, replace_after=None, replace
         if fc is None:
             fc = curves[(path, i)] = compat.new_fcurve(obj, path, i, pose_bone.name)
         kp = fc.keyframe_points
+        cut = None  # the old segment across hold_at, cut there: (kept key's right handle, hold key's left)
         if (replace_after is not None or replace_range is not None) and len(kp):
             old = np.empty(2 * len(kp), dtype=np.float32)
             kp.foreach_get("co", old)
             t = old[0::2]
             doomed = t > replace_after + 1e-6 if replace_range is None else \
                 (t >= replace_range[0] - 1e-6) & (t <= replace_range[1] + 1e-6)
+            first = int(np.argmax(doomed)) if doomed.any() else 0
+            if hold_at is not None and replace_range is None and first > 0 and t[first - 1] < hold_at - 1e-6 \
+                    and kp[first - 1].interpolation == "BEZIER":
+                a, b = kp[first - 1], kp[first]
+                cut = bezier.split_at_frame(a.co, a.handle_right, b.handle_left, b.co, hold_at)[:2]
             for k in np.flatnonzero(doomed)[::-1]:  # the API removes one key at a time
                 kp.remove(kp[int(k)], fast=True)
             removed = bool(np.any(doomed))
+            n_removed += int(np.count_nonzero(doomed))
         n_old = len(kp)
-        if hold_at is not None and n_old:
-            last = kp[n_old - 1]
-            for side in ("handle_left_type", "handle_right_type"):
-                if getattr(last, side) in ("AUTO", "AUTO_CLAMPED"):
-                    setattr(last, side, "ALIGNED")  # keeps where the handle is; fc.update() no longer moves it
-            if last.co[0] < hold_at - 1e-6 and not removed:
-                last.interpolation = "CONSTANT"  # it held its value up to hold_at: keep that
         if hold_at is not None and (not n_old or kp[n_old - 1].co[0] < hold_at - 1e-6) and frames[0] > hold_at:
             channel_frames = np.concatenate([[hold_at], frames])
             channel_values = np.concatenate([[held], values[:, i]])
+        if hold_at is not None and n_old:
+            last = kp[n_old - 1]
+            if last.co[0] < hold_at - 1e-6 and not removed:
+                last.interpolation = "CONSTANT"  # it held its value up to hold_at: keep that
+            _freeze_handles(last, channel_frames[0], channel_values[0])
         _append_keys(kp, channel_frames, channel_values, key_type, typed=len(frames))
+        if cut is not None:  # the hold key is kp[n_old]: both sides of it as the old segment played
+            last, hold = kp[n_old - 1], kp[n_old]
+            last.handle_right_type = "FREE"
+            last.handle_right = tuple(cut[0])
+            hold.handle_left_type = "FREE"
+            hold.handle_left = tuple(cut[1])
+            _aim_right_handle(hold, frames[0], values[0, i])
         fc.update()  # recompute the new keys' auto handles (every version has it)
+    return n_removed
+
+
+def _freeze_handles(last, next_frame, next_value):
+    """The last old key's automatic handles made fixed, so that the keys added after it change no
+    earlier frame: the left one where it is (it shapes the segment before the key), the right one
+    (which shapes only the new segment after it) pointing at the next key, a third of the way.
+    Where it stayed where it was, a last key's flat or stale handle, Blender's auto handles of the
+    new keys, solved together with it (F-curve auto smoothing "Continuous Acceleration", the
+    default), bent the first new segment: a jump at the seam when keys are sparse (key_every 3)."""
+    if last.handle_left_type in ("AUTO", "AUTO_CLAMPED"):
+        left = tuple(last.handle_left)
+        last.handle_left_type = "FREE"
+        last.handle_left = left
+    if last.handle_right_type in ("AUTO", "AUTO_CLAMPED"):
+        _aim_right_handle(last, next_frame, next_value)
+
+
+def _aim_right_handle(key, next_frame, next_value):
+    """A fixed right handle on the straight line to the next key, a third of the way."""
+    x, y = float(key.co[0]), float(key.co[1])
+    gap = float(next_frame) - x
+    key.handle_right_type = "FREE"
+    key.handle_right = (x + gap / 3.0, y + (float(next_value) - y) / 3.0) if gap > 1e-6 else (x, y)
 
 
 def rotation_values(pose_bone, q, previous):

@@ -137,7 +137,7 @@ def detect_mapping(obj, model="h36m", preset=None, allow_partial=False):
     preset: None (the naming preset that maps the whole body, else automatic mapping) or a preset
     name. Checked before it is stored: the torso, head, arms and legs must be mapped unless
     allow_partial."""
-    _check_object(obj, need_action=False)
+    check_object(obj, need_action=False)
     if model == AUTO:  # the model Auto would extend this armature's motion with
         model = choose_model(obj, None if preset is None else preset, allow_partial)[0]
     skel = get_model(model).skeleton
@@ -156,7 +156,9 @@ def detect_mapping(obj, model="h36m", preset=None, allow_partial=False):
             "report": f"{obj.name}: {how} maps {n} of the {skel.name} model's {skel.n_joints} joints"}
 
 
-def _check_object(obj, need_action=True):
+def check_object(obj, need_action=True):
+    """PVREDError with one line unless obj is an armature with an action Extend Motion can extend
+    (need_action=False: an armature). The first check of every call, the operators' too."""
     if obj is None:
         raise PVREDError("no active object: select an armature")
     if not isinstance(obj, bpy.types.Object):
@@ -266,7 +268,7 @@ def _sample_bones(reader, obj, target, bones, times):
 def read_clip(obj, model, frame_start, frame_end, mapping=None):
     """The action between two scene frames as a dataset clip at the model's fps (frames, columns)."""
     mf = get_model(model)
-    _check_object(obj)
+    check_object(obj)
     target = rig.retarget_for(obj, mf.skeleton, mapping)
     step = timing.model_step(scene_fps(bpy.context.scene), mf.meta["fps"])
     times = frame_start + step * np.arange(int(math.floor((frame_end - frame_start) / step + 1e-9)) + 1)
@@ -278,7 +280,7 @@ def keyframe_clip(obj, clip, model, start_frame=1, mapping=None):
     quaternion keys on every mapped bone, location keys on the root's bone. mapping as in
     extend_motion. Returns the last keyed scene frame."""
     mf = get_model(model)
-    _check_object(obj, need_action=False)
+    check_object(obj, need_action=False)
     skel = mf.skeleton
     clip = np.asarray(clip, dtype=np.float64)
     if clip.ndim != 2 or clip.shape[1] != skel.n_columns:
@@ -332,8 +334,9 @@ def extend_motion(obj, frames, model=AUTO, observed=None, start="end", key_every
     after `last`, replacing the mapped bones' later keys (instead of `start`).
     root_motion: "continue" (the root walks on at its last height) or "in_place" (its ground position
     held too).
-    blend: seconds over which the new keys go from the old motion (what the curves play there now)
-    into the prediction (smoothstep; 0 = none).
+    blend: seconds over which the new keys go from the old motion (what the curves play there now:
+    the keys being replaced, or the held pose; the root's travel goes on) into the prediction
+    (smoothstep; 0 = none).
     mark: the new keys get the keyframe type compat.PREDICTED_KEY_TYPE and a timeline marker
     "PVRED" sits on the first new frame.
     reduce: a tolerance in degrees: each bone keeps only the keys its Bezier curves need to play
@@ -346,7 +349,7 @@ def extend_motion(obj, frames, model=AUTO, observed=None, start="end", key_every
     """
     notify_progress = progress or (lambda fraction: None)
     # check: every argument, the model, the mapping and the observed window, before reading
-    _check_object(obj)
+    check_object(obj)
     frames, key_every, observed = _check_arguments(frames, key_every, start, unmapped, observed, progress,
                                                    allow_partial)
     observe_range, blend_frames = _check_options(obj, start, observe_range, root_motion, blend, mark, reduce,
@@ -362,6 +365,8 @@ def extend_motion(obj, frames, model=AUTO, observed=None, start="end", key_every
         raise PVREDError(f"{obj.name} is a Rigify rig: its other bones follow its controls, so unmapped must be "
                          f"'keep', got {unmapped!r}")
     keyed, keyed_free = _bones_to_key(obj, target, bones, blend_frames, reduce)
+    never_keyed = [] if target.driven or bones is not None else _never_keyed(obj, target, keyed)
+    keyed = [b for b in keyed if b not in never_keyed]
     overridden = [] if target.driven else _overridden_bones(obj, target)
     step = timing.model_step(scene_fps(bpy.context.scene), mf.meta["fps"])
     end, n_observed, n_available = _observation_end(obj, target, mf, observed, start, step, observe_range)
@@ -386,16 +391,25 @@ def extend_motion(obj, frames, model=AUTO, observed=None, start="end", key_every
         free_bones = [pb for pb in free_bones if pb.name in keyed_free]
     fallback_keys = [] if unmapped == "keep" else \
         _fallback_keys(reader, free_bones, window.times[-2:], plan.key_times, window.scene_fps, unmapped)
+    # the moving parents' location is theirs to continue (the travel) or, In Place, to hold: not the
+    # fallback's (damped, it drifted on)
+    in_place = root_motion == "in_place"
+    travelling, not_continued = _travelling_parents(obj, reader, moving_parents, end, replace_after, bones,
+                                                    keyed_free)
+    fallback_keys = [k for k in fallback_keys if not (k[1] == "location" and k[0].name in travelling)]
+    fallback_keys += _travel_keys(obj, reader, travelling, window.times, plan.key_times, window.scene_fps,
+                                  hold=in_place)
     notify_progress(0.7)
     clock.append(time.perf_counter())
     # write: everything is computed, now the file changes
     switched = []
     key_type = compat.PREDICTED_KEY_TYPE if mark else None
     if target.driven:
-        converted, switched = driven.write(obj, target, plan.key_times, plan.bone_quaternions, plan.root_location,
-                                           end, key_type=key_type)
+        converted, switched, replaced = driven.write(obj, target, plan.key_times, plan.bone_quaternions,
+                                                     plan.root_location, end, key_type=key_type)
     else:
-        reduction = _write_plan(obj, target, reader, plan, fallback_keys, end, replace_after, keyed, key_type, reduce)
+        reduction, replaced = _write_plan(obj, target, reader, plan, fallback_keys, end, replace_after, keyed,
+                                          key_type, reduce)
         converted = []  # every bone keeps its rotation mode
     if mark:
         bpy.context.scene.timeline_markers.new("PVRED", frame=int(plan.key_times[0]))
@@ -405,14 +419,23 @@ def extend_motion(obj, frames, model=AUTO, observed=None, start="end", key_every
     notify_progress(1.0)
     clock.append(time.perf_counter())
     timings = dict(zip(("read", "infer", "write"), np.diff(clock).tolist()))
-    summary = _summary(mf, target, plan, frames, n_observed, converted, free_bones, unmapped, timings, switched)
+    summary = _summary(mf, target, plan, frames, n_observed, converted,
+                       [pb for pb in free_bones if pb.name not in travelling], unmapped, timings, switched)
     summary["keyed_bones"] = [target.rig.names[b] for b in keyed]
+    summary["replaced_keys"] = replaced
+    summary["never_keyed_bones"] = [target.rig.names[b] for b in never_keyed]
+    if replaced:  # start at the current frame, or an observed range, over later keys: say what went
+        summary["report"] += f"; replaced {replaced} F-curve keys after frame {end:g}"
     summary.update(root_motion=root_motion, blend=blend, marked=mark)
     if plan.check is not None:
         summary["self_check"] = {"cuts": plan.check.cuts, "network_weight": plan.check.weights_for(
             len(plan.check.weights))[:, 0].tolist(), "model_fps": plan.check.fps}
         summary["report"] += "; " + plan.check.summary(max(1, int(math.ceil(frames / step))))
-    if len(keyed) < len(target.mapped):
+    if never_keyed:
+        shown = ", ".join(summary["never_keyed_bones"][:4]) + (", ..." if len(never_keyed) > 4 else "")
+        summary["report"] += (f"; keyed {len(keyed)} of the {len(target.mapped)} bones: {len(never_keyed)} have no "
+                              f"keys in the action and were left as they are ({shown})")
+    elif len(keyed) < len(target.mapped):
         summary["report"] += f"; keyed {len(keyed)} of the {len(target.mapped)} bones (the others left alone)"
     if root_motion == "in_place" and target.root_bone in keyed:
         summary["report"] += "; root kept in place"
@@ -423,12 +446,16 @@ def extend_motion(obj, frames, model=AUTO, observed=None, start="end", key_every
         summary["reduced_keys"] = {"kept": kept, "of": written, "tolerance_degrees": reduce}
         summary["report"] += f"; kept {kept} of {written} rotation keys (within {reduce:g}\u00b0)"
     summary["moving_root_parents"] = moving_parents
-    if moving_parents:
-        root = target.rig.names[target.root_bone]
-        verb = "moves and is" if len(moving_parents) == 1 else "move and are"
-        summary["report"] += (f"; warning: {', '.join(moving_parents)} above the root bone {root} {verb} not "
-                              f"continued, so the character stops travelling at the seam (key the travel on the root "
-                              f"bone)")
+    summary["travel_continued_on"] = [] if in_place else travelling
+    root = target.rig.names[target.root_bone]
+    if travelling and not in_place:
+        summary["report"] += (f"; the travel of {', '.join(travelling)} above the root bone {root} continued "
+                              f"straight on at its mean speed over the last second observed")
+    if not_continued and not in_place:
+        verb = "moves and is" if len(not_continued) == 1 else "move and are"
+        summary["report"] += (f"; warning: {', '.join(not_continued)} above the root bone {root} {verb} not "
+                              f"continued (not selected, or below another bone), so the character stops "
+                              f"travelling at the seam")
     summary["overridden_bones"] = overridden
     if overridden:
         shown = ", ".join(overridden[:4]) + (", ..." if len(overridden) > 4 else "")
@@ -542,11 +569,28 @@ def _bones_to_key(obj, target, bones, blend_frames, reduce=None):
     return keyed, [b for b in bones if b not in names]
 
 
+def _never_keyed(obj, target, bones):
+    """The mapped bones (indices, of `bones`) with no transform curve in the action: a pose the
+    animator never keyed is left as it is (the network still reads it), not given keys of its own."""
+    reader = anim.ChannelReader(obj)
+    paths = ("rotation_quaternion", 4), ("rotation_euler", 3), ("rotation_axis_angle", 4), ("location", 3)
+    return [b for b in bones if not any(reader.is_animated(obj.pose.bones[target.rig.names[b]], prop, size)
+                                        for prop, size in paths)]
+
+
 def _blended(obj, target, reader, plan, end, blend_frames):
-    """The plan's keys blended from what the curves play at the key times now (extension.blend_from_old)."""
+    """The plan's keys blended from the old motion (extension.blend_from_old): the bones'
+    rotations from what their curves play at the key times now (the keys being replaced, else the
+    held pose), the root's location from its old keys where it has some after `end`, else from
+    the plan's own (its travel continued already: easing from the held location stopped the
+    character dead at the seam, then made it lurch to catch up). Easing the rotations from their
+    last velocity instead was measured and rejected (experiments/blend_half_life.py)."""
     pose_bones = [obj.pose.bones[target.rig.names[b]] for b in target.mapped]
     old_q = anim.sample_bone_rotations(reader, pose_bones, plan.key_times)
-    old_loc = anim.sample_location(reader, _root_bone(obj, target), plan.key_times)
+    root = _root_bone(obj, target)
+    root_keys = reader.keyed_range(root, [("location", 3)])
+    replacing = root_keys is not None and root_keys[1] > end + 1e-6
+    old_loc = anim.sample_location(reader, root, plan.key_times) if replacing else plan.root_location
     q, location = extension.blend_from_old(plan.key_times, end, blend_frames, old_q, plan.bone_quaternions,
                                            old_loc, plan.root_location)
     return dataclasses.replace(plan, bone_quaternions=q, root_location=location)
@@ -648,13 +692,53 @@ def _overridden_bones(obj, target):
 
 def _moving_root_parents(obj, target, reader, times):
     """Bones above the mapped root whose location differs between the first and last frames read
-    (a parent that only turns, or comes back, is not named): the root's
-    travel is read from and written to the root bone alone (the trial's CC_Base files with an
-    RL_BoneRoot carrying the walk stopped dead at the seam)."""
+    (a parent that only turns, or comes back, is not named): the network reads and writes the root
+    bone's own travel, so such a parent's is continued by itself (_travel_keys; the trial's CC_Base
+    files with an RL_BoneRoot carrying the walk stopped dead at the seam before)."""
     root = _root_bone(obj, target)
     ends = np.array([times[0], times[-1]])
     return [pb.name for pb in root.parent_recursive
             if np.abs(np.diff(anim.sample_location(reader, pb, ends), axis=0)).max() > 1e-6]
+
+
+TRAVEL_SECONDS = 1.0  # the moving parents' velocity: their mean over the last second observed
+
+
+def _travelling_parents(obj, reader, moving, end, replace_after, bones, selected_free):
+    """(the moving parents of the root (names) whose travel the call continues, those it cannot):
+    a top-level bone whose location moves it in its rest axes (use_local_location), selected where
+    Selected Only is on, and with no location keys of its own after `end` that stay (those play
+    on); one below another bone, or not selected, is not continued."""
+    travelling, not_continued = [], []
+    for name in moving:
+        pb = obj.pose.bones[name]
+        keys = reader.keyed_range(pb, [("location", 3)])
+        if replace_after is None and keys is not None and keys[1] > end + 1e-6:
+            continue  # its own later keys carry it on
+        if pb.parent is None and pb.bone.use_local_location and (bones is None or name in selected_free):
+            travelling.append(name)
+        else:
+            not_continued.append(name)
+    return travelling, not_continued
+
+
+def _travel_keys(obj, reader, names, times, new_times, fps, hold=False):
+    """[(pose bone, "location", values at new_times)]: each named parent of the root bone carried
+    on straight at its mean ground velocity over the last TRAVEL_SECONDS observed (or what was
+    observed), its height held (rootmotion.straight_on); hold: kept where it is (In Place). Its
+    location axes in the world are its rest ones (_travelling_parents keeps such bones only)."""
+    times = np.asarray(times, dtype=np.float64)
+    recent = times[times >= times[-1] - TRAVEL_SECONDS * fps - 1e-6]
+    out = []
+    for name in names:
+        pb = obj.pose.bones[name]
+        observed = anim.sample_location(reader, pb, recent)
+        if hold:
+            out.append((pb, "location", np.repeat(observed[-1:], len(new_times), axis=0)))
+            continue
+        to_world = np.array(obj.matrix_world.to_3x3() @ pb.bone.matrix_local.to_3x3())
+        out.append((pb, "location", rootmotion.straight_on(recent, observed, new_times, to_world)))
+    return out
 
 
 def _animated_free_bones(obj, target, reader):
@@ -669,10 +753,10 @@ def _write_plan(obj, target, reader, plan, fallback_keys, end, replace_after=Non
     """Key the plan on the `keyed` mapped bones (all by default), each in its own rotation mode;
     every channel keyed holds what it showed up to `end` (anim.write_keys' hold_at); with
     `reduce`, only the keys each bone needs (anim.reduce_keys). Returns (rotation keys kept,
-    rotation keys written) of the reduction, (0, 0) without it."""
+    rotation keys written) of the reduction ((0, 0) without it) and the number of old keys replaced."""
     curves = anim.curve_index(obj)
     keyed = set(target.mapped if keyed is None else keyed)
-    kept = written = 0
+    kept = written = replaced = 0
     for i, b in enumerate(target.mapped):
         if b not in keyed:
             continue
@@ -680,21 +764,21 @@ def _write_plan(obj, target, reader, plan, fallback_keys, end, replace_after=Non
         prop, size = anim.rotation_property(pb)
         previous = [reader.channel(pb, prop, k, [end])[0] for k in range(size)]
         prop, values = anim.rotation_values(pb, plan.bone_quaternions[:, i], previous)
-        anim.write_keys(obj, pb, prop, plan.key_times, values, replace_after, None, curves, hold_at=end,
-                        key_type=key_type)
+        replaced += anim.write_keys(obj, pb, prop, plan.key_times, values, replace_after, None, curves, hold_at=end,
+                                    key_type=key_type)
         if reduce:
             kept += anim.reduce_keys(obj, pb, prop, plan.key_times, values, reduce, curves, key_type)
             written += len(plan.key_times)
     if target.root_bone in keyed:
-        anim.write_keys(obj, _root_bone(obj, target), "location", plan.key_times, plan.root_location, replace_after,
-                        None, curves, hold_at=end, key_type=key_type)
+        replaced += anim.write_keys(obj, _root_bone(obj, target), "location", plan.key_times, plan.root_location,
+                                    replace_after, None, curves, hold_at=end, key_type=key_type)
         if reduce:
             anim.reduce_keys(obj, _root_bone(obj, target), "location", plan.key_times, plan.root_location,
                              REDUCE_LOCATION, curves, key_type)
     for pose_bone, prop, values in fallback_keys:
-        anim.write_keys(obj, pose_bone, prop, plan.key_times, values, replace_after, None, curves, hold_at=end,
-                        key_type=key_type)
-    return kept, written
+        replaced += anim.write_keys(obj, pose_bone, prop, plan.key_times, values, replace_after, None, curves,
+                                    hold_at=end, key_type=key_type)
+    return (kept, written), replaced
 
 
 def _summary(mf, target, plan, frames, n_observed, converted, free_bones, unmapped, timings, switched=()):

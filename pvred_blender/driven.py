@@ -99,7 +99,8 @@ def write(obj, target, key_times, basis, root_location, end, hold=True, key_type
     """Key the controls so the deform chain takes the pose quaternions `basis` (F, N, 4) and the
     root bone the `location` (F, 3) at key_times. hold: every keyed channel keeps what it showed up
     to `end` (anim.write_keys' hold_at; off when a clip is keyed from scratch). key_type: the new
-    keys' keyframe type. Returns (controls keyed, limbs switched to FK)."""
+    keys' keyframe type. Returns (controls keyed, limbs switched to FK, old keys of the controls
+    after `end` replaced)."""
     scene = bpy.context.scene
     frame = scene.frame_current
     names = target.rig.names
@@ -155,12 +156,13 @@ def write(obj, target, key_times, basis, root_location, end, hold=True, key_type
         torso.location, torso.rotation_quaternion, torso.scale = shown_torso
         scene.frame_set(frame)
     reader = anim.ChannelReader(obj)  # the converted controls' quaternion curves
+    replaced = 0
     for c in controls:
         pb = obj.pose.bones[c]
         last = np.array([reader.channel(pb, "rotation_quaternion", i, [end])[0] for i in range(4)])
         q = rotations.quat_continuity(np.concatenate([last[None], keyed_q[c]]))[1:]
-        anim.write_keys(obj, pb, "rotation_quaternion", key_times, q, replace_after=end, curves=curves,
-                        hold_at=end if hold else None, key_type=key_type)
-    anim.write_keys(obj, torso, "location", key_times, keyed_loc, replace_after=end, curves=curves,
-                    hold_at=end if hold else None, key_type=key_type)
-    return controls + [torso.name], list(switched)
+        replaced += anim.write_keys(obj, pb, "rotation_quaternion", key_times, q, replace_after=end, curves=curves,
+                                    hold_at=end if hold else None, key_type=key_type)
+    replaced += anim.write_keys(obj, torso, "location", key_times, keyed_loc, replace_after=end, curves=curves,
+                                hold_at=end if hold else None, key_type=key_type)
+    return controls + [torso.name], list(switched), replaced

@@ -84,7 +84,8 @@ def settings_properties(options=frozenset()):
         "root_motion": EnumProperty(name="Root", items=ROOT_ITEMS, default="continue",
                                     description="Whether the character travels or stays on the spot", **opts),
         "blend": FloatProperty(name="Blend", description="Seconds over which the new keys ease from the old motion "
-                               "(the held pose, or the keys being replaced) into the prediction; 0 = none",
+                               "(the keys being replaced, or the held pose; the root's travel goes on) into the "
+                               "prediction; 0 = none",
                                default=0.0, min=0.0, soft_max=2.0, unit="TIME_ABSOLUTE", subtype="TIME_ABSOLUTE",
                                **opts),
         "reduce_keys": BoolProperty(name="Reduce Keys", default=False,
@@ -201,15 +202,18 @@ def _run_extension(op, context, call):
     _settings_from_sidebar(op, context, SETTINGS)
     obj = context.active_object
     wm = context.window_manager
-    wm.progress_begin(0, 100)
-    try:
-        result = _reported(op, lambda: call(
+
+    def run():
+        api.check_object(obj)  # before the settings' own checks: a mesh is named as such first
+        return call(
             obj, op.frames, model=_model_arg(op.model, op.model_path), observed=op.observed,
             start=op.start, key_every=op.key_every, unmapped=op.unmapped,
             progress=lambda f: wm.progress_update(int(100 * f)), bones=_selected_bones(op, obj),
             observe_range=_observe_range(op, context), root_motion=op.root_motion, blend=op.blend,
-            mark=op.mark, reduce=op.tolerance if op.reduce_keys else None, self_check=op.self_check),
-            lambda summary: summary["report"])
+            mark=op.mark, reduce=op.tolerance if op.reduce_keys else None, self_check=op.self_check)
+    wm.progress_begin(0, 100)
+    try:
+        result = _reported(op, run, lambda summary: summary["report"])
     finally:
         wm.progress_end()
     if result == {"FINISHED"}:

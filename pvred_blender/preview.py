@@ -28,7 +28,7 @@ def preview_motion(obj, frames, **options):
     import pvred_blender.api as api  # the one package the operators and batch mode share
     if pending(obj) is not None:
         raise PVREDError(f"{obj.name} already shows a preview: apply or discard it first")
-    api._check_object(obj)
+    api.check_object(obj)
     action = obj.animation_data.action
     backup = action.copy()
     backup.use_fake_user = True

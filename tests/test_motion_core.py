@@ -73,3 +73,14 @@ def test_resampling_between_frame_rates(rng):
     assert np.all(np.sum(r[1:] * r[:-1], axis=-1) > 0.99)
     assert timing.model_step(30) == 1.2
     np.testing.assert_allclose(timing.window_times(100.0, 3, 1.2), [97.6, 98.8, 100.0])
+
+
+def test_straight_on_keeps_the_ground_velocity_and_holds_the_height():
+    """A travel bone lying along world z (its local y is up): its local y velocity is taken out,
+    the rest continues at the mean velocity of the frames given."""
+    to_world = np.array([[1.0, 0.0, 0.0], [0.0, 0.0, -1.0], [0.0, 1.0, 0.0]])  # local y -> world z
+    times = np.array([0.0, 2.0, 4.0])
+    locations = np.array([[0.0, 0.0, 0.0], [1.0, 0.3, 0.5], [2.0, 0.2, 1.0]])  # x: 0.5, z: 0.25 per frame
+    got = rootmotion.straight_on(times, locations, np.array([5.0, 8.0]), to_world)
+    np.testing.assert_allclose(got, [[2.5, 0.2, 1.25], [4.0, 0.2, 2.0]])
+    np.testing.assert_allclose(rootmotion.straight_on(times[:1], locations[:1], [3.0], to_world), [[0.0, 0.0, 0.0]])

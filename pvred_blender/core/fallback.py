@@ -22,11 +22,16 @@ def extrapolate(times, values, future_times, mode, half_life=HALF_LIFE, unit_qua
     elif mode == "damped":
         dt = float(times[-1] - times[-2])
         velocity = (values[-1] - values[-2]) / dt
-        k = np.log(2.0) / half_life
-        travelled = (1.0 - np.exp(-k * future)) / k  # integral of exp(-k t) from 0 to t
-        out = last[None] + travelled[:, None] * velocity[None]
+        out = last[None] + damped_time(future, half_life)[:, None] * velocity[None]
     else:
         raise ValueError(f"unknown fallback mode {mode!r} ({', '.join(MODES[1:])})")
     if unit_quaternion:
         out /= np.linalg.norm(out, axis=-1, keepdims=True)
     return out
+
+
+def damped_time(t, half_life):
+    """How far (in time at the initial velocity) a motion whose velocity halves every half_life has
+    gone after time t: the integral of 2^(-s / half_life) from 0 to t. Bounded by half_life / ln 2."""
+    k = np.log(2.0) / float(half_life)
+    return (1.0 - np.exp(-k * np.asarray(t, dtype=np.float64))) / k

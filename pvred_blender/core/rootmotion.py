@@ -86,3 +86,19 @@ def continue_root(observed_positions, observed_orientations, predicted_orientati
     Hp = _yaw(heading(np.concatenate([np.asarray(observed_orientations)[-1:], predicted_orientations[:-1]])))
     world_steps = np.einsum("tij,j->ti", Hp, local)
     return obs_p[-1] + np.cumsum(world_steps, axis=0)
+
+
+def straight_on(times, locations, future_times, to_world, up=2):
+    """A bone's location channel (T, 3) at `times` continued to `future_times` at its mean velocity
+    over them, with the velocity's vertical part taken out (the height held, as continue_root
+    does). to_world (3, 3): a location change in world axes (its rest orientation and the
+    object's); up: the world's vertical axis (Blender: z). A parent above the root bone that
+    carries the travel (CC_Base's RL_BoneRoot) walks on straight with it."""
+    times = np.asarray(times, dtype=np.float64)
+    locations = np.asarray(locations, dtype=np.float64)
+    if len(times) < 2 or times[-1] <= times[0]:
+        return np.repeat(locations[-1:], len(future_times), axis=0)
+    velocity = np.asarray(to_world, dtype=np.float64) @ ((locations[-1] - locations[0]) / (times[-1] - times[0]))
+    velocity[up] = 0.0
+    velocity = np.linalg.pinv(to_world) @ velocity  # pinv: an object scaled to nothing in one axis
+    return locations[-1] + (np.asarray(future_times, dtype=np.float64) - times[-1])[:, None] * velocity

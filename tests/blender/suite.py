@@ -350,11 +350,32 @@ def check_start_at_current_frame_replaces_later_keys_only_on_mapped_bones():
     s = api.extend_motion(obj, 10, CMU_MODEL, start="current")
     assert s["first_frame"] == 61 and s["last_frame"] == 70
     after = all_curves()
+    # the report says how many old keys went: those after frame 60 on the keyed bones' curves
+    keyed = {obj.pose.bones[b].path_from_id() for b in s["keyed_bones"]}
+    doomed = sum(int(np.count_nonzero(v[0::2] > 60)) for (owner, path, _), v in before.items()
+                 if owner == obj.name and path.rsplit(".", 1)[0] in keyed)
+    assert doomed > 0 and s["replaced_keys"] == doomed, (s["replaced_keys"], doomed)
+    assert f"replaced {doomed} F-curve keys after frame 60" in s["report"], s["report"]
     key = (obj.name, prop.path_from_id("location"), 0)
     assert np.array_equal(before[key], after[key])  # the unmapped bone is untouched
     fc = compat.find_fcurve(obj, obj.pose.bones["lfemur"].path_from_id("rotation_quaternion"), 1)
     frames = [k.co[0] for k in fc.keyframe_points]
     assert frames[-1] == 70 and max(f for f in frames if f <= 60) == 60 and len(frames) == 70
+
+
+def check_start_between_two_keys_keeps_the_frames_before_it():
+    """Hand-keyed (a key every 4th frame, Bezier) and Start at a frame between two keys: every frame
+    up to it plays as before (the old segment across it is cut there, not re-interpolated)."""
+    obj, last = cmu_rig(90)
+    for fc in compat.action_fcurves(obj):
+        kp = fc.keyframe_points
+        for k in range(len(kp) - 1, -1, -1):
+            if int(round(kp[k].co[0])) % 4 != 1:
+                kp.remove(kp[k], fast=True)
+        fc.update()
+    bpy.context.scene.frame_current = 62
+    s = _old_frames_stay(obj, lambda: api.extend_motion(obj, 10, CMU_MODEL, start="current"), 1, 62)
+    assert s["first_frame"] == 63 and s["replaced_keys"] > 0, s
 
 
 def check_key_every_nth_frame():
@@ -426,6 +447,8 @@ def check_bad_input_changes_nothing():
     bpy.context.scene.collection.objects.link(mesh)
     bpy.context.view_layer.objects.active = mesh
     _bad(lambda: op(frames=10), "Thing is not an armature")
+    # named before a setting that cannot apply (a trial saw the preview range's error first)
+    _bad(lambda: op(frames=10, observed_range="PREVIEW"), "Thing is not an armature")
     bpy.context.view_layer.objects.active = obj
     # frames <= 0: refused by the API, for the operator too (its properties have soft limits only)
     _bad(lambda: api.extend_motion(obj, 0, CMU_MODEL), "frames to predict must be between 1 and")

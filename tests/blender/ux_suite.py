@@ -57,11 +57,11 @@ def _assign(obj, action):
     assert compat.action_fcurves(obj), action.name
 
 
-def _root_path(obj, frames):
+def _root_path(obj, frames, root="root"):
     pos = []
     for f in frames:
         bpy.context.scene.frame_set(int(f))
-        pos.append(tuple(obj.matrix_world @ obj.pose.bones["root"].head))
+        pos.append(tuple(obj.matrix_world @ obj.pose.bones[root].head))
     return np.array(pos)
 
 
@@ -79,6 +79,36 @@ def check_root_in_place_keeps_the_character_on_the_spot():
     assert np.linalg.norm(walking[-1, :2] - walking[0, :2]) > 0.2  # the default walks on (metres)
     np.testing.assert_allclose(spot[:, 2], walking[:, 2], atol=1e-5)  # the same height
     assert np.abs(walking[:, 2] - walking[0, 2]).max() < 1e-5  # held at the last observed one (no float, no sink)
+
+
+def check_sparse_keys_continue_the_motion_at_the_seam():
+    """key_every=3 on BVH motion as Blender's importer keys it (Linear keys whose handles were never
+    computed): the root walks on between the new keys as with a key on every frame. (The last old
+    key's stale handles, kept as they were, bent the first new segment: a jump of a frame's travel.)"""
+    from tests.blender.suite import SAMPLE_BVH, import_bvh
+    obj = import_bvh(SAMPLE_BVH)  # Skip in Debian's 3.4, whose importer cannot read BVH
+    keep = obj.animation_data.action.copy()
+    last = int(api.extend_motion(obj, 30, key_every=1)["first_frame"]) - 1
+    frames = np.arange(last - 2, last + 13)
+    dense = _root_path(obj, frames, "Hips")
+    _assign(obj, keep)
+    api.extend_motion(obj, 30, key_every=3)
+    sparse = _root_path(obj, frames, "Hips")
+    travel = np.linalg.norm(np.diff(dense, axis=0), axis=-1).mean()
+    off = np.linalg.norm(sparse - dense, axis=-1).max()
+    assert travel > 0 and off < 0.2 * travel, (off, travel)
+
+
+def check_blend_after_the_last_key_keeps_moving():
+    """Blend with nothing replaced eases from the motion continued, not from the held pose: the
+    root walks on through the seam (from the held pose it stopped dead there, then lurched)."""
+    obj, last = cmu_rig(100)
+    frames = np.arange(last - 3, last + 8)
+    s = api.extend_motion(obj, 30, CMU_MODEL, blend=0.3)
+    assert "blended in over 0.3 s" in s["report"], s["report"]
+    steps = np.linalg.norm(np.diff(_root_path(obj, frames), axis=0), axis=-1)
+    before, after = steps[:3].mean(), steps[3:].min()
+    assert before > 0 and 0.5 * before < after < 2.0 * before, steps
 
 
 def check_blend_goes_from_the_old_motion_into_the_prediction():
@@ -102,25 +132,75 @@ def check_blend_goes_from_the_old_motion_into_the_prediction():
     assert _pose_change(got[10:], plain[10:])[0] < 0.01, _pose_change(got[10:], plain[10:])
 
 
-def check_a_moving_parent_of_the_root_is_named():
-    """A bone above the root carrying the travel (CC_Base's RL_BoneRoot): the call says it is not
-    continued; without it no warning."""
+def check_bones_without_keys_are_left_as_they_are():
+    """A mapped bone the action never keys (only the rest of the body is animated) gets no keys
+    and keeps its pose; the report names it."""
+    obj, last = cmu_rig(100)
+    still = ("lfemur", "ltibia", "lfoot")
+    for fc in list(compat.action_fcurves(obj)):
+        if any(f'pose.bones["{b}"]' in fc.data_path for b in still):
+            compat.remove_fcurve(obj, fc)
+    for b in still:
+        obj.pose.bones[b].rotation_quaternion = (0.9, 0.3, 0.2, 0.1)
+    s = api.extend_motion(obj, 20, CMU_MODEL)
+    assert sorted(s["never_keyed_bones"]) == sorted(still), s["never_keyed_bones"]
+    assert f"keyed {s['bones'] - 3} of the {s['bones']} bones: 3 have no keys" in s["report"], s["report"]
+    assert not [fc for fc in compat.action_fcurves(obj) if any(f'"{b}"' in fc.data_path for b in still)]
+    bpy.context.scene.frame_set(int(last) + 15)
+    for b in still:
+        assert np.allclose(tuple(obj.pose.bones[b].rotation_quaternion), (0.9, 0.3, 0.2, 0.1)), b
+    assert "lhumerus" in s["keyed_bones"]
+
+
+def check_a_moving_parent_of_the_root_walks_on():
+    """A bone above the root carrying the travel (CC_Base's RL_BoneRoot) walks on straight at its
+    last second's speed, its height held, and the report says so; In Place holds it; its own later
+    keys are left to carry it; with Selected Only and the parent not selected a warning says the
+    travel stops; no parent, no words."""
     obj, last = cmu_rig(100)
     s = api.extend_motion(obj, 10, CMU_MODEL)
     assert s["moving_root_parents"] == [] and "above the root bone" not in s["report"], s["report"]
-    obj, last = cmu_rig(100)
-    root = obj.pose.bones[0].name
-    bpy.ops.object.mode_set(mode="EDIT")
-    mover = obj.data.edit_bones.new("Mover")
-    mover.head, mover.tail = (0.0, 0.0, 0.0), (0.0, 0.2, 0.0)
-    obj.data.edit_bones[root].parent = mover
-    bpy.ops.object.mode_set(mode="OBJECT")
-    pb = obj.pose.bones["Mover"]
-    for frame, x in ((1, 0.0), (last, 2.0)):
-        pb.location = (x, 0.0, 0.0)
-        pb.keyframe_insert("location", frame=frame)
+
+    def rig_with_mover():
+        obj, last = cmu_rig(100)
+        root = obj.pose.bones[0].name
+        bpy.ops.object.mode_set(mode="EDIT")
+        mover = obj.data.edit_bones.new("Mover")
+        mover.head, mover.tail = (0.0, 0.0, 0.0), (0.0, 0.2, 0.0)  # at rest: location axes = world axes
+        obj.data.edit_bones[root].parent = mover
+        bpy.ops.object.mode_set(mode="OBJECT")
+        pb = obj.pose.bones["Mover"]
+        for frame in range(1, int(last) + 1):  # 0.02 a frame along x, rising 0.01 a frame
+            pb.location = (0.02 * (frame - 1), 0.0, 0.01 * (frame - 1))
+            pb.keyframe_insert("location", frame=frame)
+        return obj, last, root, pb
+
+    obj, last, root, pb = rig_with_mover()
     s = api.extend_motion(obj, 10, CMU_MODEL)
-    assert s["moving_root_parents"] == ["Mover"], s
+    assert s["moving_root_parents"] == ["Mover"] and s["travel_continued_on"] == ["Mover"], s
+    assert f"the travel of Mover above the root bone {root} continued straight on" in s["report"], s["report"]
+    assert "warning: Mover" not in s["report"] and "outside the mapping" not in s["report"], s["report"]
+    bpy.context.scene.frame_set(int(last) + 10)
+    want = (0.02 * (last - 1 + 10), 0.0, 0.01 * (last - 1))  # on along x at the same speed; height held
+    assert np.allclose(tuple(pb.location), want, atol=1e-4), (tuple(pb.location), want)
+
+    obj, last, root, pb = rig_with_mover()
+    s = api.extend_motion(obj, 10, CMU_MODEL, root_motion="in_place")
+    assert s["travel_continued_on"] == [] and "above the root bone" not in s["report"], s["report"]
+    bpy.context.scene.frame_set(int(last) + 10)
+    assert np.allclose(tuple(pb.location), (0.02 * (last - 1), 0.0, 0.01 * (last - 1)), atol=1e-5)
+
+    obj, last, root, pb = rig_with_mover()  # keys of its own past the body's: they carry it on
+    pb.location = (5.0, 0.0, 0.0)
+    pb.keyframe_insert("location", frame=int(last) + 20)
+    s = api.extend_motion(obj, 10, CMU_MODEL)
+    assert s["travel_continued_on"] == [] and "above the root bone" not in s["report"], s["report"]
+    bpy.context.scene.frame_set(int(last) + 20)
+    assert np.allclose(tuple(pb.location), (5.0, 0.0, 0.0)), tuple(pb.location)
+
+    obj, last, root, pb = rig_with_mover()
+    s = api.extend_motion(obj, 10, CMU_MODEL, bones=["lhumerus"])
+    assert s["travel_continued_on"] == [], s
     assert f"warning: Mover above the root bone {root} moves and is not continued" in s["report"], s["report"]
 
 
