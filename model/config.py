@@ -1,6 +1,10 @@
 """Training configuration: defaults from the paper (Section V-B), every field overridable."""
 import argparse
+import inspect
+import sys
 from dataclasses import asdict, dataclass, fields
+
+from pvred_blender.core.errors import PVREDError
 
 from . import data
 
@@ -8,22 +12,24 @@ from . import data
 @dataclass
 class TrainConfig:
     dataset: str = "h36m"            # h36m | cmu | bvh (set by --bvh-dir)
-    data_dir: str = "../shared/data"
+    data_dir: str = "../shared/data"  # the folder holding h3.6m/ and cmu_mocap/
     bvh_dir: str = None              # train on your own BVH files (one skeleton); the last file validates
     bvh_units: float = None          # metres per BVH unit (default: guessed from the skeleton's height)
-    out: str = "pvred.npz"
+    out: str = "pvred.npz"           # the exported model file (written at every validation)
+    name: str = None                 # the model's name in Extend Motion's report (default: the skeleton's)
     hidden_size: int = 1024          # paper: 1024 for Human3.6M, 512 for CMU
-    batch_size: int = 128
+    batch_size: int = 128            # windows per training step
     lr: float = 1e-4                 # paper: Adam, constant 1e-4
     lr_final: float = None           # if set: cosine decay from lr to lr_final over `iterations`
-    iterations: int = 100000
-    observed: int = 50
+    iterations: int = 100000         # training steps in all (a --resume run goes on to this)
+    observed: int = 50               # observed frames per window (the paper: 50, 2 s at 25 fps)
     observed_min: int = None         # if set: each batch observes a random length in [observed_min, observed]
                                      # (short clips; not in the paper, which always observes 50)
-    predicted: int = 25
+    predicted: int = 25              # predicted frames per window (the paper: 25, 1 s)
     predicted_long: int = None       # if set: every `long_every`-th batch predicts this many frames
-    long_every: int = 2              # (mixed horizons keep 1 s accuracy while 4 s rollouts stay stable)
-    dropout: float = 0.2
+    long_every: int = 2              # with --predicted-long: (mixed horizons keep 1 s accuracy while 4 s
+                                     # rollouts stay stable)
+    dropout: float = 0.2             # dropout on the GRU state before the output layer (Eq. 9), 0 to below 1
     weight_decay: float = 0.0        # decoupled (AdamW) weight decay; 0 = the paper's plain Adam
     clip_grad: float = None          # clip the global gradient norm (after backward, unlike the official code)
     velocity: bool = True            # VEL
@@ -42,15 +48,15 @@ class TrainConfig:
     extra_fraction: float = 0.5      # share of each batch drawn from --extra-data
     speeds: str = None               # comma-separated playback speeds, e.g. "0.8,1.25": each sequence (own
                                      # and --extra-data) is also trained on played at them (not in the paper)
-    train_subjects: str = ",".join(str(s) for s in data.H36M_TRAIN_SUBJECTS)  # "1,6,7,8,9"
-    val_subject: int = data.H36M_VALIDATION_SUBJECT
-    val_every: int = 500
-    val_windows: int = 8
+    train_subjects: str = ",".join(str(s) for s in data.H36M_TRAIN_SUBJECTS)  # Human3.6M subjects to train on
+    val_subject: int = data.H36M_VALIDATION_SUBJECT  # Human3.6M subject to validate on (S5 is held back)
+    val_every: int = 500             # validate and export every this many steps
+    val_windows: int = 8             # validation windows per action
     checkpoint: str = None           # optimizer + RNG state, for --resume (never commit it)
-    checkpoint_every: int = 250
-    resume: bool = False
+    checkpoint_every: int = 250      # save the checkpoint every this many steps
+    resume: bool = False             # go on from --checkpoint where it stopped (from the start if none yet)
     init: str = None                 # warm start from an exported model file
-    seed: int = 0
+    seed: int = 0                    # numpy and torch seeds (a run is repeatable at a fixed --threads)
     threads: int = 0                 # torch CPU threads (0 = torch's default)
     max_minutes: float = None        # stop (and export) after this wall-clock budget
     log: str = None                  # JSON lines: iteration, seconds, loss, validation
@@ -62,24 +68,48 @@ class TrainConfig:
         return self.loss or ("qt_l1" if self.qt else "expmap_l1")
 
 
+def field_comments():
+    """{field: the comment beside it in TrainConfig (and its continuation lines)}: the --help text,
+    so each setting is described once, where it is defined."""
+    out, last = {}, None
+    for line in inspect.getsource(TrainConfig).splitlines():
+        code, _, comment = line.partition("#")
+        name = code.split(":")[0].strip() if ":" in code else ""
+        if name.isidentifier() and "=" in code:
+            last = name
+            out[name] = comment.strip()
+        elif last and not code.strip() and comment:
+            out[last] += " " + comment.strip()
+        else:
+            last = None
+    return out
+
+
 def parser():
-    p = argparse.ArgumentParser(prog="python -m model.train",
-                                description="Train PVRED on Human3.6M or CMU exp-map data.")
+    p = argparse.ArgumentParser(prog="python -m model.train", formatter_class=argparse.ArgumentDefaultsHelpFormatter,
+                                description="Train PVRED on Human3.6M or CMU exp-map data, or on your own BVH files.")
+    comments = field_comments()
     for f in fields(TrainConfig):
         flag = "--" + f.name.replace("_", "-")
+        text = comments.get(f.name) or " "  # ArgumentDefaultsHelpFormatter shows the default after it
         if f.type is bool or f.type == "bool":
-            p.add_argument(flag, dest=f.name, action=argparse.BooleanOptionalAction, default=f.default)
+            p.add_argument(flag, dest=f.name, action=argparse.BooleanOptionalAction, default=f.default, help=text)
         else:
             type_name = f.type if isinstance(f.type, str) else f.type.__name__
             typ = {"int": int, "float": float, "str": str}.get(type_name, str)
-            p.add_argument(flag, dest=f.name, type=typ, default=f.default)
+            p.add_argument(flag, dest=f.name, type=typ, default=f.default, help=text)
     return p
 
 
 def from_args(argv=None):
     cfg = TrainConfig(**vars(parser().parse_args(argv)))
     if cfg.bvh_dir:
+        given = [a for a in (sys.argv[1:] if argv is None else argv) if a == "--dataset" or a.startswith("--dataset=")]
+        if given and cfg.dataset != "bvh":
+            raise PVREDError(f"--bvh-dir trains on BVH files, but --dataset says {cfg.dataset}: give one of them")
         cfg.dataset = "bvh"
+    elif cfg.dataset == "bvh":
+        raise PVREDError("--dataset bvh needs --bvh-dir, the folder of BVH files to train on")
     return cfg
 
 

@@ -43,7 +43,10 @@ def run(dataset, data_dir, predictor, subject=None, split=None, windows=None, n_
     wins, skipped = protocol.collect_windows(dataset, data_dir, subject=subject, split=split, n_windows=windows,
                                              n_predicted=n_predicted)
     if not wins:
-        raise PVREDError(f"{data_dir}: no {dataset} evaluation data (every action skipped)")
+        where = f"subject S{subject or data.H36M_TEST_SUBJECT}" if dataset == "h36m" else f"the {split or 'test'} split"
+        hint = "; validate on S11 with --subject S11" if dataset == "h36m" else "; validate with --split validation"
+        raise PVREDError(f"{data_dir}: no {dataset} evaluation data for {where} (every action skipped: a held-back "
+                         f"set is not there{hint})")
     results = {}
     preds = None
     for conv in conventions or [PRIMARY_EULER[dataset]]:

@@ -1,6 +1,8 @@
 """Training losses. Eq. 13 (QT + mean absolute error) and the exp-map losses of the ablations."""
 import torch
 
+from pvred_blender.core.errors import PVREDError
+
 from .rotations_torch import expmap_to_quat
 
 LOSSES = ("qt_l1", "qt_l1_sign", "expmap_l1", "expmap_l2")
@@ -37,4 +39,4 @@ def get_loss(name):
     try:
         return {"qt_l1": qt_l1, "qt_l1_sign": qt_l1_sign, "expmap_l1": expmap_l1, "expmap_l2": expmap_l2}[name]
     except KeyError:
-        raise ValueError(f"unknown loss {name!r} ({', '.join(LOSSES)})") from None
+        raise PVREDError(f"unknown loss {name!r} ({', '.join(LOSSES)})") from None

@@ -78,7 +78,8 @@ def sequence_windows(action, seq, label, n_windows=CMU_WINDOWS, n_predicted=PRED
     if len(seq) < total:
         if n_predicted > PREDICTED:
             return None  # long horizons: an action whose file is too short is skipped
-        raise PVREDError(f"{label}: {len(seq)} frames at 25 fps, fewer than the {total} a window needs")
+        raise PVREDError(f"{label}: {len(seq)} frames at the model's frame rate, fewer than the {total} a window "
+                         f"needs ({OBSERVED} observed and {n_predicted} predicted)")
     rng = np.random.RandomState(SEED)
     obs, tgt, starts = [], [], []
     for _ in range(n_windows):

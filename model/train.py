@@ -107,6 +107,7 @@ class TrainingRun:
     init_info: dict = None               # the --init model's file name, iterations and seconds
     start_iteration: int = 0
     elapsed_before: float = 0.0          # seconds of training before a --resume
+    loss_avg: float = None               # the smoothed training loss (logged; kept across --resume)
     history: list = field(default_factory=list)
     val_windows: dict = None             # rank 0 only
     convention: str = None
@@ -118,8 +119,36 @@ def extra_data_files(cfg):
     return [p.strip() for p in (cfg.extra_data or "").split(",") if p.strip()]
 
 
+POSITIVE_WHOLE = ("hidden_size", "batch_size", "iterations", "predicted", "val_every", "val_windows",
+                  "checkpoint_every", "long_every")
+POSITIVE_IF_SET = ("lr_final", "clip_grad", "bvh_units", "predicted_long")
+
+
 def check_arguments(cfg):
-    """Bad numbers end the run before any data is read."""
+    """Bad numbers, names and output paths end the run in one line before any data is read."""
+    for name in POSITIVE_WHOLE:
+        if getattr(cfg, name) < 1:
+            raise PVREDError(f"--{name.replace('_', '-')} must be at least 1, got {getattr(cfg, name)}")
+    if cfg.observed < 2:
+        raise PVREDError(f"--observed must be at least 2, got {cfg.observed}")
+    for name in POSITIVE_IF_SET:
+        value = getattr(cfg, name)
+        if value is not None and not (math.isfinite(value) and value > 0):
+            raise PVREDError(f"--{name.replace('_', '-')} must be a positive number, got {value}")
+    if not (math.isfinite(cfg.lr) and cfg.lr >= 0):  # 0: the weights stay (a warm start checked as it is)
+        raise PVREDError(f"--lr must be 0 or a positive number, got {cfg.lr}")
+    if cfg.max_minutes is not None and not cfg.max_minutes >= 0:  # 0: stop after the first iteration
+        raise PVREDError(f"--max-minutes must be 0 or more, got {cfg.max_minutes}")
+    if not 0 <= cfg.dropout < 1:
+        raise PVREDError(f"--dropout must be from 0 to below 1, got {cfg.dropout}")
+    get_loss(cfg.resolved_loss())  # an unknown loss name, in one line
+    for flag, path in (("--out", cfg.out), ("--checkpoint", cfg.checkpoint), ("--log", cfg.log)):
+        folder = os.path.dirname(os.path.abspath(path)) if path else None
+        if folder and not os.path.isdir(folder):
+            raise PVREDError(f"{flag} {path}: there is no folder {folder} to write it in (make it first)")
+    if cfg.resume and cfg.checkpoint and not os.path.isfile(cfg.checkpoint):
+        print(f"note: --resume, but there is no checkpoint {cfg.checkpoint} yet: starting from the beginning",
+              file=sys.stderr)
     if not (cfg.weight_decay >= 0 and math.isfinite(cfg.weight_decay)):
         raise PVREDError(f"--weight-decay must be 0 or a positive number, got {cfg.weight_decay}")
     data.check_still_fraction(cfg.still_fraction)
@@ -180,8 +209,22 @@ def load_checkpoint(run):
     """Continue a --resume run where its checkpoint stopped (weights, optimizer, RNGs, history)."""
     cfg = run.cfg
     ck = torch.load(cfg.checkpoint, map_location=run.device, weights_only=False)
-    run.net.load_state_dict(ck["model"])
+    made = ck.get("config", {})
+    for key in ("dataset", "hidden_size", "velocity", "position"):
+        if key in made and made[key] != getattr(cfg, key):
+            raise PVREDError(f"{cfg.checkpoint}: made by a run with --{key.replace('_', '-')} {made[key]}, this one "
+                             f"asks for {getattr(cfg, key)}: resume with the same settings, or give another "
+                             f"--checkpoint")
+    try:
+        run.net.load_state_dict(ck["model"])
+    except RuntimeError as err:  # a checkpoint older than its recorded config, or another network
+        raise PVREDError(f"{cfg.checkpoint}: its network does not fit this run's "
+                         f"({str(err).splitlines()[0]})") from None
+    if ck["iteration"] >= cfg.iterations:
+        raise PVREDError(f"{cfg.checkpoint} is at iteration {ck['iteration']}, at or past --iterations "
+                         f"{cfg.iterations}: nothing left to train (raise --iterations to go on)")
     run.optimizer.load_state_dict(ck["optimizer"])
+    run.loss_avg = ck.get("loss_avg")
     run.start_iteration, run.elapsed_before, run.history = ck["iteration"], ck["seconds"], ck["history"]
     run.rng.bit_generator.state = ck["numpy_rng"]
     torch.set_rng_state(ck["torch_rng"])
@@ -194,7 +237,8 @@ def save_checkpoint(run, iteration, seconds):
         return
     state = {"model": run.net.state_dict(), "optimizer": run.optimizer.state_dict(), "iteration": iteration,
              "seconds": seconds, "history": run.history, "numpy_rng": run.rng.bit_generator.state,
-             "torch_rng": torch.get_rng_state(), "init_info": run.init_info, "config": config_mod.to_dict(run.cfg)}
+             "torch_rng": torch.get_rng_state(), "init_info": run.init_info, "config": config_mod.to_dict(run.cfg),
+             "loss_avg": run.loss_avg}
     with atomic_path(run.cfg.checkpoint) as temporary:
         torch.save(state, temporary)
 
@@ -233,7 +277,7 @@ def validate_and_export(run, iteration, seconds, loss_value):
 
 def export_model(run, path, training, validation):
     cfg = run.cfg
-    name = run.skeleton.name if cfg.dataset == "bvh" else cfg.dataset
+    name = cfg.name or (run.skeleton.name if cfg.dataset == "bvh" else cfg.dataset)
     export(run.net, path, run.skeleton, cfg.qt, cfg.observed, cfg.predicted, training, validation, cfg.float16,
            name=name, fps=run.fps, observed_min=cfg.observed_min)
 
@@ -278,10 +322,10 @@ def train_loop(run):
     t0 = time.time() - run.elapsed_before
     bar = tqdm(range(run.start_iteration, cfg.iterations), initial=run.start_iteration, total=cfg.iterations,
                disable=run.rank != 0, dynamic_ncols=True, mininterval=5.0, file=sys.stderr)
-    loss_avg = None
     for it in bar:
         loss_value = train_step(run, it)
-        loss_avg = loss_value if loss_avg is None else 0.98 * loss_avg + 0.02 * loss_value
+        # the smoothed loss goes into the checkpoint too, so a resumed run's curve carries on
+        run.loss_avg = loss_avg = loss_value if run.loss_avg is None else 0.98 * run.loss_avg + 0.02 * loss_value
         bar.set_postfix(loss=f"{loss_avg:.4f}", lr=f"{learning_rate(cfg, it):.1e}", refresh=False)
         done = it + 1
         seconds = time.time() - t0

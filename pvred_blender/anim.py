@@ -148,7 +148,7 @@ def write_keys(obj, pose_bone, prop, frames, values, replace_after=None, replace
         if fc is None:
             fc = curves[(path, i)] = compat.new_fcurve(obj, path, i, pose_bone.name)
         kp = fc.keyframe_points
-        cut = None  # the old segment across hold_at, cut there: (kept key's right handle, hold key's left)
+        cut, baked = None, ([], [])  # how the old segment across hold_at keeps playing (_across_hold)
         if (replace_after is not None or replace_range is not None) and len(kp):
             old = np.empty(2 * len(kp), dtype=np.float32)
             kp.foreach_get("co", old)
@@ -156,33 +156,57 @@ def write_keys(obj, pose_bone, prop, frames, values, replace_after=None, replace
             doomed = t > replace_after + 1e-6 if replace_range is None else \
                 (t >= replace_range[0] - 1e-6) & (t <= replace_range[1] + 1e-6)
             first = int(np.argmax(doomed)) if doomed.any() else 0
-            if hold_at is not None and replace_range is None and first > 0 and t[first - 1] < hold_at - 1e-6 \
-                    and kp[first - 1].interpolation == "BEZIER":
-                a, b = kp[first - 1], kp[first]
-                cut = bezier.split_at_frame(a.co, a.handle_right, b.handle_left, b.co, hold_at)[:2]
+            if hold_at is not None and replace_range is None and first > 0 and t[first - 1] < hold_at - SAME_FRAME:
+                cut, baked = _across_hold(fc, kp[first - 1], kp[first], hold_at)
             for k in np.flatnonzero(doomed)[::-1]:  # the API removes one key at a time
                 kp.remove(kp[int(k)], fast=True)
             removed = bool(np.any(doomed))
             n_removed += int(np.count_nonzero(doomed))
         n_old = len(kp)
-        if hold_at is not None and (not n_old or kp[n_old - 1].co[0] < hold_at - 1e-6) and frames[0] > hold_at:
-            channel_frames = np.concatenate([[hold_at], frames])
-            channel_values = np.concatenate([[held], values[:, i]])
+        if hold_at is not None and (not n_old or kp[n_old - 1].co[0] < hold_at - SAME_FRAME) and frames[0] > hold_at:
+            channel_frames = np.concatenate([baked[0], [hold_at], frames])
+            channel_values = np.concatenate([baked[1], [held], values[:, i]])
         if hold_at is not None and n_old:
             last = kp[n_old - 1]
-            if last.co[0] < hold_at - 1e-6 and not removed:
-                last.interpolation = "CONSTANT"  # it held its value up to hold_at: keep that
+            if last.co[0] < hold_at - SAME_FRAME and not removed:
+                # it played on to hold_at as its extrapolation: constant, or a straight line
+                last.interpolation = "LINEAR" if fc.extrapolation == "LINEAR" else "CONSTANT"
             _freeze_handles(last, channel_frames[0], channel_values[0])
         _append_keys(kp, channel_frames, channel_values, key_type, typed=len(frames))
-        if cut is not None:  # the hold key is kp[n_old]: both sides of it as the old segment played
-            last, hold = kp[n_old - 1], kp[n_old]
+        hold = n_old + len(baked[0])  # the hold key's index, where there is one
+        if len(baked[0]):  # the kept key and the baked frames play as straight lines between them
+            for k in range(n_old - 1, hold):
+                kp[k].interpolation = "LINEAR"
+        if cut is not None:  # both sides of the hold key as the old segment played
+            last, key = kp[n_old - 1], kp[hold]
             last.handle_right_type = "FREE"
             last.handle_right = tuple(cut[0])
-            hold.handle_left_type = "FREE"
-            hold.handle_left = tuple(cut[1])
-            _aim_right_handle(hold, frames[0], values[0, i])
+            key.handle_left_type = "FREE"
+            key.handle_left = tuple(cut[1])
+            _aim_right_handle(key, frames[0], values[0, i])
         fc.update()  # recompute the new keys' auto handles (every version has it)
     return n_removed
+
+
+SAME_FRAME = 0.01  # keys closer than this are one frame's (Blender 5.0's fc.update() merges them)
+
+
+def _across_hold(fc, kept, removed, hold_at):
+    """How the segment from the kept key to the first removed one keeps playing up to hold_at, where
+    a hold key goes: (cut, baked). A Bezier segment is cut there (core/bezier.py): cut = (the kept
+    key's right handle, the hold key's left handle), both fixed. Constant and linear segments need
+    nothing. Any other (an easing type such as Sine or Back, or handles Blender's frame axis runs
+    back on) cannot be cut: its whole frames before hold_at are baked, baked = (frames, values) of
+    extra keys, joined by straight lines, so every whole frame plays as before."""
+    if kept.interpolation in ("CONSTANT", "LINEAR"):
+        return None, ([], [])
+    if kept.interpolation == "BEZIER":
+        points = (kept.co, kept.handle_right, removed.handle_left, removed.co)
+        if bezier.frame_axis_runs_forward(*points):
+            return bezier.split_at_frame(*points, hold_at)[:2], ([], [])
+    frames = np.arange(math.floor(kept.co[0]) + 1.0, hold_at - SAME_FRAME, 1.0)
+    frames = frames[frames > kept.co[0] + SAME_FRAME]
+    return None, (frames, np.array([fc.evaluate(float(f)) for f in frames]))
 
 
 def _freeze_handles(last, next_frame, next_value):

@@ -12,6 +12,7 @@ import os
 import time
 
 import bpy
+import mathutils
 import numpy as np
 
 from . import anim, compat, driven, rig
@@ -454,8 +455,8 @@ def extend_motion(obj, frames, model=AUTO, observed=None, start="end", key_every
     if not_continued and not in_place:
         verb = "moves and is" if len(not_continued) == 1 else "move and are"
         summary["report"] += (f"; warning: {', '.join(not_continued)} above the root bone {root} {verb} not "
-                              f"continued (not selected, or below another bone), so the character stops "
-                              f"travelling at the seam")
+                              f"continued (not selected, or below another bone): the character's travel after "
+                              f"the seam is not predicted")
     summary["overridden_bones"] = overridden
     if overridden:
         shown = ", ".join(overridden[:4]) + (", ..." if len(overridden) > 4 else "")
@@ -706,16 +707,16 @@ TRAVEL_SECONDS = 1.0  # the moving parents' velocity: their mean over the last s
 
 def _travelling_parents(obj, reader, moving, end, replace_after, bones, selected_free):
     """(the moving parents of the root (names) whose travel the call continues, those it cannot):
-    a top-level bone whose location moves it in its rest axes (use_local_location), selected where
-    Selected Only is on, and with no location keys of its own after `end` that stay (those play
-    on); one below another bone, or not selected, is not continued."""
+    a top-level bone, selected where Selected Only is on, and with no location keys of its own
+    after `end` that stay (those play on); one below another bone (whose pose turns its axes), or
+    not selected, is not continued."""
     travelling, not_continued = [], []
     for name in moving:
         pb = obj.pose.bones[name]
         keys = reader.keyed_range(pb, [("location", 3)])
         if replace_after is None and keys is not None and keys[1] > end + 1e-6:
             continue  # its own later keys carry it on
-        if pb.parent is None and pb.bone.use_local_location and (bones is None or name in selected_free):
+        if pb.parent is None and (bones is None or name in selected_free):
             travelling.append(name)
         else:
             not_continued.append(name)
@@ -726,7 +727,7 @@ def _travel_keys(obj, reader, names, times, new_times, fps, hold=False):
     """[(pose bone, "location", values at new_times)]: each named parent of the root bone carried
     on straight at its mean ground velocity over the last TRAVEL_SECONDS observed (or what was
     observed), its height held (rootmotion.straight_on); hold: kept where it is (In Place). Its
-    location axes in the world are its rest ones (_travelling_parents keeps such bones only)."""
+    parents above it stay still (_travelling_parents keeps top-level bones only)."""
     times = np.asarray(times, dtype=np.float64)
     recent = times[times >= times[-1] - TRAVEL_SECONDS * fps - 1e-6]
     out = []
@@ -736,7 +737,9 @@ def _travel_keys(obj, reader, names, times, new_times, fps, hold=False):
         if hold:
             out.append((pb, "location", np.repeat(observed[-1:], len(new_times), axis=0)))
             continue
-        to_world = np.array(obj.matrix_world.to_3x3() @ pb.bone.matrix_local.to_3x3())
+        # a top-level bone's location is in its rest axes, or the armature's (use_local_location off)
+        axes = pb.bone.matrix_local.to_3x3() if pb.bone.use_local_location else mathutils.Matrix.Identity(3)
+        to_world = np.array(obj.matrix_world.to_3x3() @ axes)
         out.append((pb, "location", rootmotion.straight_on(recent, observed, new_times, to_world)))
     return out
 

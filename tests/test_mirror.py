@@ -145,3 +145,16 @@ def test_bad_speeds_give_one_line(speeds):
     with pytest.raises(PVREDError, match="--speeds") as err:
         augment.check_speeds(speeds)
     assert "\n" not in str(err.value)
+
+
+def test_prefixed_names_pair_and_an_unpaired_side_joint_is_named():
+    """A BVH rig named my_lUpLeg / my_rUpLeg mirrors (a researcher's trial: a my_ prefix was
+    refused, naming my_lfemur as its own mirror); a side joint with no partner by name says so."""
+    import dataclasses
+    S = skeletons.H36M
+    short = tuple("my_" + n.replace("Left", "l").replace("Right", "r") for n in S.joint_names)
+    np.testing.assert_array_equal(mirror.mirror_permutation(dataclasses.replace(S, joint_names=short)),
+                                  mirror.mirror_permutation(S))
+    lonely = dataclasses.replace(S, joint_names=tuple("odd" if n == "LeftUpLeg" else n for n in S.joint_names))
+    with pytest.raises(PVREDError, match="RightUpLeg .* lies off the middle but has no partner by name"):
+        mirror.mirror_permutation(lonely)

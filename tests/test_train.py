@@ -318,3 +318,54 @@ def test_speeds_add_played_copies_and_are_recorded(tiny_cmu, tmp_path):
     with pytest.raises(PVREDError, match="--speeds: each speed must lie between 0.5 and 2"):
         run_train(tiny_cmu, tmp_path / "m.npz", "--speeds", "4")
     assert not (tmp_path / "m.npz").exists()
+
+
+@pytest.mark.parametrize("flag,value,message", [
+    ("--val-every", "0", "--val-every must be at least 1"), ("--hidden-size", "0", "--hidden-size must be at least 1"),
+    ("--batch-size", "0", "--batch-size must be at least 1"), ("--iterations", "0", "--iterations must be at least 1"),
+    ("--lr", "-1", "--lr must be 0 or a positive number"), ("--dropout", "1.5", "--dropout must be from 0 to below 1"),
+    ("--loss", "bogus", "unknown loss 'bogus'"), ("--bvh-units", "0", "--bvh-units must be a positive number"),
+    ("--out", "no_such_folder/m.npz", "there is no folder"), ("--log", "no_such_folder/l.jsonl", "there is no folder"),
+])
+def test_bad_settings_end_the_run_in_one_line_before_training(tiny_cmu, tmp_path, monkeypatch, flag, value, message):
+    """Found by a researcher's trial: these ran (some for the whole training) and ended in tracebacks."""
+    monkeypatch.chdir(tmp_path)
+    with pytest.raises(PVREDError, match=message):
+        run_train(tiny_cmu, tmp_path / "m.npz", flag, value)
+    assert not (tmp_path / "m.npz").exists() and not (tmp_path / "no_such_folder").exists()
+
+
+def test_name_tells_a_trained_model_from_the_bundled_one(tiny_cmu, tmp_path):
+    assert run_train(tiny_cmu, tmp_path / "m.npz", "--name", "my walks").meta["name"] == "my walks"
+    assert run_train(tiny_cmu, tmp_path / "d.npz").meta["name"] == "cmu"
+
+
+def test_bvh_folder_and_dataset_must_agree(tmp_path):
+    with pytest.raises(PVREDError, match="--dataset bvh needs --bvh-dir"):
+        train.main(["--dataset", "bvh", "--out", str(tmp_path / "m.npz")])
+    with pytest.raises(PVREDError, match="--bvh-dir trains on BVH files, but --dataset says h36m"):
+        train.main(["--bvh-dir", str(tmp_path), "--dataset", "h36m", "--out", str(tmp_path / "m.npz")])
+
+
+def test_resume_refuses_another_network_and_a_finished_run_and_keeps_the_loss_curve(tiny_cmu, tmp_path):
+    import torch
+    ck = tmp_path / "run.ckpt"
+    args = ["--seed", "5", "--checkpoint", str(ck), "--checkpoint-every", "2"]
+    run_train(tiny_cmu, tmp_path / "m.npz", *args, "--max-minutes", "0")  # stops after its first iteration
+    saved = torch.load(ck, weights_only=False)
+    assert saved["iteration"] == 1 and saved["loss_avg"] is not None
+    with pytest.raises(PVREDError, match="made by a run with --hidden-size 24, this one asks for 32"):
+        run_train(tiny_cmu, tmp_path / "m.npz", *args, "--resume", "--hidden-size", "32")
+    run_train(tiny_cmu, tmp_path / "m.npz", *args, "--resume")
+    with pytest.raises(PVREDError, match="is at iteration 4, at or past --iterations 4: nothing left to train"):
+        run_train(tiny_cmu, tmp_path / "m.npz", *args, "--resume")
+    log = tmp_path / "a.jsonl"
+    run_train(tiny_cmu, tmp_path / "a.npz", "--seed", "5", "--log", str(log))
+    log_resumed = tmp_path / "b.jsonl"
+    args = ["--seed", "5", "--checkpoint", str(tmp_path / "b.ckpt"), "--checkpoint-every", "2",
+            "--log", str(log_resumed)]
+    run_train(tiny_cmu, tmp_path / "b.npz", *args, "--max-minutes", "0")
+    run_train(tiny_cmu, tmp_path / "b.npz", *args, "--resume")
+    losses = [[json.loads(line)["loss"] for line in open(f) if "loss" in json.loads(line)]
+              for f in (log, log_resumed)]
+    assert losses[0][-1] == pytest.approx(losses[1][-1], rel=1e-6), losses

@@ -4,26 +4,35 @@ import numpy as np
 
 
 def corrected_handles(p0, p1, p2, p3):
-    """The handles Blender plays a segment with (its F-curve correction): where the two handles
-    reach further along the frame axis than the segment is long, both are shortened by one factor
-    until they fit. Points (2,) as (frame, value)."""
+    """The handles Blender plays a segment with (its F-curve correction, the same in 3.4 and 5.0):
+    a handle that reaches further along the frame axis than the segment is long is shortened, on
+    its own, to that length. Points (2,) as (frame, value)."""
     p0, p1, p2, p3 = (np.asarray(p, dtype=np.float64) for p in (p0, p1, p2, p3))
+    length = p3[0] - p0[0]
     h1, h2 = p0 - p1, p3 - p2
-    reach, length = abs(h1[0]) + abs(h2[0]), abs(p3[0] - p0[0])
-    if reach > length and reach > 0.0:
-        fac = length / reach
-        p1, p2 = p0 - fac * h1, p3 - fac * h2
+    if abs(h1[0]) > length:
+        p1 = p0 - (length / abs(h1[0])) * h1
+    if abs(h2[0]) > length:
+        p2 = p3 - (length / abs(h2[0])) * h2
     return p1, p2
 
 
+def frame_axis_runs_forward(p0, p1, p2, p3):
+    """Whether the corrected control points' frames never go back (p0 <= p1 <= p2 <= p3): then the
+    segment's frame grows with its parameter, and both halves of a cut need no correction."""
+    p1, p2 = corrected_handles(p0, p1, p2, p3)
+    x = [float(p0[0]), p1[0], p2[0], float(p3[0])]
+    return all(a <= b + 1e-9 for a, b in zip(x, x[1:]))
+
+
 def split_at_frame(p0, p1, p2, p3, frame):
-    """The segment from key p0 (right handle p1) to key p3 (left handle p2) cut at `frame`:
-    (p0's new right handle, the new key's left handle, the new key, its right handle, p3's new left
-    handle); the two halves play exactly what the whole did."""
+    """The segment from key p0 (right handle p1) to key p3 (left handle p2) cut at `frame`, for a
+    segment whose frame axis runs forward: (p0's new right handle, the new key's left handle, the
+    new key, its right handle, p3's new left handle); the two halves play exactly what the whole did."""
     p0, p3 = np.asarray(p0, dtype=np.float64), np.asarray(p3, dtype=np.float64)
     p1, p2 = corrected_handles(p0, p1, p2, p3)
     lo, hi = 0.0, 1.0
-    for _ in range(60):  # the frame axis is monotonic in the parameter once the handles fit
+    for _ in range(60):  # bisection on the parameter: the frame grows with it
         u = 0.5 * (lo + hi)
         if _point(p0, p1, p2, p3, u)[0] < frame:
             lo = u

@@ -22,8 +22,14 @@ def _partner_name(name, names):
     for a, b in (("Left", "Right"), ("Right", "Left"), ("left", "right"), ("right", "left")):
         if a in name and name.replace(a, b) in names:
             return name.replace(a, b)
-    swapped = {"l": "r", "r": "l"}.get(name[:1], "") + name[1:]
-    return swapped if name[:1] in ("l", "r") and swapped in names else name
+    # a leading l/r, of the name or after a prefix ("my_lfemur", "rig:rhand")
+    seps = [i for i in (name.find("_"), name.find(":")) if i >= 0]
+    for cut in (0, min(seps) + 1) if seps else (0,):
+        head, tail = name[:cut], name[cut:]
+        swapped = head + {"l": "r", "r": "l"}.get(tail[:1], "") + tail[1:]
+        if tail[:1] in ("l", "r") and swapped in names:
+            return swapped
+    return name
 
 
 def mirror_permutation(skeleton, tolerance_degrees=TOLERANCE_DEGREES):
@@ -43,6 +49,10 @@ def mirror_permutation(skeleton, tolerance_degrees=TOLERANCE_DEGREES):
                              "it cannot be mirrored")
         if lengths[j] > 0:
             cos = np.dot(offsets[k], offsets[j] * LATERAL) / (lengths[j] * lengths[k])
+            if np.degrees(np.arccos(np.clip(cos, -1.0, 1.0))) > tolerance_degrees and j == k:
+                raise PVREDError(f"skeleton {skeleton.name}: {names[j]} (offset {offsets[j].tolist()}) lies off the "
+                                 f"middle but has no partner by name (Left/Right, left/right, or a leading l/r); "
+                                 f"it cannot be mirrored")
             if np.degrees(np.arccos(np.clip(cos, -1.0, 1.0))) > tolerance_degrees:
                 raise PVREDError(f"skeleton {skeleton.name}: {names[j]}'s offset {offsets[j].tolist()} does not point "
                                  f"as {names[k]}'s mirrored ({offsets[k].tolist()}); it cannot be mirrored")

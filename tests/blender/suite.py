@@ -364,18 +364,37 @@ def check_start_at_current_frame_replaces_later_keys_only_on_mapped_bones():
 
 
 def check_start_between_two_keys_keeps_the_frames_before_it():
-    """Hand-keyed (a key every 4th frame, Bezier) and Start at a frame between two keys: every frame
-    up to it plays as before (the old segment across it is cut there, not re-interpolated)."""
-    obj, last = cmu_rig(90)
-    for fc in compat.action_fcurves(obj):
-        kp = fc.keyframe_points
-        for k in range(len(kp) - 1, -1, -1):
-            if int(round(kp[k].co[0])) % 4 != 1:
-                kp.remove(kp[k], fast=True)
-        fc.update()
-    bpy.context.scene.frame_current = 62
-    s = _old_frames_stay(obj, lambda: api.extend_motion(obj, 10, CMU_MODEL, start="current"), 1, 62)
-    assert s["first_frame"] == 63 and s["replaced_keys"] > 0, s
+    """Hand-keyed (a key every 4th frame) and Start three frames after one (64, keys at 61 and 65):
+    every frame up to it plays as before. Bezier keys: at every quarter frame (the old segment is
+    cut there, not re-interpolated; also with a key 0.005 frames before the start); an easing type
+    (Sine, Back) or a channel whose keys end earlier and that extrapolates linearly: at every
+    whole frame."""
+    for interpolation in ("BEZIER", "SINE", "BACK", "extrapolated", "close"):
+        obj, last = cmu_rig(90)
+        for n, fc in enumerate(compat.action_fcurves(obj)):
+            kp = fc.keyframe_points
+            for k in range(len(kp) - 1, -1, -1):
+                if int(round(kp[k].co[0])) % 4 != 1 or (interpolation == "extrapolated" and n % 2 and kp[k].co[0] > 50):
+                    kp.remove(kp[k], fast=True)
+            if interpolation == "extrapolated":
+                fc.extrapolation = "LINEAR"  # every other curve ends at frame 49 and runs on in a line
+            elif interpolation == "close":  # a key just before the start (Blender 5.0 merges such keys)
+                kp.insert(63.995, fc.evaluate(63.995))
+            elif interpolation != "BEZIER":
+                for k in kp:
+                    k.interpolation = interpolation
+            fc.update()
+        bpy.context.scene.frame_current = 64
+        if interpolation in ("BEZIER", "close"):
+            s = _old_frames_stay(obj, lambda o=obj: api.extend_motion(o, 10, CMU_MODEL, start="current"), 1, 64)
+        else:
+            whole = np.arange(1, 65)
+            before = _evaluated_pose(obj, whole)
+            bpy.context.scene.frame_current = 64
+            s = api.extend_motion(obj, 10, CMU_MODEL, start="current")
+            deg, m = _pose_change(before, _evaluated_pose(obj, whole))
+            assert deg < 0.01 and m < 1e-4, (interpolation, deg, m)
+        assert s["first_frame"] == 65 and s["replaced_keys"] > 0, s
 
 
 def check_key_every_nth_frame():
