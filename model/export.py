@@ -86,10 +86,13 @@ def main(argv=None):
 
     from pvred_blender.core import clips, mirror
     from pvred_blender.core.engine import Engine
-    p = argparse.ArgumentParser(prog="python -m model.export")
-    p.add_argument("src")
-    p.add_argument("dst")
-    p.add_argument("--float16", action="store_true")
+    p = argparse.ArgumentParser(prog="python -m model.export",
+                                description="Rewrite a model file: float16 weights, inference settings, its name or "
+                                            "frame rate (the weights otherwise unchanged).")
+    p.add_argument("src", help="an exported model file (.npz). A training checkpoint (.ckpt) is not one: the "
+                               "trainer writes the model file at every validation (--out, --keep-exports)")
+    p.add_argument("dst", help="the model file to write (whole or not at all)")
+    p.add_argument("--float16", action="store_true", help="store the weights as float16 (half the file)")
     p.add_argument("--clip", help="a data file of the model's skeleton to measure on")
     p.add_argument("--mirror-average", action=argparse.BooleanOptionalAction, default=None,
                    help="store whether the engine averages with the mirrored prediction of the mirrored clip")
