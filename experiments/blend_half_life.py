@@ -35,10 +35,9 @@ FPS = {"h36m": 25.0, "cmu": 60.0}
 
 def continued(last_two, times, seam, half_life_frames):
     """(n, J, 4): each joint turning on from its velocity over the seam's last frame, which halves
-    every half_life_frames (fallback.damped_time): (q_last q_prev^-1)^d(t) q_last."""
-    step = rotations.quat_multiply(last_two[1], rotations.quat_conjugate(last_two[0]))
-    d = fallback.damped_time(np.asarray(times) - seam, half_life_frames)[:, None]
-    return rotations.quat_multiply(rotations.quat_power(step[None], d), last_two[1][None])
+    every half_life_frames (fallback.damped_time)."""
+    d = fallback.damped_time(np.asarray(times) - seam, half_life_frames)
+    return rotations.keep_turning_at(last_two[0], last_two[1], d)
 
 
 def angle_degrees(a, b):

@@ -75,8 +75,8 @@ def read_bvh(path, name=None, units_to_meters=None):
     return skel, clip, 1.0 / bvh.frame_time
 
 
-# Blender's axes (Z up, -Y forward: its BVH importer's defaults) to the BVH convention's (Y up)
-Z_UP_TO_Y_UP = np.array([[1.0, 0.0, 0.0], [0.0, 0.0, 1.0], [0.0, -1.0, 0.0]])
+# Blender's axes (Z up) to the BVH convention's (Y up): the inverse of the datasets' turn into Blender
+Z_UP_TO_Y_UP = skeletons.DATASET_TO_BLENDER.T
 
 
 def _rest_positions(offsets, parents):

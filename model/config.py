@@ -1,7 +1,6 @@
 """Training configuration: defaults from the paper (Section V-B), every field overridable."""
 import argparse
 import inspect
-import sys
 from dataclasses import asdict, dataclass, fields
 
 from pvred_blender.core.errors import PVREDError
@@ -11,7 +10,7 @@ from . import data
 
 @dataclass
 class TrainConfig:
-    dataset: str = "h36m"            # h36m | cmu | bvh (set by --bvh-dir)
+    dataset: str = "h36m"            # h36m | cmu | bvh (set by --bvh-dir); h36m if not given
     data_dir: str = "../shared/data"  # the folder holding h3.6m/ and cmu_mocap/
     bvh_dir: str = None              # train on your own BVH files (one skeleton); the last file validates
     bvh_units: float = None          # metres per BVH unit (default: guessed from the skeleton's height)
@@ -92,24 +91,23 @@ def parser():
     for f in fields(TrainConfig):
         flag = "--" + f.name.replace("_", "-")
         text = comments.get(f.name) or " "  # ArgumentDefaultsHelpFormatter shows the default after it
+        default = None if f.name == "dataset" else f.default  # from_args: h36m, or bvh with --bvh-dir
         if f.type is bool or f.type == "bool":
             p.add_argument(flag, dest=f.name, action=argparse.BooleanOptionalAction, default=f.default, help=text)
         else:
             type_name = f.type if isinstance(f.type, str) else f.type.__name__
             typ = {"int": int, "float": float, "str": str}.get(type_name, str)
-            p.add_argument(flag, dest=f.name, type=typ, default=f.default, help=text)
+            p.add_argument(flag, dest=f.name, type=typ, default=default, help=text)
     return p
 
 
 def from_args(argv=None):
     cfg = TrainConfig(**vars(parser().parse_args(argv)))
-    if cfg.bvh_dir:
-        given = [a for a in (sys.argv[1:] if argv is None else argv) if a == "--dataset" or a.startswith("--dataset=")]
-        if given and cfg.dataset != "bvh":
-            raise PVREDError(f"--bvh-dir trains on BVH files, but --dataset says {cfg.dataset}: give one of them")
-        cfg.dataset = "bvh"
-    elif cfg.dataset == "bvh":
+    if cfg.bvh_dir and cfg.dataset not in (None, "bvh"):
+        raise PVREDError(f"--bvh-dir trains on BVH files, but --dataset says {cfg.dataset}: give one of them")
+    if cfg.dataset == "bvh" and not cfg.bvh_dir:
         raise PVREDError("--dataset bvh needs --bvh-dir, the folder of BVH files to train on")
+    cfg.dataset = "bvh" if cfg.bvh_dir else cfg.dataset or TrainConfig.dataset
     return cfg
 
 

@@ -38,15 +38,19 @@ def parse_subject(text):
     return int(t)
 
 
+def evaluated_set(dataset, subject=None, split=None):
+    """What an evaluation reads by default or as asked: "S5", "CMU test", ..."""
+    return f"S{subject or data.H36M_TEST_SUBJECT}" if dataset == "h36m" else f"CMU {split or 'test'}"
+
+
 def run(dataset, data_dir, predictor, subject=None, split=None, windows=None, n_predicted=protocol.PREDICTED,
         conventions=None):
     wins, skipped = protocol.collect_windows(dataset, data_dir, subject=subject, split=split, n_windows=windows,
                                              n_predicted=n_predicted)
     if not wins:
-        where = f"subject S{subject or data.H36M_TEST_SUBJECT}" if dataset == "h36m" else f"the {split or 'test'} split"
-        hint = "; validate on S11 with --subject S11" if dataset == "h36m" else "; validate with --split validation"
-        raise PVREDError(f"{data_dir}: no {dataset} evaluation data for {where} (every action skipped: a held-back "
-                         f"set is not there{hint})")
+        hint = "--subject S11" if dataset == "h36m" else "--split validation"
+        raise PVREDError(f"{data_dir}: no {dataset} evaluation data for {evaluated_set(dataset, subject, split)} "
+                         f"(every action skipped: a held-back set is not there; validate with {hint})")
     results = {}
     preds = None
     for conv in conventions or [PRIMARY_EULER[dataset]]:
@@ -138,7 +142,7 @@ def main(argv=None):
     wins, results, preds, skipped = run(a.dataset, a.data_dir, predictor, subject, a.split, a.windows, a.predicted,
                                         conventions)
     n_win = len(next(iter(wins.values())).observed)
-    where = f"S{subject or data.H36M_TEST_SUBJECT}" if a.dataset == "h36m" else f"CMU {a.split or 'test'}"
+    where = evaluated_set(a.dataset, subject, a.split)
     ms, frames = protocol.report_columns(a.predicted)
     rows = {conv: rows_at(results[conv], frames) for conv in conventions}
     for conv in conventions:

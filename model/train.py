@@ -122,6 +122,8 @@ def extra_data_files(cfg):
 POSITIVE_WHOLE = ("hidden_size", "batch_size", "iterations", "predicted", "val_every", "val_windows",
                   "checkpoint_every", "long_every")
 POSITIVE_IF_SET = ("lr_final", "clip_grad", "bvh_units", "predicted_long")
+# 0 allowed: lr 0 keeps the weights (a warm start checked as it is), max_minutes 0 stops after one step
+AT_LEAST_ZERO_IF_SET = ("lr", "weight_decay", "max_minutes")
 
 
 def check_arguments(cfg):
@@ -135,10 +137,10 @@ def check_arguments(cfg):
         value = getattr(cfg, name)
         if value is not None and not (math.isfinite(value) and value > 0):
             raise PVREDError(f"--{name.replace('_', '-')} must be a positive number, got {value}")
-    if not (math.isfinite(cfg.lr) and cfg.lr >= 0):  # 0: the weights stay (a warm start checked as it is)
-        raise PVREDError(f"--lr must be 0 or a positive number, got {cfg.lr}")
-    if cfg.max_minutes is not None and not cfg.max_minutes >= 0:  # 0: stop after the first iteration
-        raise PVREDError(f"--max-minutes must be 0 or more, got {cfg.max_minutes}")
+    for name in AT_LEAST_ZERO_IF_SET:
+        value = getattr(cfg, name)
+        if value is not None and not (math.isfinite(value) and value >= 0):
+            raise PVREDError(f"--{name.replace('_', '-')} must be 0 or a positive number, got {value}")
     if not 0 <= cfg.dropout < 1:
         raise PVREDError(f"--dropout must be from 0 to below 1, got {cfg.dropout}")
     get_loss(cfg.resolved_loss())  # an unknown loss name, in one line
@@ -149,8 +151,6 @@ def check_arguments(cfg):
     if cfg.resume and cfg.checkpoint and not os.path.isfile(cfg.checkpoint):
         print(f"note: --resume, but there is no checkpoint {cfg.checkpoint} yet: starting from the beginning",
               file=sys.stderr)
-    if not (cfg.weight_decay >= 0 and math.isfinite(cfg.weight_decay)):
-        raise PVREDError(f"--weight-decay must be 0 or a positive number, got {cfg.weight_decay}")
     data.check_still_fraction(cfg.still_fraction)
     if not 0 <= cfg.joint_offset_degrees <= 180:
         raise PVREDError(f"--joint-offset-degrees must be between 0 and 180, got {cfg.joint_offset_degrees}")

@@ -574,7 +574,7 @@ def _never_keyed(obj, target, bones):
     """The mapped bones (indices, of `bones`) with no transform curve in the action: a pose the
     animator never keyed is left as it is (the network still reads it), not given keys of its own."""
     reader = anim.ChannelReader(obj)
-    paths = ("rotation_quaternion", 4), ("rotation_euler", 3), ("rotation_axis_angle", 4), ("location", 3)
+    paths = (*anim.ROTATION_PATHS.values(), ("rotation_euler", 3), ("location", 3))  # any mode's curves
     return [b for b in bones if not any(reader.is_animated(obj.pose.bones[target.rig.names[b]], prop, size)
                                         for prop, size in paths)]
 

@@ -49,11 +49,12 @@ def mirror_permutation(skeleton, tolerance_degrees=TOLERANCE_DEGREES):
                              "it cannot be mirrored")
         if lengths[j] > 0:
             cos = np.dot(offsets[k], offsets[j] * LATERAL) / (lengths[j] * lengths[k])
-            if np.degrees(np.arccos(np.clip(cos, -1.0, 1.0))) > tolerance_degrees and j == k:
+            off = np.degrees(np.arccos(np.clip(cos, -1.0, 1.0))) > tolerance_degrees
+            if off and j == k:
                 raise PVREDError(f"skeleton {skeleton.name}: {names[j]} (offset {offsets[j].tolist()}) lies off the "
                                  f"middle but has no partner by name (Left/Right, left/right, or a leading l/r); "
                                  f"it cannot be mirrored")
-            if np.degrees(np.arccos(np.clip(cos, -1.0, 1.0))) > tolerance_degrees:
+            if off:
                 raise PVREDError(f"skeleton {skeleton.name}: {names[j]}'s offset {offsets[j].tolist()} does not point "
                                  f"as {names[k]}'s mirrored ({offsets[k].tolist()}); it cannot be mirrored")
     return perm

@@ -74,8 +74,14 @@ def keep_turning(previous, last, n):
     """Rotations (..., n, J, 4) for frames 1..n after `last` that keep the angular velocity of the
     last two frames: (last previous^-1)^t last. previous, last: (..., J, 4). The one definition of
     the constant-velocity continuation (the seam blend and the self-check use it)."""
+    return keep_turning_at(previous, last, np.arange(1, int(n) + 1, dtype=np.float64))
+
+
+def keep_turning_at(previous, last, t):
+    """keep_turning at times t (n,) after `last`, in steps of the previous -> last interval
+    (fractions too): (..., n, J, 4)."""
     step = quat_multiply(last, quat_conjugate(previous))
-    t = np.arange(1, int(n) + 1, dtype=np.float64)[:, None]  # (n, 1): against the joints
+    t = np.asarray(t, dtype=np.float64)[:, None]  # (n, 1): against the joints
     return quat_multiply(quat_power(step[..., None, :, :], t), last[..., None, :, :])
 
 
