@@ -26,7 +26,7 @@ sys.path.insert(0, ROOT)
 import numpy as np
 
 from model import data
-from pvred_blender.core import extension, fallback, rotations
+from pvred_blender.core import fallback, planning, rotations
 
 HALF_LIVES_S = (0.05, 0.1, 0.2, 0.4)
 BLEND_S = (0.1, 0.3, 0.5, 1.0)
@@ -56,7 +56,7 @@ def blend_errors(quaternions, seam, fps, moving):
         for h in HALF_LIVES_S:
             olds[h] = continued(last_two, times, seam, h * fps)
         for name, old in olds.items():
-            q, _ = extension.blend_from_old(times, float(seam), n, np.array(old), truth, np.zeros((n, 3)),
+            q, _ = planning.blend_from_old(times, float(seam), n, np.array(old), truth, np.zeros((n, 3)),
                                             np.zeros((n, 3)))
             out.setdefault(name, []).append(angle_degrees(q, truth)[:, moving].mean(axis=1).max())
     return out

@@ -1,7 +1,7 @@
 """One data set's motion on the other's skeleton, through Blender as a user's rig goes (bpy 5.0):
 .venv-bpy50/bin/python experiments/convert_datasets.py SOURCE TARGET OUT.npz [--split ...]
 
-SOURCE, TARGET: h36m or cmu. Each source sequence (every second frame, model/data.py) is keyed
+SOURCE: h36m, cmu or bvh; TARGET: h36m or cmu. Each dataset sequence (every second frame, model/data.py) is keyed
 whole onto the source data set's armature (`api.create_armature`) in a 60 fps scene, and read
 back with `api.read_clip(obj, TARGET)`: the target model's automatic mapping from the bone names,
 its rest-pose retargeting and its frame rate (Human3.6M 25 fps, CMU 60 fps), exactly what the
@@ -9,14 +9,22 @@ extension hands the target model on that armature. Splits:
 - h36m: --subjects (default the training subjects 1,6,7,8,9; 11 is the validation subject;
   S5 is refused: it is held back).
 - cmu: --split train | validation (the CMU test split is refused: it is held back).
+- bvh: every *.bvh or *.bvh.gz file of --bvh-dir (default ../shared/data/train_extra/cmu_cc_base,
+  training allowed; external/ is refused: evaluation only), imported by Blender's own importer at
+  the file's frame rate and read from its second frame on (the converter of that set may put a
+  T-pose on the first frame).
 OUT.npz: model.data.save_converted's format (no pickle), each clip (frames, TARGET's columns).
 Generated from ../shared/data: keep it under runs/ (ignored),
 never commit it. model.train --extra-data reads it (the joint model) and
 experiments/fit_self_check.py --windows-from reads it (the self-check's trust, out of sample).
 """
 import argparse
+import glob
+import gzip
 import os
+import shutil
 import sys
+import tempfile
 import time
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
@@ -51,22 +59,54 @@ def convert(seq, source, target):
     return api.read_clip(obj, target, 1, last)
 
 
+def bvh_sequences(bvh_dir, target):
+    """Each BVH file of bvh_dir through Blender's importer, read as the target model reads that rig."""
+    if "external" in os.path.normpath(os.path.abspath(bvh_dir)).split(os.sep):
+        raise PVREDError(f"{bvh_dir} is evaluation-only motion: it is never converted for training")
+    paths = sorted(glob.glob(os.path.join(bvh_dir, "*.bvh")) + glob.glob(os.path.join(bvh_dir, "*.bvh.gz")))
+    if not paths:
+        raise PVREDError(f"no .bvh or .bvh.gz file in {bvh_dir}")
+    with tempfile.TemporaryDirectory() as tmp:
+        for path in paths:
+            stem = os.path.basename(path).split(".")[0]
+            plain = os.path.join(tmp, stem + ".bvh")
+            with (gzip.open(path, "rb") if path.endswith(".gz") else open(path, "rb")) as src, \
+                    open(plain, "wb") as dst:
+                shutil.copyfileobj(src, dst)
+            bpy.ops.wm.read_factory_settings(use_empty=True)
+            bpy.ops.import_anim.bvh(filepath=plain, update_scene_fps=True, update_scene_duration=True)
+            obj = bpy.context.view_layer.objects.active
+            first, last = (int(round(f)) for f in obj.animation_data.action.curve_frame_range)
+            yield data.Sequence(stem, stem.split("_")[0], api.read_clip(obj, target, first + 1, last))
+
+
 def main(argv=None):
     p = argparse.ArgumentParser(description=__doc__.split("\n")[0])
-    p.add_argument("source", choices=("h36m", "cmu"))
+    p.add_argument("source", choices=("h36m", "cmu", "bvh"))
     p.add_argument("target", choices=("h36m", "cmu"))
     p.add_argument("out")
     p.add_argument("--data-dir", default=os.path.join(ROOT, "..", "shared", "data"))
     p.add_argument("--subjects", default=",".join(map(str, data.H36M_TRAIN_SUBJECTS)))
     p.add_argument("--split", default="train")
+    p.add_argument("--bvh-dir", default=os.path.join(ROOT, "..", "shared", "data", "train_extra", "cmu_cc_base"))
     p.add_argument("--limit", type=int, default=None, help="convert only the first N sequences (a quick look)")
     a = p.parse_args(argv)
     if a.source == a.target:
         raise SystemExit("source and target must differ")
-    subjects = [int(s) for s in a.subjects.split(",") if s]
-    sequences = source_sequences(a.source, a.data_dir, subjects, a.split)[:a.limit]
     start = time.perf_counter()
     converted = []
+    if a.source == "bvh":
+        for seq in bvh_sequences(a.bvh_dir, a.target):
+            converted.append(seq)
+            print(f"{len(converted)} {seq.name}: {len(seq.frames)} frames ({time.perf_counter() - start:.0f} s)",
+                  flush=True)
+            if a.limit and len(converted) >= a.limit:
+                break
+        data.save_converted(a.out, converted)
+        print(f"wrote {a.out}: {len(converted)} sequences, {time.perf_counter() - start:.0f} s")
+        return
+    subjects = [int(s) for s in a.subjects.split(",") if s]
+    sequences = source_sequences(a.source, a.data_dir, subjects, a.split)[:a.limit]
     for i, seq in enumerate(sequences):
         converted.append(data.Sequence(seq.name, seq.action, convert(seq, a.source, a.target)))
         print(f"{i + 1}/{len(sequences)} {seq.name}: {len(seq.frames)} -> {len(converted[-1].frames)} frames "

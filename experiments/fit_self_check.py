@@ -31,7 +31,7 @@ import numpy as np
 from self_check import MIN_CONTEXT, MODELS
 
 from model import data
-from pvred_blender.core import extension, rotations, selfcheck, skeletons
+from pvred_blender.core import planning, rotations, selfcheck, skeletons
 from pvred_blender.core.engine import Engine
 
 GRID = np.round(np.arange(0.0, 1.0001, 0.05), 2)
@@ -63,13 +63,13 @@ def errors_by_shrink(dataset, data_dir, n_windows, model_path=None, sources=("tr
             continue
         rng = np.random.RandomState(1234)
         for e in rng.randint(n_hist - 1, hi + 1, size=n_windows):
-            both = extension.window_from_clip(skel, seq.frames[e - n_hist + 1:e + 1 + n_future], fps)
+            both = planning.window_from_clip(skel, seq.frames[e - n_hist + 1:e + 1 + n_future], fps)
             window = both.frames(0, n_hist)
-            p = extension.predict(engine, window, context, n_future, MIN_CONTEXT)
+            p = planning.predict(engine, window, context, n_future, MIN_CONTEXT)
             plain, check, ctx = p.plain, p.check, p.context
             truth = selfcheck.relative_positions(skel, rotations.expmap_to_quat(both.joint_expmaps[n_hist:]))
             for i, s in enumerate(GRID):
-                blended = extension.checked_joints(plain, ctx, check, shrink=((0.0, s), (1.0, s)))
+                blended = planning.checked_joints(plain, ctx, check, shrink=((0.0, s), (1.0, s)))
                 P = selfcheck.relative_positions(skel, rotations.expmap_to_quat(blended))
                 total[i] += np.linalg.norm(P - truth, axis=-1).mean(axis=-1) * skel.units_to_meters
             count += 1

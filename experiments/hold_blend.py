@@ -23,7 +23,7 @@ sys.path.insert(0, os.path.join(ROOT, "experiments"))
 import numpy as np
 from self_check import HORIZONS_MS, MIN_CONTEXT, horizon_errors, observed_and_truth, sequences, window_ends
 
-from pvred_blender.core import extension, rotations, selfcheck
+from pvred_blender.core import planning, rotations, selfcheck
 from pvred_blender.core.engine import Engine
 
 SHARES = np.linspace(0.0, 1.0, 11)
@@ -41,13 +41,13 @@ def measure(model_path, data_dir, converted, n_windows):
         rng = np.random.RandomState(1234)
         for e in window_ends(rng, len(seq.frames), n_hist, n_future, n_windows):
             window, truth = observed_and_truth(skel, seq.frames, e, n_hist, n_future, fps)
-            tests = extension.backtests(engine, window, context, MIN_CONTEXT)
+            tests = planning.backtests(engine, window, context, MIN_CONTEXT)
             if tests is None:  # the full history always leaves room for them
                 raise RuntimeError(f"{seq.name}: no backtests at frame {e}")
             bt = np.linalg.norm(tests.positions - tests.truth[None], axis=-1).mean(axis=(1, 3))  # (3, H)
-            check = extension.check_of(engine, tests)
+            check = planning.check_of(engine, tests)
             plain = engine.predict_clip(window.clip[None, -context:], n_future)[0]
-            network = rotations.expmap_to_quat(extension.predicted_joints(plain, skel, window))
+            network = rotations.expmap_to_quat(planning.predicted_joints(plain, skel, window))
             q_last = rotations.expmap_to_quat(window.joint_expmaps[-2:])
             linear, hold = selfcheck.continuations(q_last[0], q_last[1], n_future)
             errors = []

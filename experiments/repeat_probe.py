@@ -27,7 +27,7 @@ sys.path.insert(0, os.path.join(ROOT, "experiments"))
 import numpy as np
 from self_check import HORIZONS_MS, MIN_CONTEXT, horizon_errors, observed_and_truth, sequences, window_ends
 
-from pvred_blender.core import extension, rotations, selfcheck
+from pvred_blender.core import planning, rotations, selfcheck
 from pvred_blender.core.engine import Engine
 
 LAGS_S = (0.3, 1.5)
@@ -72,7 +72,7 @@ def main():
         rng = np.random.RandomState(1234)
         for e in window_ends(rng, len(seq.frames), n_hist, n_future, args.windows):
             window, truth = observed_and_truth(skel, seq.frames, e, n_hist, n_future, fps)
-            checked = extension.predict(engine, window, context, n_future, MIN_CONTEXT).joints
+            checked = planning.predict(engine, window, context, n_future, MIN_CONTEXT).joints
             observed = rotations.expmap_to_quat(window.joint_expmaps)
             again, periodicity = repeat_continuation(skel, observed, n_future, fps)
             hold = np.repeat(observed[-1:], n_future, axis=0)

@@ -32,7 +32,7 @@ sys.path.insert(0, ROOT)
 import numpy as np
 
 from model import data
-from pvred_blender.core import extension, rotations, selfcheck, skeletons
+from pvred_blender.core import planning, rotations, selfcheck, skeletons
 from pvred_blender.core.engine import Engine
 
 HORIZONS_MS = (80, 160, 320, 400, 560, 1000)
@@ -61,7 +61,7 @@ def window_ends(rng, n_frames, n_history, n_future, n_windows):
 def observed_and_truth(skel, frames, end, n_history, n_future, fps):
     """The observed window ending at frame `end` of dataset-layout frames, read as the extension
     reads the data set's own rig, and the real continuation's root-relative joint positions."""
-    both = extension.window_from_clip(skel, frames[end - n_history + 1:end + 1 + n_future], fps)
+    both = planning.window_from_clip(skel, frames[end - n_history + 1:end + 1 + n_future], fps)
     truth = selfcheck.relative_positions(skel, rotations.expmap_to_quat(both.joint_expmaps[n_history:]))
     return both.frames(0, n_history), truth
 
@@ -97,7 +97,7 @@ def run(dataset, data_dir, n_windows, model_path=None, converted=None, only=None
             jerks = {m: [] for m in METHODS}
             for e in ends:
                 window, truth = observed_and_truth(skel, seq.frames, e, n_hist, n_future, fps)
-                p = extension.predict(engine, window, n_context, n_future, None if plain_only else MIN_CONTEXT)
+                p = planning.predict(engine, window, n_context, n_future, None if plain_only else MIN_CONTEXT)
                 plain, checked, check = p.plain, p.joints, p.check
                 q_last = rotations.expmap_to_quat(window.joint_expmaps[-2:])
                 linear, hold = selfcheck.continuations(q_last[0], q_last[1], n_future)

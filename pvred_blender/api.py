@@ -15,8 +15,8 @@ import bpy
 import mathutils
 import numpy as np
 
-from . import anim, compat, driven, rig
-from .core import extension, fallback, rootmotion, rotations, selfcheck, timing
+from . import anim, compat, rig, rigify
+from .core import fallback, planning, rootmotion, rotations, selfcheck, timing
 from .core import mapping as mapping_core
 from .core.engine import Engine
 from .core.errors import PVREDError
@@ -200,10 +200,10 @@ def _check_what_plays(obj):
 def _read_window(obj, target, times, step, future_times=None):
     """An ObservedWindow at scene-frame times (joint 0 the absolute orientation) and the channel
     reader. future_times: also sample the bones between mapped ones there (for unmapped="keep").
-    A driven rig (Rigify) is read from its evaluated deform bones instead of curves."""
+    A Rigify rig is read from its evaluated deform bones instead of curves."""
     reader = anim.ChannelReader(obj)
-    if target.driven:
-        return _read_driven_window(obj, target, times, step, future_times), reader
+    if target.is_rigify:
+        return _read_rigify_window(obj, target, times, step, future_times), reader
     bone_quaternions = _sample_bones(reader, obj, target, target.chain, times)
     location = anim.sample_location(reader, _root_bone(obj, target), times)
     initial = _root_before(obj, target, reader, times[0] - step)
@@ -219,16 +219,16 @@ def _window(target, times, step, bone_quaternions, location, initial, between):
     clip = np.zeros((len(times), target.skeleton.n_columns))
     clip[:, 3:] = joint_expmaps.reshape(len(times), -1)
     clip[:, :6] = rootmotion.relative_root(root_positions, root_orientations, target.skeleton, initial)
-    return extension.ObservedWindow(times, step, scene_fps(bpy.context.scene), clip, joint_expmaps,
+    return planning.ObservedWindow(times, step, scene_fps(bpy.context.scene), clip, joint_expmaps,
                                     bone_quaternions, root_positions, root_orientations, between)
 
 
-def _read_driven_window(obj, target, times, step, future_times):
+def _read_rigify_window(obj, target, times, step, future_times):
     """The window of a driven rig: every bone of its deform chain is mapped, none lies between."""
     first_key = obj.animation_data.action.curve_frame_range[0]
     before = target.skeleton.root_rotation == "increment" and times[0] - step >= first_key - 1e-6
     read_at = np.concatenate([[times[0] - step], times]) if before else np.asarray(times)
-    bone_quaternions, location = driven.read(obj, target, read_at)
+    bone_quaternions, location = rigify.read(obj, target, read_at)
     initial = None
     if before:
         orientation = rotations.expmap_to_rotmat(target.to_model(bone_quaternions[:1])[:, 0])
@@ -298,9 +298,9 @@ def keyframe_clip(obj, clip, model, start_frame=1, mapping=None):
     between = _sample_bones(anim.ChannelReader(obj), obj, target, target.between, frames)
     bone_quaternions = target.from_model(joint_expmaps, between)
     compat.ensure_action(obj, f"{obj.name}Action")
-    if target.driven:
+    if target.is_rigify:
         bone_quaternions = rotations.quat_continuity(bone_quaternions, axis=0)
-        driven.write(obj, target, frames, bone_quaternions, target.root_location(positions), frames[0] - 1,
+        rigify.write(obj, target, frames, bone_quaternions, target.root_location(positions), frames[0] - 1,
                      hold=False)
         return float(frames[-1])
     for b in target.mapped:
@@ -362,13 +362,13 @@ def extend_motion(obj, frames, model=AUTO, observed=None, start="end", key_every
     mf = get_model(model)
     engine = get_engine(mf)
     target = target or rig.retarget_for(obj, mf.skeleton, mapping, allow_partial)
-    if target.driven and unmapped != "keep":
+    if target.is_rigify and unmapped != "keep":
         raise PVREDError(f"{obj.name} is a Rigify rig: its other bones follow its controls, so unmapped must be "
                          f"'keep', got {unmapped!r}")
     keyed, keyed_free = _bones_to_key(obj, target, bones, blend_frames, reduce)
-    never_keyed = [] if target.driven or bones is not None else _never_keyed(obj, target, keyed)
+    never_keyed = [] if target.is_rigify or bones is not None else _never_keyed(obj, target, keyed)
     keyed = [b for b in keyed if b not in never_keyed]
-    overridden = [] if target.driven else _overridden_bones(obj, target)
+    overridden = [] if target.is_rigify else _overridden_bones(obj, target)
     step = timing.model_step(scene_fps(bpy.context.scene), mf.meta["fps"])
     end, n_observed, n_available = _observation_end(obj, target, mf, observed, start, step, observe_range)
     n_read = min(n_available, selfcheck.history_frames(n_observed, mf.meta["fps"])) if self_check else n_observed
@@ -376,15 +376,15 @@ def extend_motion(obj, frames, model=AUTO, observed=None, start="end", key_every
     notify_progress(0.05)
     # read
     clock = [time.perf_counter()]
-    n_model = extension.model_frames_needed(frames, step)
-    future = extension.source_times(end, step, n_model) if unmapped == "keep" else None
+    n_model = planning.model_frames_needed(frames, step)
+    future = planning.source_times(end, step, n_model) if unmapped == "keep" else None
     window, reader = _read_window(obj, target, timing.window_times(end, n_read, step), step, future)
-    free_bones = [] if target.driven else _animated_free_bones(obj, target, reader)
-    moving_parents = [] if target.driven else _moving_root_parents(obj, target, reader, window.times)
+    free_bones = [] if target.is_rigify else _animated_free_bones(obj, target, reader)
+    moving_parents = [] if target.is_rigify else _moving_root_parents(obj, target, reader, window.times)
     notify_progress(0.2)
     clock.append(time.perf_counter())
-    # plan (numpy, core/extension.py)
-    plan = extension.plan_extension(engine, target, window, frames, key_every, unmapped, root_motion,
+    # plan (numpy, core/planning.py)
+    plan = planning.plan_extension(engine, target, window, frames, key_every, unmapped, root_motion,
                                     n_context=n_observed, check_min_context=_shortest(mf) if self_check else None)
     if blend_frames:
         plan = _blended(obj, target, reader, plan, end, blend_frames)
@@ -405,8 +405,8 @@ def extend_motion(obj, frames, model=AUTO, observed=None, start="end", key_every
     # write: everything is computed, now the file changes
     switched = []
     key_type = compat.PREDICTED_KEY_TYPE if mark else None
-    if target.driven:
-        converted, switched, replaced = driven.write(obj, target, plan.key_times, plan.bone_quaternions,
+    if target.is_rigify:
+        converted, switched, replaced = rigify.write(obj, target, plan.key_times, plan.bone_quaternions,
                                                      plan.root_location, end, key_type=key_type)
     else:
         reduction, replaced = _write_plan(obj, target, reader, plan, fallback_keys, end, replace_after, keyed,
@@ -442,7 +442,7 @@ def extend_motion(obj, frames, model=AUTO, observed=None, start="end", key_every
         summary["report"] += "; root kept in place"
     if blend_frames:
         summary["report"] += f"; blended in over {blend:g} s"
-    if reduce and not target.driven:
+    if reduce and not target.is_rigify:
         kept, written = reduction
         summary["reduced_keys"] = {"kept": kept, "of": written, "tolerance_degrees": reduce}
         summary["report"] += f"; kept {kept} of {written} rotation keys (within {reduce:g}\u00b0)"
@@ -519,8 +519,8 @@ def _check_options(obj, start, observe_range, root_motion, blend, mark, reduce=N
     if reduce is not None and (isinstance(reduce, bool) or not isinstance(reduce, (int, float, np.integer, np.floating))
                                or not math.isfinite(reduce) or not 0.0 < reduce <= 180.0):
         raise PVREDError(f"reduce must be a tolerance in degrees above 0 and at most 180, or None, got {reduce!r}")
-    if root_motion not in extension.ROOT_MOTION:
-        raise PVREDError(f"root_motion must be one of {', '.join(extension.ROOT_MOTION)}, got {root_motion!r}")
+    if root_motion not in planning.ROOT_MOTION:
+        raise PVREDError(f"root_motion must be one of {', '.join(planning.ROOT_MOTION)}, got {root_motion!r}")
     _switch(mark, "mark")
     _switch(self_check, "self_check")
     if isinstance(blend, bool) or not isinstance(blend, (int, float)) or not math.isfinite(blend) or \
@@ -547,7 +547,7 @@ def _bones_to_key(obj, target, bones, blend_frames, reduce=None):
     """(the mapped rig bones (indices) that get keys, the named bones that follow no joint):
     all mapped bones, or the named ones. Named bones outside the mapping (a selection that
     includes fingers or IK targets) get keys only from the unmapped-bones fallback, if any."""
-    if target.driven and (bones is not None or blend_frames or reduce):
+    if target.is_rigify and (bones is not None or blend_frames or reduce):
         raise PVREDError(f"{obj.name} is a Rigify rig: its controls are keyed together, so keying only some bones, "
                          f"blending and key reduction are not available on it")
     if bones is None:
@@ -580,7 +580,7 @@ def _never_keyed(obj, target, bones):
 
 
 def _blended(obj, target, reader, plan, end, blend_frames):
-    """The plan's keys blended from the old motion (extension.blend_from_old): the bones'
+    """The plan's keys blended from the old motion (planning.blend_from_old): the bones'
     rotations from what their curves play at the key times now (the keys being replaced, else the
     held pose), the root's location from its old keys where it has some after `end`, else from
     the plan's own (its travel continued already: easing from the held location stopped the
@@ -592,16 +592,16 @@ def _blended(obj, target, reader, plan, end, blend_frames):
     root_keys = reader.keyed_range(root, [("location", 3)])
     replacing = root_keys is not None and root_keys[1] > end + 1e-6
     old_loc = anim.sample_location(reader, root, plan.key_times) if replacing else plan.root_location
-    q, location = extension.blend_from_old(plan.key_times, end, blend_frames, old_q, plan.bone_quaternions,
+    q, location = planning.blend_from_old(plan.key_times, end, blend_frames, old_q, plan.bone_quaternions,
                                            old_loc, plan.root_location)
     return dataclasses.replace(plan, bone_quaternions=q, root_location=location)
 
 
 def _keyed_range(obj, target):
-    """(first, last) key frame of the mapped bones' own rotation and location curves (a driven
+    """(first, last) key frame of the mapped bones' own rotation and location curves (a Rigify
     rig: of the whole action): a stale curve, an object key or another bone's late key neither
     starts the prediction late nor makes it observe a frozen pose."""
-    if target.driven:
+    if target.is_rigify:
         return tuple(obj.animation_data.action.curve_frame_range)
     reader = anim.ChannelReader(obj)
     bones = [obj.pose.bones[target.rig.names[b]] for b in target.mapped]
@@ -794,7 +794,7 @@ def _summary(mf, target, plan, frames, n_observed, converted, free_bones, unmapp
     observed_seconds = n_observed / mf.meta["fps"]
     report = (f"Extended {n_bones} bones by {frames} frames ({seconds:.1f} s) with PVRED {mf.name} ({target.source}) "
               f"from {observed_seconds:.1f} s observed")
-    if target.driven:
+    if target.is_rigify:
         report += f"; keyed {len(converted)} controls"
     if switched:
         report += f"; switched the {', '.join(switched)} from IK to FK at frame {plan.key_times[0]:g}"
@@ -809,8 +809,8 @@ def _summary(mf, target, plan, frames, n_observed, converted, free_bones, unmapp
         "first_frame": float(plan.key_times[0]), "last_frame": float(plan.key_times[-1]),
         "keyed_frames": len(plan.key_times), "observed": n_observed, "observed_seconds": observed_seconds,
         "unmapped_joints": missing,
-        "converted_to_quaternion": [] if target.driven else converted,
-        "controls": converted if target.driven else [], "switched_to_fk": list(switched),
+        "converted_to_quaternion": [] if target.is_rigify else converted,
+        "controls": converted if target.is_rigify else [], "switched_to_fk": list(switched),
         "mapping": target.joint_names_to_bones(),
         "mapping_source": target.source, "unmapped_bones": [pb.name for pb in free_bones],
         "unmapped_mode": unmapped, "timings": timings, "report": report,

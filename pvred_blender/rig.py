@@ -164,13 +164,14 @@ def deform_rest(rest, skeleton, joint_to_bone):
 def retarget_for(obj, skeleton, mapping=None, allow_partial=False):
     """The Retarget driving obj's bones from the model's joints (checked: PVREDError if bad);
     its `preset` is the preset name where the mapping was found from bone names, else None, and
-    `driven` says the mapped bones are a Rigify rig's deform bones, moved through its controls."""
+    `is_rigify` says the mapped bones are a Rigify rig's deform bones, moved through its controls."""
     rest = rig_rest(obj)
     joint_to_bone, source, preset = resolve_mapping(obj, skeleton, mapping, allow_partial, rest)
     mapped = [b for b in joint_to_bone.values() if b]
-    driven = rigify_layout.is_rigify(rest.names) and bool(mapped) and all(b in rigify_layout.READ_BONES for b in mapped)
-    if driven:
+    is_rigify = (rigify_layout.is_rigify(rest.names) and bool(mapped)
+                 and all(b in rigify_layout.READ_BONES for b in mapped))
+    if is_rigify:
         rest = deform_rest(rest, skeleton, joint_to_bone)
     target = mapping_core.build(skeleton, rest, joint_to_bone, source)
-    target.preset, target.driven = preset, driven
+    target.preset, target.is_rigify = preset, is_rigify
     return target

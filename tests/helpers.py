@@ -34,9 +34,9 @@ def joint_position_errors(skeleton, expmaps, truth_expmaps):
 def plain_and_checked(engine, frames, n_history, n_future, context=50, fps=60.0, skeleton=skeletons.CMU):
     """Dataset-layout frames (the observed history, then the real future) -> (plain, checked, the
     check, the real future's exp maps, the observed window), as Extend Motion predicts them
-    (extension.predict, self-check with backtests of at least 10 frames)."""
-    from pvred_blender.core import extension
-    both = extension.window_from_clip(skeleton, frames, fps)
+    (planning.predict, self-check with backtests of at least 10 frames)."""
+    from pvred_blender.core import planning
+    both = planning.window_from_clip(skeleton, frames, fps)
     window = both.frames(0, n_history)
-    p = extension.predict(engine, window, context, n_future, 10)
+    p = planning.predict(engine, window, context, n_future, 10)
     return p.plain, p.joints, p.check, both.joint_expmaps[n_history:], window

@@ -1,4 +1,4 @@
-"""The self-check (core/selfcheck.py, extension.self_check) on the bundled CMU model and real CMU
+"""The self-check (core/selfcheck.py, planning.self_check) on the bundled CMU model and real CMU
 frames (the shipped walk, 60 fps)."""
 import os
 
@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 from helpers import joint_position_errors, plain_and_checked
 
-from pvred_blender.core import extension, rotations, selfcheck, skeletons
+from pvred_blender.core import planning, rotations, selfcheck, skeletons
 from pvred_blender.core.engine import Engine
 
 MODEL = os.path.join(os.path.dirname(os.path.dirname(os.path.abspath(__file__))), "pvred_blender", "models", "cmu.npz")
@@ -76,7 +76,7 @@ def test_on_motion_unlike_training_the_check_leans_on_the_floor_that_was_right(e
     trusted = s > 0  # the bundled CMU model's table trusts its backtests up to about 0.3 s
     assert trusted[:10].all() and np.all(e_checked[trusted] < e_plain[trusted])
     assert np.all(e_checked <= e_plain + 1e-9)
-    fully = extension.checked_joints(plain, window.frames(n_history - CONTEXT, n_history), check,
+    fully = planning.checked_joints(plain, window.frames(n_history - CONTEXT, n_history), check,
                                      shrink=((0.0, 1.0), (1.0, 1.0)))  # the least-squares weights themselves
     assert np.all(joint_position_errors(CMU, fully, truth) < 0.5 * e_plain)
     weights = check.weights_for(n_future)
@@ -102,13 +102,13 @@ def test_on_the_real_walk_the_first_frames_get_closer(engine, cmu_clip):
 
 def test_too_little_motion_for_a_check_is_plain_pvred(engine, cmu_clip):
     frames = cmu_clip[::2][:12]
-    window = extension.window_from_clip(CMU, frames, FPS)
-    plain = extension.predicted_joints(engine.predict_clip(frames, 30), CMU, window)
-    check = extension.self_check(engine, window, 12, 10)  # 12 observed, 10 needed: 2 left, MIN_HORIZON 2 ...
+    window = planning.window_from_clip(CMU, frames, FPS)
+    plain = planning.predicted_joints(engine.predict_clip(frames, 30), CMU, window)
+    check = planning.self_check(engine, window, 12, 10)  # 12 observed, 10 needed: 2 left, MIN_HORIZON 2 ...
     assert check.cuts <= 1
-    short = extension.self_check(engine, window.frames(1, 12), 11, 10)  # ... 1 left: no check
+    short = planning.self_check(engine, window.frames(1, 12), 11, 10)  # ... 1 left: no check
     assert short.cuts == 0 and "too little motion" in short.summary(30)
-    same = rotations.expmap_to_quat(extension.checked_joints(plain, window, short))
+    same = rotations.expmap_to_quat(planning.checked_joints(plain, window, short))
     np.testing.assert_allclose(np.abs(np.sum(same * rotations.expmap_to_quat(plain), axis=-1)), 1.0, atol=1e-12)
 
 
@@ -123,8 +123,8 @@ def test_the_model_files_trust_table_is_used_and_checked(tmp_path, engine, cmu_c
     mf = modelfile.load_model(str(out))
     assert mf.meta["inference"]["self_check_shrink"] == [[0.04, 1.0], [0.5, 0.0]]
     frames = cmu_clip[::2][:CONTEXT + 60 + 15]
-    window = extension.window_from_clip(CMU, frames, FPS)
-    check = extension.self_check(Engine(mf), window, CONTEXT, 10)
+    window = planning.window_from_clip(CMU, frames, FPS)
+    check = planning.self_check(Engine(mf), window, CONTEXT, 10)
     s = selfcheck.shrink_at(np.arange(1, 61) / FPS, check.shrink)
     assert s[0] == 1.0 and s[-1] == 0.0
     np.testing.assert_array_equal(check.weights_for(60)[30:], np.tile([1.0, 0.0, 0.0], (30, 1)))  # past 0.5 s: plain
@@ -140,8 +140,8 @@ def test_the_model_files_trust_table_is_used_and_checked(tmp_path, engine, cmu_c
 def test_past_the_checked_horizon_linear_hands_over_to_the_network(engine, cmu_clip):
     """A clip of 14 frames checks 4 frames ahead; a second's prediction keeps the last checked
     weights, Linear's share moving to the network over the next 4 frames, with no jump."""
-    window = extension.window_from_clip(CMU, cmu_clip[::2][:14], FPS)
-    check = extension.self_check(engine, window, 14, 10)
+    window = planning.window_from_clip(CMU, cmu_clip[::2][:14], FPS)
+    check = planning.self_check(engine, window, 14, 10)
     H = len(check.weights)
     assert H == 4 and check.cuts == 1
     w = check.fitted_for(60)
@@ -170,12 +170,12 @@ def test_the_blend_has_no_jump_when_a_candidate_drifts_half_a_turn_away():
 
 def test_the_first_frames_do_not_depend_on_how_many_are_asked_for(engine, cmu_clip):
     frames = cmu_clip[::2][:CONTEXT + 60 + 15]
-    window = extension.window_from_clip(CMU, frames, FPS)
-    a = extension.self_check(engine, window, CONTEXT, 10)
+    window = planning.window_from_clip(CMU, frames, FPS)
+    a = planning.self_check(engine, window, CONTEXT, 10)
     context = window.frames(15 + 60, len(frames))
-    few = extension.checked_joints(extension.predicted_joints(engine.predict_clip(context.clip, 6), CMU, context),
+    few = planning.checked_joints(planning.predicted_joints(engine.predict_clip(context.clip, 6), CMU, context),
                                    context, a)
-    many = extension.checked_joints(extension.predicted_joints(engine.predict_clip(context.clip, 60), CMU, context),
+    many = planning.checked_joints(planning.predicted_joints(engine.predict_clip(context.clip, 60), CMU, context),
                                     context, a)
     np.testing.assert_allclose(few, many[:6], atol=1e-9)
 
@@ -187,12 +187,12 @@ def test_a_human36m_window_backtests_with_its_root_increments(shared_data):
     from model import data
     skel = skeletons.H36M
     seq = data.load_h36m(shared_data, [11], actions=["walking"])[0].frames
-    window = extension.window_from_clip(skel, seq[100:200], 25.0)
+    window = planning.window_from_clip(skel, seq[100:200], 25.0)
     e = 60
-    truth = extension.predicted_joints(seq[100 + e + 1:100 + e + 21], skel, window.frames(0, e + 1))
+    truth = planning.predicted_joints(seq[100 + e + 1:100 + e + 21], skel, window.frames(0, e + 1))
     q, want = rotations.expmap_to_quat(truth), rotations.expmap_to_quat(window.joint_expmaps[e + 1:e + 21])
     np.testing.assert_allclose(np.abs(np.sum(q * want, -1)), 1.0, atol=1e-9)
     h36m = Engine(os.path.join(os.path.dirname(MODEL), "h36m.npz"))
-    check = extension.self_check(h36m, window, 50, 10)
+    check = planning.self_check(h36m, window, 50, 10)
     assert check.cuts == 7 and len(check.weights) == 25  # 0.25 s at 25 fps: 7 distinct cut frames
     assert np.all(np.isfinite(check.weights)) and np.allclose(check.weights.sum(1), 1.0)

@@ -122,7 +122,7 @@ class Retarget:
     def __init__(self, skeleton, rig, joint_bones, source=""):
         self.skeleton, self.rig, self.source = skeleton, rig, source
         self.preset = None    # the naming preset it was found by, if any (set by the caller)
-        self.driven = False   # True: the bones are deform bones moved through controls (set by the caller)
+        self.is_rigify = False  # True: the bones are deform bones moved through controls (set by the caller)
         self.joint_bones = [None if b is None else int(b) for b in joint_bones]
         self._check()
         self.bone_joint = {b: j for j, b in enumerate(self.joint_bones) if b is not None}

@@ -187,7 +187,7 @@ def check_self_check_keys_the_checked_prediction():
     """With the self-check (the default) the keys are the numpy layer's checked prediction of the
     history read back (selfcheck.history_frames: 125 of the action's 130 frames) and its last 50
     frames (context); it says so in the report; self_check must be a bool."""
-    from pvred_blender.core import extension, selfcheck
+    from pvred_blender.core import planning, selfcheck
     obj, last = cmu_rig(130)
     n_read = selfcheck.history_frames(50, cmu_fps())
     assert n_read == 125
@@ -195,13 +195,13 @@ def check_self_check_keys_the_checked_prediction():
     engine = Engine(api.get_model(CMU_MODEL))
     s = api.extend_motion(obj, 25, CMU_MODEL)
     assert "self-check on 8 earlier points" in s["report"] and s["self_check"]["cuts"] == 8, s["report"]
-    window = extension.window_from_clip(engine.model.skeleton, clip, cmu_fps())
+    window = planning.window_from_clip(engine.model.skeleton, clip, cmu_fps())
     context = window.frames(n_read - 50, n_read)
-    plain = extension.predicted_joints(engine.predict_clip(clip[-50:], 26), engine.model.skeleton, context)
-    check = extension.self_check(engine, window, 50, api.MIN_OBSERVED)
+    plain = planning.predicted_joints(engine.predict_clip(clip[-50:], 26), engine.model.skeleton, context)
+    check = planning.self_check(engine, window, 50, api.MIN_OBSERVED)
     reported = np.array(s["self_check"]["network_weight"])
     assert check.cuts == 8 and np.abs(check.weights_for(len(reported))[:, 0] - reported).max() < 1e-6
-    checked = extension.checked_joints(plain, context, check)
+    checked = planning.checked_joints(plain, context, check)
     got = api.read_clip(obj, CMU_MODEL, s["first_frame"], s["last_frame"])
     quat_close(rotations.expmap_to_quat(got[:, 6:].reshape(len(got), -1, 3)),
                rotations.expmap_to_quat(checked[:25, 1:]), 1e-4)

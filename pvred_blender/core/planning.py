@@ -60,7 +60,7 @@ def window_from_clip(skeleton, frames, fps):
 
 
 @dataclass
-class ExtensionPlan:
+class MotionPlan:
     """Keys to write: at key_times (scene frames), the mapped bones' quaternions (F, mapped, 4)
     in the hemisphere of each bone's last observed quaternion, and the root bone's location (F, 3);
     check: the selfcheck.Check the keys were blended by (None: self-check off)."""
@@ -248,7 +248,7 @@ def predict(engine, window, n_context, n_model, check_min_context=None):
 
 def plan_extension(engine, target, window, n_scene_frames, key_every=1, unmapped="keep", root_motion="continue",
                    n_context=None, check_min_context=None):
-    """The keys Extend Motion writes (an ExtensionPlan), from an ObservedWindow. root_motion:
+    """The keys Extend Motion writes (an MotionPlan), from an ObservedWindow. root_motion:
     "continue" (the root walks on) or "in_place" (its ground-plane position held).
     n_context: the network sees the window's last n_context frames (None: all of it);
     check_min_context: run the self-check (core/selfcheck.py) on the window's earlier frames with
@@ -273,5 +273,5 @@ def plan_extension(engine, target, window, n_scene_frames, key_every=1, unmapped
     # continue in the hemisphere of each bone's own last observed quaternion (no flip at the seam)
     flip = np.sum(new_quaternions[0] * seen.bone_quaternions[-1, mapped], axis=-1) < 0
     new_quaternions = np.where(flip[None, :, None], -new_quaternions, new_quaternions)
-    return ExtensionPlan(keys_at, new_quaternions, target.root_location(new_positions), check)
+    return MotionPlan(keys_at, new_quaternions, target.root_location(new_positions), check)
 
