@@ -142,26 +142,14 @@ def write_keys(obj, pose_bone, prop, frames, values, replace_after=None, replace
     for i in range(values.shape[1]):
         fc = curves.get((path, i))
         channel_frames, channel_values = frames, values[:, i]
-        removed = False  # keys after the window were removed (start at the current frame)
         if hold_at is not None:
             held = float(fc.evaluate(hold_at)) if fc is not None and len(fc.keyframe_points) else float(static[i])
         if fc is None:
             fc = curves[(path, i)] = compat.new_fcurve(obj, path, i, pose_bone.name)
         kp = fc.keyframe_points
-        cut, baked = None, ([], [])  # how the old segment across hold_at keeps playing (_across_hold)
-        if (replace_after is not None or replace_range is not None) and len(kp):
-            old = np.empty(2 * len(kp), dtype=np.float32)
-            kp.foreach_get("co", old)
-            t = old[0::2]
-            doomed = t > replace_after + 1e-6 if replace_range is None else \
-                (t >= replace_range[0] - 1e-6) & (t <= replace_range[1] + 1e-6)
-            first = int(np.argmax(doomed)) if doomed.any() else 0
-            if hold_at is not None and replace_range is None and first > 0 and t[first - 1] < hold_at - SAME_FRAME:
-                cut, baked = _across_hold(fc, kp[first - 1], kp[first], hold_at)
-            for k in np.flatnonzero(doomed)[::-1]:  # the API removes one key at a time
-                kp.remove(kp[int(k)], fast=True)
-            removed = bool(np.any(doomed))
-            n_removed += int(np.count_nonzero(doomed))
+        cut, baked, n_gone = _remove_old_keys(fc, replace_after, replace_range, hold_at)
+        removed = n_gone > 0
+        n_removed += n_gone
         n_old = len(kp)
         if hold_at is not None and (not n_old or kp[n_old - 1].co[0] < hold_at - SAME_FRAME) and frames[0] > hold_at:
             channel_frames = np.concatenate([baked[0], [hold_at], frames])
@@ -186,6 +174,27 @@ def write_keys(obj, pose_bone, prop, frames, values, replace_after=None, replace
             _aim_right_handle(key, frames[0], values[0, i])
         fc.update()  # recompute the new keys' auto handles (every version has it)
     return n_removed
+
+
+def _remove_old_keys(fc, replace_after, replace_range, hold_at):
+    """Remove the channel's keys after replace_after (or inside replace_range); returns (the cut
+    of the old segment across hold_at, the frames baked to keep it playing (_across_hold), the
+    number of keys removed)."""
+    kp = fc.keyframe_points
+    cut, baked = None, ([], [])
+    if (replace_after is None and replace_range is None) or not len(kp):
+        return cut, baked, 0
+    old = np.empty(2 * len(kp), dtype=np.float32)
+    kp.foreach_get("co", old)
+    t = old[0::2]
+    doomed = t > replace_after + 1e-6 if replace_range is None else \
+        (t >= replace_range[0] - 1e-6) & (t <= replace_range[1] + 1e-6)
+    first = int(np.argmax(doomed)) if doomed.any() else 0
+    if hold_at is not None and replace_range is None and first > 0 and t[first - 1] < hold_at - SAME_FRAME:
+        cut, baked = _across_hold(fc, kp[first - 1], kp[first], hold_at)
+    for k in np.flatnonzero(doomed)[::-1]:  # the API removes one key at a time
+        kp.remove(kp[int(k)], fast=True)
+    return cut, baked, int(np.count_nonzero(doomed))
 
 
 SAME_FRAME = 0.01  # keys closer than this are one frame's (Blender 5.0's fc.update() merges them)

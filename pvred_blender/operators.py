@@ -1,4 +1,6 @@
 """Operators: thin wrappers around pvred_blender.api (the batch mode calls the same functions)."""
+import dataclasses
+
 import bpy
 from bpy.props import BoolProperty, EnumProperty, FloatProperty, IntProperty, StringProperty
 
@@ -10,6 +12,7 @@ import pvred_blender.api as api
 import pvred_blender.compat as compat
 import pvred_blender.preview as preview
 from pvred_blender.core.errors import PVREDError
+from pvred_blender.core.options import ExtendOptions
 
 MODEL_ITEMS = (
     ("auto", "Auto", "Human3.6M on the Human3.6M armature, CMU on a CMU-named one, Humanoid on every other rig"),
@@ -106,6 +109,7 @@ def settings_properties(options=frozenset()):
 
 
 SETTINGS = tuple(settings_properties())
+SAME_NAMED = tuple(f.name for f in dataclasses.fields(ExtendOptions) if f.name in SETTINGS and f.name != "model")
 # An operator does not remember its last call's settings (SKIP_SAVE): what the caller does not
 # give comes from the sidebar, every time, in _settings_from_sidebar (the one place that copies).
 OPERATOR_OPTIONS = {"SKIP_SAVE"}
@@ -196,6 +200,17 @@ def draw_settings(layout, op):
             layout.prop(op, name)
 
 
+def _options(op, context, obj):
+    """The ExtendOptions of the operator's settings: those named like an option are copied, the
+    others turned into the option they stand for."""
+    wm = context.window_manager
+    values = {name: getattr(op, name) for name in SAME_NAMED}
+    values.update(model=_model_arg(op.model, op.model_path), bones=_selected_bones(op, obj),
+                  observe_range=_observe_range(op, context), reduce=op.tolerance if op.reduce_keys else None,
+                  progress=lambda f: wm.progress_update(int(100 * f)))
+    return ExtendOptions(**values)
+
+
 def _run_extension(op, context, call):
     """Extend Motion or its preview with the operator's settings (the sidebar's where not given):
     the API's report line, and every editor redrawn after a success."""
@@ -205,12 +220,7 @@ def _run_extension(op, context, call):
 
     def run():
         api.check_object(obj)  # before the settings' own checks: a mesh is named as such first
-        return call(
-            obj, op.frames, model=_model_arg(op.model, op.model_path), observed=op.observed,
-            start=op.start, key_every=op.key_every, unmapped=op.unmapped,
-            progress=lambda f: wm.progress_update(int(100 * f)), bones=_selected_bones(op, obj),
-            observe_range=_observe_range(op, context), root_motion=op.root_motion, blend=op.blend,
-            mark=op.mark, reduce=op.tolerance if op.reduce_keys else None, self_check=op.self_check)
+        return call(obj, op.frames, context=context, options=_options(op, context, obj))
     wm.progress_begin(0, 100)
     try:
         result = _reported(op, run, lambda summary: summary["report"])

@@ -23,7 +23,7 @@ def pending(obj):
     return json.loads(text) if isinstance(text, str) else None
 
 
-def preview_motion(obj, frames, **options):
+def preview_motion(obj, frames, *, context=None, options=None, **settings):
     """Extend Motion (api.extend_motion's arguments) with a way back; returns its summary."""
     import pvred_blender.api as api  # the one package the operators and batch mode share
     if pending(obj) is not None:
@@ -37,16 +37,16 @@ def preview_motion(obj, frames, **options):
     stored = getattr(obj, "pvred_mapping", None)
     had_list = stored is not None and len(stored.pairs) > 0
     try:
-        summary = api.extend_motion(obj, frames, **options)
+        summary = api.extend_motion(obj, frames, context=context, options=options, **settings)
     except PVREDError:
         bpy.data.actions.remove(backup)  # refused before writing: nothing to take back
         raise
     except Exception:  # failed while writing: put the action back as it was, then report
         obj[PREVIEW_KEY] = json.dumps({"backup": backup.name, "action": action.name, "modes": modes, "marker": None,
                                        "fake_user": action.use_fake_user})
-        discard_preview(obj)
+        discard_preview(obj, context=context)
         raise
-    marker = int(summary["first_frame"]) if options.get("mark", True) else None
+    marker = int(summary["first_frame"]) if summary["marked"] else None
     obj[PREVIEW_KEY] = json.dumps({"backup": backup.name, "action": action.name, "modes": modes, "marker": marker,
                                    "fake_user": action.use_fake_user, "had_list": had_list})
     summary["report"] = "Preview: " + summary["report"] + "; apply or discard it in the PVRED panel"
@@ -73,7 +73,7 @@ def apply_preview(obj):
     return f"Applied the PVRED preview on {obj.name}"
 
 
-def discard_preview(obj):
+def discard_preview(obj, *, context=None):
     """Put the action back as it was before the preview; returns the report line."""
     state, backup = _take(obj)
     extended = obj.animation_data.action
@@ -93,7 +93,7 @@ def discard_preview(obj):
     for name, mode in state["modes"].items():
         if name in obj.pose.bones:
             obj.pose.bones[name].rotation_mode = mode
-    markers = bpy.context.scene.timeline_markers
+    markers = (context or bpy.context).scene.timeline_markers
     for m in [m for m in markers if m.name == "PVRED" and m.frame == state["marker"]][:1]:
         markers.remove(m)
     stored = getattr(obj, "pvred_mapping", None)

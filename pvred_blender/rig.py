@@ -27,9 +27,9 @@ def _tail(skeleton, heads, j):
     return heads[j] + direction * max(MIN_BONE_LENGTH, 0.05)
 
 
-def create_armature(model_file, name=None, context=None):
-    """A new armature object whose bones are the model's joints, in the model's rest pose."""
-    context = context or bpy.context
+def create_armature(model_file, name, context):
+    """A new armature object whose bones are the model's joints, in the model's rest pose, in the
+    context's scene (linked) and view layer (made active)."""
     skel = model_file.skeleton
     name = name or f"{skel.name}_armature"
     arm = bpy.data.armatures.new(name)

@@ -13,7 +13,6 @@ keyed FK controls show; the report says which.
 """
 import math
 
-import bpy
 import mathutils
 import numpy as np
 
@@ -37,10 +36,9 @@ def _rest(obj, names):
     return np.array([tuple(obj.data.bones[n].matrix_local.to_quaternion()) for n in names])
 
 
-def read(obj, target, times):
+def read(obj, target, times, scene):
     """(pose quaternions (T, N, 4) of the deform chain, the root bone's `location` (T, 3) in its
     rest frame) at scene-frame times, from the evaluated pose."""
-    scene = bpy.context.scene
     frame = scene.frame_current
     names = target.rig.names
     B = _rest(obj, names)
@@ -81,10 +79,9 @@ def _control_levels(obj, controls):
     return [[c for c in controls if depth[c] == d] for d in sorted(set(depth.values()))]
 
 
-def ik_limbs(obj, time):
+def ik_limbs(obj, time, scene):
     """{limb ("left leg", ...): its IK_FK value} of the limbs whose switch is below 1 (IK, or
     blended) at `time`."""
-    scene = bpy.context.scene
     frame = scene.frame_current
     _evaluate(scene, time)
     try:
@@ -95,33 +92,61 @@ def ik_limbs(obj, time):
         scene.frame_set(frame)
 
 
-def write(obj, target, key_times, basis, root_location, end, hold=True, key_type=None):
+def write(obj, target, key_times, basis, root_location, end, where, hold=True, key_type=None):
     """Key the controls so the deform chain takes the pose quaternions `basis` (F, N, 4) and the
-    root bone the `location` (F, 3) at key_times. hold: every keyed channel keeps what it showed up
-    to `end` (anim.write_keys' hold_at; off when a clip is keyed from scratch). key_type: the new
-    keys' keyframe type. Returns (controls keyed, limbs switched to FK, old keys of the controls
-    after `end` replaced)."""
-    scene = bpy.context.scene
+    root bone the `location` (F, 3) at key_times. where: (scene, view layer) the rig is evaluated
+    in. hold: every keyed channel keeps what it showed up to `end` (anim.write_keys' hold_at; off
+    when a clip is keyed from scratch). key_type: the new keys' keyframe type. Returns (controls
+    keyed, limbs switched to FK, old keys of the controls after `end` replaced)."""
+    names = target.rig.names
+    deform_of = {rigify_layout.CONTROL[n]: i for i, n in enumerate(names) if n in rigify_layout.CONTROL}
+    controls = list(deform_of)
+    reader = anim.ChannelReader(obj)
+    for c in controls + [rigify_layout.ROOT_CONTROL]:
+        anim.convert_to_quaternion(obj, reader, obj.pose.bones[c])
+    curves = anim.curve_index(obj)
+    switched = _switch_to_fk(obj, end, key_times[0], curves, where[0])
+    keyed_q, keyed_loc = _solve_controls(obj, target, key_times, basis, root_location, deform_of, where)
+    torso = obj.pose.bones[rigify_layout.ROOT_CONTROL]
+    reader = anim.ChannelReader(obj)  # the converted controls' quaternion curves
+    replaced = 0
+    for c in controls:
+        pb = obj.pose.bones[c]
+        last = np.array([reader.channel(pb, "rotation_quaternion", i, [end])[0] for i in range(4)])
+        q = rotations.quat_continuity(np.concatenate([last[None], keyed_q[c]]))[1:]
+        replaced += anim.write_keys(obj, pb, "rotation_quaternion", key_times, q, replace_after=end, curves=curves,
+                                    hold_at=end if hold else None, key_type=key_type)
+    replaced += anim.write_keys(obj, torso, "location", key_times, keyed_loc, replace_after=end, curves=curves,
+                                hold_at=end if hold else None, key_type=key_type)
+    return controls + [torso.name], list(switched), replaced
+
+
+def _switch_to_fk(obj, end, first_new, curves, scene):
+    """The limbs in IK at `end` switched to FK from the first new key (their IK_FK switch keyed,
+    constant); returns {limb: its value at end}."""
+    switched = ik_limbs(obj, end, scene)
+    for limb, at_end in switched.items():
+        pb = obj.pose.bones[rigify_layout.LIMB_SWITCHES[limb]]
+        prop = f'["{rigify_layout.SWITCH}"]'
+        anim.write_keys(obj, pb, prop, [end, first_new], [[at_end], [1.0]], replace_after=end, curves=curves)
+        for kp in curves[(pb.path_from_id(prop), 0)].keyframe_points:
+            if kp.co[0] >= end - 1e-6:
+                kp.interpolation = "CONSTANT"
+    return switched
+
+
+def _solve_controls(obj, target, key_times, basis, root_location, deform_of, where):
+    """({control: its quaternions (F, 4)}, the root control's locations (F, 3)) that put the deform
+    chain in `basis` and the root bone at `root_location`, found frame by frame from the top of the
+    tree down; the controls' shown values are put back afterwards."""
+    scene, view_layer = where
     frame = scene.frame_current
     names = target.rig.names
     want = _armature_rotations(obj, target, basis)
     root = obj.data.bones[names[target.root_bone]]
     want_head = np.array(tuple(root.head_local)) + root_location @ rotations.quat_to_rotmat(
         np.array(tuple(root.matrix_local.to_quaternion()))).T
-    deform_of = {rigify_layout.CONTROL[n]: i for i, n in enumerate(names) if n in rigify_layout.CONTROL}
     controls = list(deform_of)
-    reader = anim.ChannelReader(obj)
-    for c in controls + [rigify_layout.ROOT_CONTROL]:
-        anim.convert_to_quaternion(obj, reader, obj.pose.bones[c])
-    switched = ik_limbs(obj, end)
-    curves = anim.curve_index(obj)
-    for limb, at_end in switched.items():
-        pb = obj.pose.bones[rigify_layout.LIMB_SWITCHES[limb]]
-        prop = f'["{rigify_layout.SWITCH}"]'
-        anim.write_keys(obj, pb, prop, [end, key_times[0]], [[at_end], [1.0]], replace_after=end, curves=curves)
-        for kp in curves[(pb.path_from_id(prop), 0)].keyframe_points:
-            if kp.co[0] >= end - 1e-6:
-                kp.interpolation = "CONSTANT"
     levels = _control_levels(obj, controls)
     torso = obj.pose.bones[rigify_layout.ROOT_CONTROL]
     keyed_q = {c: np.empty((len(key_times), 4)) for c in controls}
@@ -141,12 +166,12 @@ def write(obj, target, key_times, basis, root_location, end, hold=True, key_type
                     # location and scale channels, usually unkeyed, must not pick up rounding)
                     now = mathutils.Quaternion(_rotation(pb.matrix))
                     pb.rotation_quaternion = pb.rotation_quaternion @ (now.inverted() @ err @ now)
-                bpy.context.view_layer.update()
+                view_layer.update()
             got = np.array(tuple(obj.pose.bones[names[target.root_bone]].head))
             rotation, scale = torso.rotation_quaternion.copy(), torso.scale.copy()
             torso.matrix = mathutils.Matrix.Translation(want_head[f] - got) @ torso.matrix
             torso.rotation_quaternion, torso.scale = rotation, scale  # only its location moves
-            bpy.context.view_layer.update()
+            view_layer.update()
             keyed_loc[f] = tuple(torso.location)
             for c in controls:
                 keyed_q[c][f] = tuple(obj.pose.bones[c].rotation_quaternion)
@@ -155,14 +180,4 @@ def write(obj, target, key_times, basis, root_location, end, hold=True, key_type
             obj.pose.bones[c].rotation_quaternion = q
         torso.location, torso.rotation_quaternion, torso.scale = shown_torso
         scene.frame_set(frame)
-    reader = anim.ChannelReader(obj)  # the converted controls' quaternion curves
-    replaced = 0
-    for c in controls:
-        pb = obj.pose.bones[c]
-        last = np.array([reader.channel(pb, "rotation_quaternion", i, [end])[0] for i in range(4)])
-        q = rotations.quat_continuity(np.concatenate([last[None], keyed_q[c]]))[1:]
-        replaced += anim.write_keys(obj, pb, "rotation_quaternion", key_times, q, replace_after=end, curves=curves,
-                                    hold_at=end if hold else None, key_type=key_type)
-    replaced += anim.write_keys(obj, torso, "location", key_times, keyed_loc, replace_after=end, curves=curves,
-                                hold_at=end if hold else None, key_type=key_type)
-    return controls + [torso.name], list(switched), replaced
+    return keyed_q, keyed_loc

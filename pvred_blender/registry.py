@@ -1,0 +1,120 @@
+"""The bundled model files, the model cache, and Model Auto's choice of a model for an armature."""
+import os
+
+import bpy
+
+from . import rig
+from .core import mapping as mapping_core
+from .core.engine import Engine
+from .core.errors import PVREDError
+from .core.modelfile import ModelFile, load_model
+
+MODELS_DIR = os.path.join(os.path.dirname(os.path.abspath(__file__)), "models")
+BUNDLED = ("h36m", "cmu", "humanoid")
+AUTO = "auto"  # the bundled model chosen from the armature (choose_model)
+CMU_NAMINGS = ("dataset", "cmu_bvh")  # the CMU model's own names, the CMU database's BVH names
+# joints only the CMU skeleton has (its BVH names LHipJoint, RHipJoint, LowerBack, Neck1): the rest of
+# the cmu_bvh names (Hips, Spine, LeftUpLeg, ...) are common BVH and Mixamo names
+CMU_ONLY_JOINTS = ("lhipjoint", "rhipjoint", "lowerback", "upperneck")
+# The shortest observed window, in model frames (0.4 s at 25 fps), for model files that do not
+# say (observed_min): the bundled models beat holding the pose from 12 observed frames on
+# (BENCHMARKS.md, "Short clips").
+MIN_OBSERVED = 10
+_cache = {}  # (path, mtime) -> ModelFile, ("engine", id) -> Engine: clear_cache() empties it
+
+
+def bundled_models():
+    """Names of the models shipped in pvred_blender/models."""
+    return [n for n in BUNDLED if os.path.isfile(os.path.join(MODELS_DIR, n + ".npz"))]
+
+
+def get_model(model="h36m"):
+    """A ModelFile from a bundled name, a path, or a ModelFile (loaded once and cached)."""
+    if isinstance(model, ModelFile):
+        return model
+    if model == AUTO:
+        raise PVREDError("Auto picks a bundled model when motion is extended: pick Human3.6M, CMU or Humanoid here")
+    path = os.path.join(MODELS_DIR, model + ".npz") if model in BUNDLED else bpy.path.abspath(str(model))
+    if model in BUNDLED and not os.path.isfile(path):
+        raise PVREDError(f"the bundled {model} model is not installed ({path})")
+    key = (path, os.path.getmtime(path) if os.path.isfile(path) else None)
+    if key not in _cache:
+        _cache[key] = load_model(path)
+    return _cache[key]
+
+
+def is_h36m_armature(obj):
+    """True when the armature carries every Human3.6M joint name, the end joints too: the CMU
+    database's BVH files share Human3.6M's body names (Hips, LeftUpLeg, Spine1, ...) but not its
+    end joints (LeftWrist_End_End, ...)."""
+    return set(get_model("h36m").skeleton.joint_names) <= {b.name for b in obj.data.bones}
+
+
+def is_cmu_armature(obj):
+    """True when a CMU naming (the CMU model's joint names, as its Add Model Armature makes them, or
+    the CMU database's BVH names) maps the whole body and the joints only the CMU skeleton has
+    (CMU_ONLY_JOINTS: LHipJoint, RHipJoint, LowerBack, Neck1), so a Mixamo or plain BVH rig is not one."""
+    skel, names = get_model("cmu").skeleton, [b.name for b in obj.data.bones]
+    for naming in CMU_NAMINGS:
+        found = mapping_core.preset_mapping(skel, naming, names)
+        if not mapping_core.missing_parts(skel, found) and all(j in found for j in CMU_ONLY_JOINTS):
+            return True
+    return False
+
+
+def foreign_model():
+    """The bundled model Auto gives a rig named like neither data set: the humanoid model, or the
+    CMU model where the humanoid one is not installed."""
+    return "humanoid" if "humanoid" in bundled_models() else "cmu"
+
+
+def auto_choice(obj, mapping=None):
+    """(bundled model name, why) that Model: Auto tries first on the armature: the Human3.6M model
+    on an armature with every Human3.6M joint name (end joints too), the CMU model on a CMU-named
+    one, and on every other rig the humanoid model (trained on CMU and Human3.6M motion on one
+    skeleton: it continues motion of either kind, BENCHMARKS.md "A model for any humanoid"), or
+    the CMU model where the humanoid one is not installed. With a mapping given the names are not
+    looked at: the CMU skeleton's model for rigs named like neither is tried first."""
+    foreign = foreign_model()
+    if mapping is not None:
+        return foreign, "a bone mapping was given"
+    if is_h36m_armature(obj):
+        return "h36m", "the armature has its joint names"
+    if is_cmu_armature(obj):
+        return "cmu", "the armature has the CMU data's bone names"
+    return foreign, "the armature is named like neither data set"
+
+
+def choose_model(obj, mapping=None, allow_partial=False):
+    """(bundled model name, why, its Retarget onto the armature) for Model: Auto (auto_choice).
+    If the chosen model's skeleton cannot be mapped onto the armature, the other skeleton's model
+    is tried."""
+    first, why = auto_choice(obj, mapping)
+    order = (first, "cmu" if first == "h36m" else "h36m")
+    refusal = None
+    for name in order:
+        try:
+            target = rig.retarget_for(obj, get_model(name).skeleton, mapping, allow_partial)
+            return name, why if name == order[0] else f"the {order[0]} skeleton does not map onto the armature", target
+        except PVREDError as err:
+            refusal = refusal or err
+    raise refusal
+
+
+def shortest_observed(mf):
+    """The fewest observed model frames the model takes."""
+    return int(mf.meta.get("observed_min", MIN_OBSERVED))
+
+
+def get_engine(model):
+    """The numpy engine of a model (built once per loaded model file)."""
+    mf = get_model(model)
+    key = ("engine", id(mf))
+    if key not in _cache:
+        _cache[key] = Engine(mf)
+    return _cache[key]
+
+
+def clear_cache():
+    """Forget every loaded model file and engine (a model file changed on disk is reloaded anyway)."""
+    _cache.clear()
