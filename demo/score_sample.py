@@ -58,7 +58,7 @@ def main(argv=None):
     png = os.path.join(a.out, "sample_filmstrip.png")
     strip = [("real", real[first - lead:], "black"),
              ("extended (red: predicted)", keyed[first - lead:first + n], "tab:red")]
-    filmstrip(png, skeletons.CMU, strip, every=every, first_predicted=lead,
+    filmstrip(png, skeletons.CMU, strip, fps, every=every, first_predicted=lead,
               title=f"PVRED {model} in Blender {blender}: the last 0.6 s observed, then {n / fps:.1f} s predicted")
     print(f"wrote {png}")
     return 0

@@ -175,7 +175,7 @@ def draw_filmstrip(a, label, wins, preds, path):
     every = max(1, a.predicted // 10)
     title = (f"{label}: {a.predicted * protocol.FRAME_MS} ms predicted from {protocol.OBSERVED} observed frames"
              " (first window)")
-    filmstrip(path, skel, rows, every=every, title=title)
+    filmstrip(path, skel, rows, data.FPS[a.dataset], every=every, title=title)
 
 
 def plot(a, label, curves, wins, convention, path):

@@ -35,10 +35,10 @@ def save_png(fig, path, dpi=100):
         plt.close(fig)
 
 
-def filmstrip(path, skel, rows, every=5, title=None, first_predicted=None):
-    """rows: [(label, clip (T, columns), colour)], drawn one row each, a pose every `every` frames.
-    With first_predicted, frames before it are drawn in grey in every row but the first and the
-    time labels count from it."""
+def filmstrip(path, skel, rows, fps, every=5, title=None, first_predicted=None):
+    """rows: [(label, clip (T, columns) at `fps`), colour)], drawn one row each, a pose every
+    `every` frames. With first_predicted, frames before it are drawn in grey in every row but the
+    first and the time labels count from it."""
     import matplotlib
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
@@ -68,7 +68,7 @@ def filmstrip(path, skel, rows, every=5, title=None, first_predicted=None):
                     if p >= 0:
                         ax.plot([x[f, p], x[f, j]], [y[f, p], y[f, j]], color=c, lw=1.5)
             if r == 0:
-                ms = (f - first_predicted + 1) * 40 if first_predicted is not None else f * 40
+                ms = round(((f - first_predicted + 1) if first_predicted is not None else f) * 1000 / fps)
                 ax.set_title(f"{ms:+d} ms", fontsize=7)
         axes[r][0].set_ylabel(label, fontsize=8)
     if title:
