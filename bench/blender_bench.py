@@ -1,5 +1,5 @@
 """Extend Motion speed inside Blender: blender -b --factory-startup --python bench/blender_bench.py
-(or python bench/blender_bench.py with a bpy module).
+(or .venv-bpy50/bin/python -m bench.blender_bench with a bpy module).
 
 A Human3.6M armature (32 bones, 31 of them below the root) with 50 observed frames at 25 fps is
 extended by 100 frames with the bundled h36m model. Prints the median over runs of the whole call
@@ -50,13 +50,13 @@ def main():
     for _ in range(RUNS):
         obj = scene()
         t = time.perf_counter()
-        s = api.extend_motion(obj, 100, "h36m")
+        s = api.extend_motion(obj, 100, model="h36m")
         rows["total"].append(time.perf_counter() - t)
         for k, v in s["timings"].items():
             rows[k].append(v)
         obj = scene()
         t = time.perf_counter()
-        s = api.extend_motion(obj, 100, "h36m", self_check=False)
+        s = api.extend_motion(obj, 100, model="h36m", self_check=False)
         rows["total, self-check off"].append(time.perf_counter() - t)
         rows["infer, self-check off"].append(s["timings"]["infer"])
         obj = scene()

@@ -1,5 +1,5 @@
 """Each bundled model on the other data set's walking, in bpy 5.0:
-.venv-bpy50/bin/python bench/cross_dataset.py [--windows 8] [--json OUT.json]
+.venv-bpy50/bin/python -m bench.cross_dataset [--windows 8] [--json OUT.json]
 
 Method (as bench/external_motion.py, on the project's own armatures):
 - Human3.6M: S11 walking_1 and walking_2 (validation subject), every second frame (25 fps), keyed
@@ -23,20 +23,13 @@ import os
 import sys
 import time
 
-ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
-sys.path.insert(0, ROOT)
-sys.path.insert(0, os.path.join(ROOT, "bench"))
-
-import bpy
-import external_motion as em
 import numpy as np
 
+from bench.common import HORIZONS_MS, SEED, data_dir, need_bpy
 from model import data
-from pvred_blender import api
 from pvred_blender.core import clips, skeletons
 from pvred_blender.core.errors import PVREDError
 
-HORIZONS_MS = em.HORIZONS_MS
 OBSERVED = 50  # model frames before the first window end
 NAMES = {"h36m": "Human3.6M", "cmu": "CMU"}
 HUMANOID = "humanoid model"
@@ -55,6 +48,7 @@ def walking_clips(dataset, data_dir):
 
 def bone_positions(obj, root, frames):
     """(frames, bones, 3) world bone heads relative to the root bone's, metres."""
+    import bpy
     out = []
     for f in frames:
         bpy.context.scene.frame_set(int(f))
@@ -64,6 +58,10 @@ def bone_positions(obj, root, frames):
 
 
 def evaluate_clip(dataset, clip, n_windows):
+    import bpy  # Blender's modules: imported to run, not for --help
+
+    from bench import external_motion as em
+    from pvred_blender import api
     other = "cmu" if dataset == "h36m" else "h36m"
     methods = [f"{NAMES[dataset]} model (its own data)", f"{NAMES[other]} model",
                f"{NAMES[other]} model, self-check off (plain PVRED)", "Blender: Linear extrapolation", "zero-velocity"]
@@ -76,7 +74,7 @@ def evaluate_clip(dataset, clip, n_windows):
     bpy.context.view_layer.objects.active = obj
     last = int(api.keyframe_clip(obj, clip, dataset, start_frame=1))
     root = obj.pose.bones[0].name
-    rng = np.random.RandomState(em.SEED)
+    rng = np.random.RandomState(SEED)
     lo, hi = 1 + OBSERVED, last - int(fps)
     ends = rng.randint(lo, hi + 1, size=n_windows)
     offsets = [int(round(ms * fps / 1000)) for ms in HORIZONS_MS]
@@ -112,11 +110,13 @@ def evaluate_clip(dataset, clip, n_windows):
 
 
 def main(argv=None):
-    p = argparse.ArgumentParser(description=__doc__.split("\n")[0])
-    p.add_argument("--data", default=os.environ.get("PVRED_DATA", os.path.join(ROOT, "..", "shared", "data")))
+    p = argparse.ArgumentParser(prog=".venv-bpy50/bin/python -m bench.cross_dataset",
+                                description=__doc__.split("\n")[0])
+    p.add_argument("--data", default=data_dir())
     p.add_argument("--windows", type=int, default=8)
     p.add_argument("--json")
     a = p.parse_args(argv)
+    need_bpy("bench.cross_dataset")
     start = time.perf_counter()
     result = {}
     for dataset in ("h36m", "cmu"):

@@ -1,5 +1,5 @@
 """Extend Motion on external motion (CMU mocap on a Character Creator "CC_Base" rig), in bpy 5.0:
-.venv-bpy50/bin/python bench/external_motion.py [--data DIR] [--windows 8] [--files PATTERN] [--json OUT.json]
+.venv-bpy50/bin/python -m bench.external_motion [--data DIR] [--windows 8] [--files PATTERN] [--json OUT.json]
     [--observed N] [--clip-seconds S] [--model FILE ...]
 
 The data (../shared/data/external/cc_base_cmu, or $PVRED_DATA/external/cc_base_cmu) is for
@@ -48,18 +48,14 @@ import os
 import sys
 import time
 
-ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
-sys.path.insert(0, ROOT)
-
 import bpy
 import numpy as np
 
+from bench.common import HORIZONS_MS, SEED, data_dir
 from pvred_blender import api, compat
 from pvred_blender.core.errors import PVREDError
 
 WINDOWS = 8
-SEED = 1234
-HORIZONS_MS = (80, 160, 320, 400, 560, 1000)
 RATIO_MS = 400
 OBSERVED_MIN_S = 0.4  # Extend Motion's shortest observation (10 model frames at 25 fps)
 CONTINUATION_S = 1.0
@@ -97,7 +93,7 @@ ZERO_VELOCITY = METHODS[-1]
 
 
 def default_data_dir():
-    shared = os.environ.get("PVRED_DATA", os.path.join(ROOT, "..", "shared", "data"))
+    shared = data_dir()
     return os.path.join(shared, "external", "cc_base_cmu")
 
 
@@ -297,7 +293,8 @@ def per_file_lines(files, method="default call"):
 
 
 def main(argv=None):
-    parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    parser = argparse.ArgumentParser(prog=".venv-bpy50/bin/python -m bench.external_motion",
+                                     description=__doc__.split("\n")[0])
     parser.add_argument("--data", default=default_data_dir(), help="folder of the CC_Base .bvh files")
     parser.add_argument("--windows", type=int, default=WINDOWS, help="at most this many windows per file")
     parser.add_argument("--files", default="*", help="file name pattern without .bvh, e.g. 007_04 or '007_*'")

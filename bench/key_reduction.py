@@ -1,5 +1,5 @@
 """Key reduction (extend_motion(..., reduce=DEGREES)) on real clips, in bpy 5.0:
-.venv-bpy50/bin/python bench/key_reduction.py [--tolerance 1.0]
+.venv-bpy50/bin/python -m bench.key_reduction [--tolerance 1.0]
 
 Per clip: its first 60 model frames keyed on the data set's own armature (scene at the model's
 frame rate), extended by 1 s with the bundled model twice, every frame keyed and reduced. Printed
@@ -14,12 +14,10 @@ import os
 import sys
 import time
 
-ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
-sys.path.insert(0, ROOT)
-
 import bpy
 import numpy as np
 
+from bench.common import ROOT, data_dir
 from model import data
 from pvred_blender import anim, api
 from pvred_blender.core import clips, skeletons
@@ -61,8 +59,9 @@ def measure(dataset, clip, tolerance):
 
 
 def main(argv=None):
-    p = argparse.ArgumentParser(description=__doc__.split("\n")[0])
-    p.add_argument("--data", default=os.environ.get("PVRED_DATA", os.path.join(ROOT, "..", "shared", "data")))
+    p = argparse.ArgumentParser(prog=".venv-bpy50/bin/python -m bench.key_reduction",
+                                description=__doc__.split("\n")[0])
+    p.add_argument("--data", default=data_dir())
     p.add_argument("--tolerance", type=float, default=1.0)
     a = p.parse_args(argv)
     for dataset in ("h36m", "cmu"):

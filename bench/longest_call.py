@@ -1,6 +1,6 @@
 """The largest extension one call accepts (api.MAX_SECONDS of scene time at 60 fps, the CMU
 armature and the bundled CMU model), in bpy 5.0: its time and the process's peak memory.
-.venv-bpy50/bin/python bench/longest_call.py [OUT.json]
+.venv-bpy50/bin/python -m bench.longest_call [OUT.json]
 """
 import json
 import os
@@ -8,11 +8,9 @@ import resource
 import sys
 import time
 
-ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
-sys.path.insert(0, ROOT)
-
 import bpy
 
+from bench.common import ROOT
 from pvred_blender import api
 from pvred_blender.core import clips
 
@@ -23,7 +21,7 @@ clip = clips.read_clip(os.path.join(ROOT, "pvred_blender", "samples", "cmu_walki
 api.keyframe_clip(obj, clip, "cmu")
 frames = int(api.MAX_SECONDS * 60)
 start = time.perf_counter()
-summary = api.extend_motion(obj, frames, "cmu")
+summary = api.extend_motion(obj, frames, model="cmu")
 result = {"frames": frames, "keyed_frames": summary["keyed_frames"], "bones": summary["bones"],
           "seconds": time.perf_counter() - start,
           "peak_rss_mb": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024}

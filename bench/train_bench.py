@@ -1,4 +1,4 @@
-"""Benchmarks: python bench/train_bench.py [--hidden 1024 512] [--repeats 20] [--train-iterations 5]
+"""Benchmarks: python -m bench.train_bench [--hidden 1024 512] [--repeats 20] [--train-iterations 5]
 
 Prints, per hidden size, the numpy engine's latency to predict 25 and 100 frames from 50
 (batch 1), the PyTorch CPU latency of the same weights in the same run, their ratio, and the
@@ -8,11 +8,8 @@ report medians, because the machine is shared and noisy: compare ratios, not sec
 import argparse
 import os
 import statistics
-import sys
 import tempfile
 import time
-
-sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 
 import numpy as np
 import torch
@@ -86,7 +83,7 @@ def bench_training(hidden, iterations, cls=PVRED):
 
 
 def main(argv=None):
-    p = argparse.ArgumentParser(prog="python bench/train_bench.py")
+    p = argparse.ArgumentParser(prog="python -m bench.train_bench")
     p.add_argument("--hidden", type=int, nargs="+", default=[1024, 512])
     p.add_argument("--repeats", type=int, default=20)
     p.add_argument("--train-iterations", type=int, default=5)

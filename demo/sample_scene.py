@@ -6,7 +6,7 @@ Makes a CMU armature, keys the first 90 frames (1.5 s) of the shipped CMU walkin
 at the model's frame rate (60 fps for the CMU model: one key per model frame), presses
 Extend Motion (through the operator, as a user would), saves OUT_DIR/sample_extended.blend and
 writes OUT_DIR/sample_extended.npz (the keyed clip read back, the real continuation, the frame
-where the prediction starts) for the picture drawn by `python demo/score_sample.py`.
+where the prediction starts) for the picture drawn by `python -m demo.score_sample`.
 """
 import argparse
 import os

@@ -1,4 +1,4 @@
-"""Main job, picture and numbers: python demo/score_sample.py OUT_DIR
+"""Main job, picture and numbers: python -m demo.score_sample OUT_DIR
 
 Reads OUT_DIR/sample_extended.npz written by demo/sample_scene.py (run in Blender), prints the
 error of the keyed prediction against the real continuation of the clip (SRNN Euler, radians,
@@ -7,9 +7,6 @@ extended motion, a pose every 160 ms from 0.64 s before the prediction to its en
 """
 import argparse
 import os
-import sys
-
-sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 
 import numpy as np
 
@@ -38,7 +35,7 @@ def error_rows(model, predicted, real_future, observed, frames):
 
 
 def main(argv=None):
-    p = argparse.ArgumentParser(prog="python demo/score_sample.py")
+    p = argparse.ArgumentParser(prog="python -m demo.score_sample")
     p.add_argument("out")
     a = p.parse_args(argv)
     path = os.path.join(a.out, "sample_extended.npz")

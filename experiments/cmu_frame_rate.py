@@ -1,5 +1,5 @@
 """How the CMU data's frame rate was found (BENCHMARKS.md "The CMU frame rate"), in bpy 5.0:
-.venv-bpy50/bin/python experiments/cmu_frame_rate.py
+.venv-bpy50/bin/python -m experiments.cmu_frame_rate
 
 1. Gait cycles: the first autocorrelation peak of the left thigh's exp map (lfemur / LeftUpLeg),
    in kept frames (every second frame, as the loaders keep), for every CMU walking file, Human3.6M
@@ -13,14 +13,11 @@ import glob
 import os
 import sys
 
-ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
-sys.path.insert(0, ROOT)
-sys.path.insert(0, os.path.join(ROOT, "bench"))
-
 import bpy  # noqa: F401  (the Blender module: importing it first makes pvred_blender.api importable)
-import external_motion as em
 import numpy as np
 
+from bench import external_motion as em
+from bench.common import ROOT, data_dir
 from model import data
 from pvred_blender import api
 from pvred_blender.core import clips, engine, modelfile, skeletons, timing
@@ -50,7 +47,7 @@ def model_space_ratio(eng, walks):
 
 
 def main():
-    shared = os.environ.get("PVRED_DATA", os.path.join(ROOT, "..", "shared", "data"))
+    shared = data_dir()
     femur = skeletons.CMU.joint_names.index("lfemur")
     for path in data.cmu_split_files(shared, "train_all", "walking"):
         frames = clips.downsample(data.load_clip_cached(path, skeletons.CMU.n_columns), 2, 0)

@@ -1,5 +1,5 @@
 """One data set's motion on the other's skeleton, through Blender as a user's rig goes (bpy 5.0):
-.venv-bpy50/bin/python experiments/convert_datasets.py SOURCE TARGET OUT.npz [--split ...]
+.venv-bpy50/bin/python -m experiments.convert_datasets SOURCE TARGET OUT.npz [--split ...]
 
 SOURCE: h36m, cmu or bvh; TARGET: h36m or cmu. Each dataset sequence (every second frame, model/data.py) is keyed
 whole onto the source data set's armature (`api.create_armature`) in a 60 fps scene, and read
@@ -27,11 +27,9 @@ import sys
 import tempfile
 import time
 
-ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
-sys.path.insert(0, ROOT)
-
 import bpy
 
+from bench.common import ROOT
 from model import data
 from pvred_blender import api
 from pvred_blender.core.errors import PVREDError
@@ -81,7 +79,8 @@ def bvh_sequences(bvh_dir, target):
 
 
 def main(argv=None):
-    p = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    p = argparse.ArgumentParser(prog=".venv-bpy50/bin/python -m experiments.convert_datasets",
+                                description=__doc__.split("\n")[0])
     p.add_argument("source", choices=("h36m", "cmu", "bvh"))
     p.add_argument("target", choices=("h36m", "cmu"))
     p.add_argument("out")

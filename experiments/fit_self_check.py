@@ -1,5 +1,5 @@
 """Fit the self-check's trust s (pvred_blender/core/selfcheck.py, SHRINK) on training windows, in
-numpy: .venv/bin/python experiments/fit_self_check.py [--data-dir ../shared/data] [--windows 16]
+numpy: .venv/bin/python -m experiments.fit_self_check [--data-dir ../shared/data] [--windows 16]
 
 Windows: Human3.6M S1, S6, S7, S8, S9 (all actions, both subactions, even frames, 25 fps) and the
 CMU training split (all actions, 60 fps); per sequence numpy RandomState(1234) draws --windows
@@ -21,15 +21,11 @@ windows, are pooled.
 """
 import argparse
 import os
-import sys
-
-ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
-sys.path.insert(0, ROOT)
-sys.path.insert(0, os.path.join(ROOT, "experiments"))
 
 import numpy as np
-from self_check import MIN_CONTEXT, MODELS
 
+from bench.common import ROOT
+from experiments.self_check import MIN_CONTEXT, MODELS
 from model import data
 from pvred_blender.core import planning, rotations, selfcheck, skeletons
 from pvred_blender.core.engine import Engine
@@ -78,7 +74,8 @@ def errors_by_shrink(dataset, data_dir, n_windows, model_path=None, sources=("tr
 
 
 def main():
-    parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    parser = argparse.ArgumentParser(prog=".venv/bin/python -m experiments.fit_self_check",
+                                     description=__doc__.split("\n")[0])
     parser.add_argument("--data-dir", default=os.path.join(ROOT, "..", "shared", "data"))
     parser.add_argument("--windows", type=int, default=16)
     parser.add_argument("--windows-from", nargs="*", default=[], metavar="DATASET=FILE[,FILE]")

@@ -1,5 +1,5 @@
 """The humanoid model's selection rule (BENCHMARKS.md "A model for any humanoid"), in numpy:
-.venv/bin/python experiments/humanoid_selection.py CANDIDATE.npz [...] [--converted-s11 FILE]
+.venv/bin/python -m experiments.humanoid_selection CANDIDATE.npz [...] [--converted-s11 FILE]
 [--against MODEL.npz --tolerance 1.02]
 
 Each candidate and the shipped CMU model (or --against): plain inference (no self-check), joint-position error
@@ -14,14 +14,11 @@ any horizon on (a). With --against (a later fine-tune against the shipped humano
 """
 import argparse
 import os
-import sys
-
-ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
-sys.path.insert(0, ROOT)
-sys.path.insert(0, os.path.join(ROOT, "experiments"))
 
 import numpy as np
-from self_check import HORIZONS_MS, MODELS, run
+
+from bench.common import ROOT
+from experiments.self_check import HORIZONS_MS, MODELS, run
 
 TOLERANCE_A = 1.03
 
@@ -33,7 +30,8 @@ def score(model_path, data_dir, converted, windows):
 
 
 def main():
-    parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    parser = argparse.ArgumentParser(prog=".venv/bin/python -m experiments.humanoid_selection",
+                                     description=__doc__.split("\n")[0])
     parser.add_argument("candidates", nargs="+")
     parser.add_argument("--data-dir", default=os.path.join(ROOT, "..", "shared", "data"))
     parser.add_argument("--converted-s11", default=os.path.join(ROOT, "runs", "converted", "h36m_s11_as_cmu.npz"))

@@ -1,36 +1,42 @@
 """How well the default call continues the CMU walk on a generated Rigify rig (bpy 5.0, ~1 min):
-.venv-bpy50/bin/python experiments/rigify_walk.py
+.venv-bpy50/bin/python -m experiments.rigify_walk
 
 The scenes of tests/blender/rig_suite.py's Rigify checks (limbs in FK; then the legs in IK with
 their IK controls keyed from the FK walk): the walk keyed at the CMU model's 60 fps, its first 60
 frames kept, extended by 34 (560 ms), and the hip-relative positions of the deform chain compared
 with the real frames. Prints the error over holding the pose's at 160, 320, 400, 560 ms, and the
-largest change of any earlier frame.
+largest change of any earlier frame. The bundled CMU model keys the walk (the checks use a small
+random one).
 """
 import os
 import sys
-
-ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
-sys.path.insert(0, ROOT)
-os.environ.setdefault("PVRED_TEST_CMU_MODEL", os.path.join(ROOT, "pvred_blender", "models", "cmu.npz"))
 
 import bpy
 import numpy as np
 
 import pvred_blender
 from pvred_blender import api
-from tests.blender import rig_suite
+from tests.blender.blender_helpers import (
+    cmu_clip,
+    continues_the_walk,
+    key_leg_ik_from_fk,
+    rigify_rig,
+    set_fps,
+    set_switches,
+)
+
+MODEL = "cmu"
 
 pvred_blender.register()
 for legs_in_ik in (False, True):
     bpy.ops.wm.read_factory_settings(use_empty=True)
-    rig_suite.set_fps(rig_suite.cmu_fps())
-    obj = rig_suite._rigify_rig()
-    rig_suite._set_switches(obj, 1.0)
-    api.keyframe_clip(obj, rig_suite.cmu_clip()[:100], rig_suite.CMU_MODEL)
+    set_fps(api.get_model(MODEL).meta["fps"])
+    obj = rigify_rig()
+    set_switches(obj, 1.0)
+    api.keyframe_clip(obj, cmu_clip()[:100], MODEL)
     if legs_in_ik:
-        rig_suite._key_leg_ik_from_fk(obj, np.arange(1, 101))
-    summary, ratio, moved = rig_suite._continues_the_walk(obj, 60, 34)
+        key_leg_ik_from_fk(obj, np.arange(1, 101))
+    summary, ratio, moved = continues_the_walk(obj, 60, 34)
     print(f"{'legs in IK' if legs_in_ik else 'limbs in FK'}: error / holding's at 160, 320, 400, 560 ms "
           f"{' '.join(f'{r:.2f}' for r in ratio)}; earlier frames moved at most {moved[0]:.1e} m")
     print(f"  {summary['report']}")

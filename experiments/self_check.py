@@ -1,5 +1,5 @@
 """The self-check (pvred_blender/core/selfcheck.py) against plain inference on the validation data,
-in numpy (no Blender): .venv/bin/python experiments/self_check.py [--data-dir ../shared/data]
+in numpy (no Blender): .venv/bin/python -m experiments.self_check [--data-dir ../shared/data]
 [--windows 32] [--dataset h36m cmu] [--json OUT.json]
 
 Per sequence (S11: all 15 actions, both subactions, even frames at 25 fps; CMU validation: all 8
@@ -24,18 +24,14 @@ S5 and the CMU test split are never read.
 import argparse
 import json
 import os
-import sys
-
-ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
-sys.path.insert(0, ROOT)
 
 import numpy as np
 
+from bench.common import HORIZONS_MS, ROOT
 from model import data
 from pvred_blender.core import planning, rotations, selfcheck, skeletons
 from pvred_blender.core.engine import Engine
 
-HORIZONS_MS = (80, 160, 320, 400, 560, 1000)
 MODELS = {"h36m": os.path.join(ROOT, "pvred_blender", "models", "h36m.npz"),
           "cmu": os.path.join(ROOT, "pvred_blender", "models", "cmu.npz")}
 MIN_CONTEXT = 10  # api.MIN_OBSERVED
@@ -129,7 +125,8 @@ def run(dataset, data_dir, n_windows, model_path=None, converted=None, only=None
 
 
 def main():
-    parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    parser = argparse.ArgumentParser(prog=".venv/bin/python -m experiments.self_check",
+                                     description=__doc__.split("\n")[0])
     parser.add_argument("--data-dir", default=os.path.join(ROOT, "..", "shared", "data"))
     parser.add_argument("--windows", type=int, default=32)
     parser.add_argument("--dataset", nargs="+", default=["h36m", "cmu"])

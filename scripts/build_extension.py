@@ -1,4 +1,4 @@
-"""Build the installable zip: python scripts/build_extension.py [--out dist]
+"""Build the installable zip: python -m scripts.build_extension [--out dist]
 
 The zip holds one top folder pvred_blender/ (__init__.py with bl_info, blender_manifest.toml,
 the numpy core, the bundled models and samples): Blender 4.2+ installs it as an extension,
@@ -8,10 +8,7 @@ as a loose addons/__init__.py). Written atomically.
 import argparse
 import os
 import re
-import sys
 import zipfile
-
-sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))  # the repository root
 
 from pvred_blender.core.atomic import atomic_path
 
@@ -42,7 +39,7 @@ def build(out_dir):
 
 
 def main(argv=None):
-    p = argparse.ArgumentParser(prog="python scripts/build_extension.py")
+    p = argparse.ArgumentParser(prog="python -m scripts.build_extension")
     p.add_argument("--out", default=os.path.join(ROOT, "dist"))
     a = p.parse_args(argv)
     print(build(a.out))

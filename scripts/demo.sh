@@ -9,4 +9,4 @@ bash scripts/setup_blender.sh
 export BLENDER_USER_CONFIG="$(mktemp -d)" BLENDER_USER_SCRIPTS="$(mktemp -d)"
 blender -b --factory-startup --python demo/sample_scene.py -- "$OUT" 2>&1 | grep -E "Info|Error|saved|Traceback|rror:" || true
 test -f "$OUT/sample_extended.npz" || { echo "error: the Blender step wrote no result" >&2; exit 1; }
-.venv/bin/python demo/score_sample.py "$OUT"
+.venv/bin/python -m demo.score_sample "$OUT"

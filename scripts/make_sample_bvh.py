@@ -1,15 +1,13 @@
 """Write the shipped CMU sample clip as BVH with the CMU BVH conversions' bone names:
-    .venv/bin/python scripts/make_sample_bvh.py   ->  pvred_blender/samples/cmu_walking_5.bvh
+    .venv/bin/python -m scripts.make_sample_bvh   ->  pvred_blender/samples/cmu_walking_5.bvh
 60 fps (every second frame of the 120 fps clip, as the loaders keep: model/data.py), Zrotation
 Yrotation Xrotation channels, CMU units."""
 import os
-import sys
-
-ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
-sys.path.insert(0, ROOT)
 
 from model import bvh, data
 from pvred_blender.core import clips, mapping, skeletons
+
+ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 
 SAMPLES = os.path.join(ROOT, "pvred_blender", "samples")
 

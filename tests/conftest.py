@@ -1,20 +1,17 @@
 import os
-import sys
 
 import numpy as np
 import pytest
 
-ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
-sys.path.insert(0, ROOT)
-SHARED_DATA = os.environ.get("PVRED_DATA", os.path.join(ROOT, "..", "shared", "data"))
-SAMPLE_CLIP = os.path.join(ROOT, "pvred_blender", "samples", "cmu_walking_5.txt.gz")
+from tests.paths import SAMPLE_CLIP, SHARED_DATA, skip_without_data
 
 
 @pytest.fixture(scope="session")
 def shared_data():
-    """The project's data folder (../shared/data); tests that need it say so by name."""
+    """The project's data folder (../shared/data, or $PVRED_DATA); tests that need it say so by name.
+    Skips without it, fails with PVRED_REQUIRE_DATA=1 (CI)."""
     if not os.path.isdir(os.path.join(SHARED_DATA, "h3.6m")):
-        pytest.skip(f"no data folder at {SHARED_DATA}")
+        skip_without_data(f"no data folder at {SHARED_DATA} (no h3.6m in it)")
     return SHARED_DATA
 
 

@@ -1,16 +1,17 @@
-"""Runs tests/blender/suite.py and rig_suite.py inside real Blender: Debian's 3.4 executable and the PyPI bpy
-4.5 and 5.0 modules (installed by scripts/setup_blender.sh), one process per build, and reports
-each check as its own test. User configuration is isolated in a temporary folder."""
+"""Runs tests/blender/suite.py, rig_suite.py and ux_suite.py inside real Blender: Debian's 3.4 executable and the
+PyPI bpy 4.5 and 5.0 modules (installed by scripts/setup_blender.sh), one process per build, and reports
+each check as its own test. User configuration is isolated in a temporary folder. Every test here
+runs Blender (marker `blender`: bash scripts/test.sh --fast leaves them out)."""
 import ast
 import json
 import os
 import subprocess
 
 import pytest
-from conftest import ROOT, SHARED_DATA
-from helpers import random_model_file
 
 from pvred_blender.core import clips, skeletons
+from tests.helpers import random_model_file
+from tests.paths import ROOT, SHARED_DATA, skip_without_data
 
 SUITES = [os.path.join(ROOT, "tests", "blender", name) for name in ("suite.py", "rig_suite.py", "ux_suite.py")]
 BUILDS = {
@@ -18,6 +19,7 @@ BUILDS = {
     "bpy-4.5": [os.path.join(ROOT, ".venv-bpy45", "bin", "python"), "{suite}"],
     "bpy-5.0": [os.path.join(ROOT, ".venv-bpy50", "bin", "python"), "{suite}"],
 }
+pytestmark = pytest.mark.blender
 CHECKS = [f"{os.path.basename(suite)[:-3]}:{n.name}" for suite in SUITES for n in ast.parse(open(suite).read()).body
           if isinstance(n, ast.FunctionDef) and n.name.startswith("check_")]
 
@@ -29,6 +31,11 @@ def blender_env(tmp):
     return env
 
 
+def module_env(tmp):
+    """blender_env, with the repository on PYTHONPATH: `python -m bench.NAME` from a scratch folder."""
+    return blender_env(tmp) | {"PYTHONPATH": ROOT}
+
+
 @pytest.fixture(scope="session")
 def blender_inputs(tmp_path_factory):
     d = tmp_path_factory.mktemp("blender_inputs")
@@ -37,9 +44,10 @@ def blender_inputs(tmp_path_factory):
     sample = clips.read_clip(sample_path, skeletons.CMU.n_columns)
     random_model_file(d / "cmu.npz", skeletons.CMU, hidden=64, out_scale=0.1, seed=1, mask=sample[:, 3:].std(0) >= 1e-4)
     random_model_file(d / "h36m.npz", skeletons.H36M, hidden=64, out_scale=0.1, seed=2)
+    # the suites' Human3.6M checks skip when the clip is missing (fail with PVRED_REQUIRE_DATA=1)
     clip = os.path.join(SHARED_DATA, "h3.6m", "dataset", "S11", "walking_1.txt.gz")
     return {"PVRED_TEST_CMU_MODEL": str(d / "cmu.npz"), "PVRED_TEST_H36M_MODEL": str(d / "h36m.npz"),
-            "PVRED_TEST_H36M_CLIP": clip if os.path.isfile(clip) else ""} | bvh_trained_model(d)
+            "PVRED_TEST_H36M_CLIP": clip} | bvh_trained_model(d)
 
 
 def bvh_trained_model(d):
@@ -103,9 +111,7 @@ INSTALL = os.path.join(ROOT, "tests", "blender", "install_check.py")
 
 @pytest.fixture(scope="session")
 def built_zip(tmp_path_factory):
-    import sys
-    sys.path.insert(0, os.path.join(ROOT, "scripts"))
-    import build_extension
+    from scripts import build_extension
     return build_extension.build(str(tmp_path_factory.mktemp("dist")))
 
 
@@ -206,17 +212,17 @@ def test_undo_restores_the_scene_in_one_step(blender_inputs, tmp_path):
 
 
 def test_external_motion_benchmark_runs_fast(tmp_path):
-    """bench/external_motion.py in bpy 5.0 on one walk file, 2 windows: every row present (the
+    """python -m bench.external_motion in bpy 5.0 on one walk file, 2 windows: every row present (the
     default call too: automatic mapping maps CC_Base), numbers finite and positive, holding the
     pose drifts with the horizon, and the CMU model with the hand mapping is close at 80 ms."""
     import math
     data = os.path.join(SHARED_DATA, "external", "cc_base_cmu")
     if not os.path.isfile(os.path.join(data, "007_04.bvh")):
-        pytest.skip(f"no external motion data at {data}")
+        skip_without_data(f"no external motion data at {data} (no 007_04.bvh)")
     out = tmp_path / "external.json"
-    cmd = [os.path.join(ROOT, ".venv-bpy50", "bin", "python"), os.path.join(ROOT, "bench", "external_motion.py"),
+    cmd = [os.path.join(ROOT, ".venv-bpy50", "bin", "python"), "-m", "bench.external_motion",
            "--data", data, "--files", "007_04", "--windows", "2", "--json", str(out)]
-    r = subprocess.run(cmd, env=blender_env(str(tmp_path)), capture_output=True, text=True, timeout=120,
+    r = subprocess.run(cmd, env=module_env(str(tmp_path)), capture_output=True, text=True, timeout=120,
                        cwd=str(tmp_path))
     assert out.is_file(), r.stdout[-2000:] + r.stderr[-2000:]
     table = json.loads(out.read_text())["tables"]["all"]
@@ -238,8 +244,8 @@ def test_the_longest_extension_stays_under_500_mb(tmp_path):
     """The most one call accepts (two minutes at 60 fps on the 38-bone CMU armature), in bpy 5.0:
     peak memory of the whole process under 500 MB (an hour at 25 fps took 1.6 GB)."""
     out = tmp_path / "longest.json"
-    cmd = [os.path.join(ROOT, ".venv-bpy50", "bin", "python"), os.path.join(ROOT, "bench", "longest_call.py"), str(out)]
-    r = subprocess.run(cmd, env=blender_env(str(tmp_path)), capture_output=True, text=True, timeout=300,
+    cmd = [os.path.join(ROOT, ".venv-bpy50", "bin", "python"), "-m", "bench.longest_call", str(out)]
+    r = subprocess.run(cmd, env=module_env(str(tmp_path)), capture_output=True, text=True, timeout=300,
                        cwd=str(tmp_path))
     assert out.is_file(), r.stdout[-2000:] + r.stderr[-2000:]
     result = json.loads(out.read_text())

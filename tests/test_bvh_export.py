@@ -5,11 +5,11 @@ import subprocess
 
 import numpy as np
 import pytest
-from conftest import ROOT
 
 from model import bvh
 from pvred_blender.core import skeletons
 from pvred_blender.core.errors import PVREDError
+from tests.paths import ROOT
 
 SAMPLE_BVH = os.path.join(ROOT, "pvred_blender", "samples", "cmu_walking_5.bvh")
 BPY50 = os.path.join(ROOT, ".venv-bpy50", "bin", "python")
@@ -18,6 +18,8 @@ bpy.ops.wm.read_factory_settings(use_empty=True)
 bpy.ops.import_anim.bvh(filepath=sys.argv[1], update_scene_fps=True, update_scene_duration=True)
 bpy.ops.export_anim.bvh(filepath=sys.argv[2], frame_start=1, frame_end=120)
 """
+
+pytestmark = pytest.mark.blender  # every test reads a file the bpy 5.0 module exports
 
 
 @pytest.fixture(scope="module")

@@ -4,13 +4,13 @@ import os
 import numpy as np
 import pytest
 import torch
-from helpers import random_model_file
 
 from model import data
 from model.export import module_from_model
 from pvred_blender.core import modelfile, skeletons
 from pvred_blender.core.engine import Engine
 from pvred_blender.core.errors import PVREDError
+from tests.helpers import random_model_file
 
 
 def torch_predict(net, obs, n, dtype=torch.float32):
@@ -21,6 +21,7 @@ def torch_predict(net, obs, n, dtype=torch.float32):
     return out
 
 
+@pytest.mark.slow  # about 3 s each, 13 s for the four
 @pytest.mark.parametrize("switches", [(True, True), (False, True), (True, False), (False, False)])
 def test_engine_equals_torch_on_real_cmu_windows(tmp_path, cmu_clip, switches):
     path = tmp_path / "m.npz"
@@ -148,9 +149,8 @@ def test_float16_model_stays_close(tmp_path, cmu_clip):
 
 
 def test_export_cli_measures_float16_and_a_bad_clip_writes_nothing(tmp_path, capsys):
-    from conftest import SAMPLE_CLIP
-
     from model.export import main as export_main
+    from tests.paths import SAMPLE_CLIP
     random_model_file(tmp_path / "a.npz", hidden=64, seed=1)
     with pytest.raises(PVREDError, match="no such file"):
         export_main([str(tmp_path / "a.npz"), str(tmp_path / "b.npz"), "--float16",

@@ -4,10 +4,10 @@ import os
 
 import numpy as np
 import pytest
-from helpers import joint_position_errors, plain_and_checked
 
 from pvred_blender.core import selfcheck, skeletons
 from pvred_blender.core.engine import Engine
+from tests.helpers import joint_position_errors, plain_and_checked
 
 MODELS = os.path.join(os.path.dirname(os.path.dirname(os.path.abspath(__file__))), "pvred_blender", "models")
 FPS = 60.0
@@ -27,6 +27,7 @@ def test_the_humanoid_file_is_a_cmu_skeleton_model_trained_on_both_data_sets(eng
     assert engine.self_check_shrink is not None  # its own trust table (BENCHMARKS.md "A model for any humanoid")
 
 
+@pytest.mark.slow  # about 30 s
 def test_it_beats_holding_the_pose_on_the_shipped_walk(engine, cmu_clip):
     """12 windows of the real CMU walk (60 fps), 50 observed frames: joint-position error of the
     plain and the checked prediction below holding's at 80, 160, 320 and 400 ms."""

@@ -4,10 +4,9 @@ import json
 import subprocess
 import sys
 
-from conftest import ROOT, SAMPLE_CLIP
-from helpers import random_model_file
-
 from pvred_blender.core import clips, skeletons
+from tests.helpers import random_model_file
+from tests.paths import ROOT, SAMPLE_CLIP
 
 
 def test_corrupted_model_files_are_refused_in_one_line_within_500_mb(tmp_path):

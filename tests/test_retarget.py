@@ -5,7 +5,7 @@ import pytest
 from pvred_blender.core import bonespace, clips, fallback, mapping, retarget, rotations, skeletons
 from pvred_blender.core.errors import PVREDError
 from tests import rig_conventions, rigs
-from tests.conftest import SAMPLE_CLIP
+from tests.paths import SAMPLE_CLIP
 
 
 def _rig_rest(spec, rng):

@@ -4,10 +4,10 @@ import os
 
 import numpy as np
 import pytest
-from helpers import joint_position_errors, plain_and_checked
 
 from pvred_blender.core import planning, rotations, selfcheck, skeletons
 from pvred_blender.core.engine import Engine
+from tests.helpers import joint_position_errors, plain_and_checked
 
 MODEL = os.path.join(os.path.dirname(os.path.dirname(os.path.abspath(__file__))), "pvred_blender", "models", "cmu.npz")
 CMU = skeletons.CMU

@@ -6,11 +6,11 @@ import sys
 
 import numpy as np
 import pytest
-from conftest import ROOT, SAMPLE_CLIP
 
 from model import train
 from pvred_blender.core import modelfile
 from pvred_blender.core.errors import PVREDError
+from tests.paths import ROOT, SAMPLE_CLIP
 
 
 @pytest.fixture(scope="module")
@@ -133,6 +133,7 @@ def test_ablation_switches(tiny_cmu, tmp_path):
     assert mf.meta["training"]["config"]["loss"] == "expmap_l2"
 
 
+@pytest.mark.slow  # two processes training: about 10 s
 def test_torchrun_ddp_two_processes(tiny_cmu, tmp_path):
     torchrun = os.path.join(os.path.dirname(sys.executable), "torchrun")
     out = tmp_path / "ddp.npz"

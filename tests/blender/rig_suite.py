@@ -7,7 +7,7 @@ import os
 import sys
 
 ROOT = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
-sys.path.insert(0, ROOT)
+sys.path.insert(0, ROOT)  # a script Blender runs: the repository's packages from this checkout
 
 import bpy
 import numpy as np
@@ -15,7 +15,27 @@ import numpy as np
 from pvred_blender import api, rig
 from pvred_blender.core import automap, mapping, rigify_layout, skeletons
 from tests import rig_conventions
-from tests.blender.suite import CMU_MODEL, _bad, angles_between, build_rig, cmu_clip, cmu_fps, run_as_script, set_fps
+from tests.blender.blender_helpers import (
+    CMU_MODEL,
+    H36M_CLIP,
+    angles_between,
+    build_rig,
+    checks_of,
+    cmu_clip,
+    cmu_fps,
+    continues_the_walk,
+    deform_heads,
+    evaluated_pose,
+    have_h36m_clip,
+    key_leg_ik_from_fk,
+    pose_change,
+    refused,
+    rigify_rig,
+    run_as_script,
+    set_fps,
+    set_switches,
+    world_heads,
+)
 
 
 def _needed_joints(skeleton):
@@ -67,7 +87,7 @@ def check_every_convention_is_mapped_and_driven_without_a_hand_mapping():
         err, joints = turn_errors(ref, obj, skeletons.CMU, np.arange(1, 61, 6))
         assert err.max() < 2.0, (convention, err.max(), joints[int(err.max(0).argmax())])
         bpy.context.view_layer.objects.active = obj
-        s = api.extend_motion(obj, 10, CMU_MODEL)
+        s = api.extend_motion(obj, 10, model=CMU_MODEL)
         assert _needed_joints(skeletons.CMU) <= set(s["mapping"]), (convention, _needed_joints(skeletons.CMU) -
                                                                     set(s["mapping"]))
         expected_source = {"mixamo": "preset mixamo", "cmu_bvh": "preset cmu_bvh"}.get(convention,
@@ -91,11 +111,12 @@ def check_a_rig_missing_a_limb_is_refused_unless_partial_is_asked_for():
     assert source == "automatic mapping" and "rfemur" not in found and found["lfemur"] == "UpperLeg_L"
     api.keyframe_clip(obj, cmu_clip()[:40], CMU_MODEL, mapping=found)
     message = "automatic mapping finds no bones on 'NoRightLeg' for the right leg (rfemur, rtibia, rfoot)"
-    _bad(lambda: api.extend_motion(obj, 10, CMU_MODEL), message)
-    _bad(lambda: api.extend_motion(obj, 10, CMU_MODEL, allow_partial="yes"), "allow_partial must be True or False")
-    _bad(lambda: api.detect_mapping(obj, CMU_MODEL), message)
+    refused(lambda: api.extend_motion(obj, 10, model=CMU_MODEL), message)
+    refused(lambda: api.extend_motion(obj, 10, model=CMU_MODEL, allow_partial="yes"),
+            "allow_partial must be True or False")
+    refused(lambda: api.detect_mapping(obj, CMU_MODEL), message)
     assert not len(obj.pvred_mapping.pairs)
-    s = api.extend_motion(obj, 10, CMU_MODEL, allow_partial=True)
+    s = api.extend_motion(obj, 10, model=CMU_MODEL, allow_partial=True)
     assert s["keyed_frames"] == 10 and "rfemur" in s["unmapped_joints"], s
     assert not mapping.missing_parts(skeletons.H36M, rig.resolve_mapping(
         build_rig(rig_conventions.build("plain")[0], "Whole"), skeletons.H36M)[0])
@@ -110,13 +131,13 @@ def check_drivers_and_constraints_on_mapped_bones_are_named():
     api.keyframe_clip(obj, cmu_clip()[:40], CMU_MODEL)
     fc = obj.pose.bones["Hand_L"].driver_add("rotation_quaternion", 1)
     fc.driver.expression = "0.1"
-    _bad(lambda: api.extend_motion(obj, 10, CMU_MODEL), "drivers set the rotation or location of mapped bones "
+    refused(lambda: api.extend_motion(obj, 10, model=CMU_MODEL), "drivers set the rotation or location of mapped bones "
          "(Hand_L), so new keys would not show")
     obj.pose.bones["Hand_L"].driver_remove("rotation_quaternion", 1)
     obj.pose.bones["Head"].constraints.new("COPY_ROTATION").target = obj
     ik = obj.pose.bones["LowerLeg_R"].constraints.new("IK")
     ik.chain_count = 2
-    s = api.extend_motion(obj, 10, CMU_MODEL)
+    s = api.extend_motion(obj, 10, model=CMU_MODEL)
     assert s["overridden_bones"] == ["UpperLeg_R", "LowerLeg_R", "Head"], s["overridden_bones"]
     assert "warning: constraints on 3 mapped bones may override the new keys (UpperLeg_R, LowerLeg_R, Head)" \
         in s["report"], s["report"]
@@ -127,23 +148,24 @@ def check_auto_picks_each_dataset_model_on_its_own_armature():
     that model (a real S11 walk on the Human3.6M armature, the CMU sample walk on the CMU one, and
     on the armature Add Model Armature makes for the humanoid model, which has the CMU names); a rig
     with the CMU database's BVH names gets the CMU model too; foreign rigs (Unreal, Mixamo names)
-    get the humanoid model; the report says which and why."""
+    get the licence-clean model (api.foreign_model, no Human3.6M motion); the report says which and why."""
     from pvred_blender import ui
     from pvred_blender.core import clips
-    from tests.blender.suite import H36M_CLIP
     set_fps(cmu_fps())
     settings = bpy.context.scene.pvred
     settings.model = "auto"
     cmu_names = "the armature has the CMU data's bone names"
-    cases = [("cmu", cmu_clip()[:60], None, "cmu", cmu_names),
-             ("humanoid", cmu_clip()[:60], None, "cmu", cmu_names)]
-    if H36M_CLIP:
+    cases = [("cmu", cmu_clip()[:60], None, api.foreign_model(), cmu_names),
+             ("humanoid", cmu_clip()[:60], None, api.foreign_model(), cmu_names)]
+    if have_h36m_clip():
         cases.append(("h36m", clips.read_clip(H36M_CLIP, skeletons.H36M.n_columns)[::2][:60], None, "h36m",
                       "the armature has its joint names"))
     for convention in ("unreal", "mixamo"):  # Mixamo's Hips, Spine, LeftUpLeg, ... are BVH names, not CMU's
-        cases.append(("foreign", cmu_clip()[:60], rig_conventions.build(convention)[0], "humanoid",
+        cases.append(("foreign", cmu_clip()[:60], rig_conventions.build(convention)[0], api.foreign_model(),
                       "the armature is named like neither data set"))
-    cases.append(("foreign", cmu_clip()[:60], rig_conventions.build("cmu_bvh")[0], "cmu", cmu_names))
+    cases.append(("foreign", cmu_clip()[:60], rig_conventions.build("cmu_bvh")[0], api.foreign_model(), cmu_names))
+    for _, _, _, expected, _ in cases:  # the model an animator's rig gets holds no Human3.6M motion
+        assert expected == "h36m" or not any("h36m" in d for d in api.get_model(expected).meta["data"]), expected
     for model, clip, spec, expected, reason in cases:
         if spec is None:
             obj = api.create_armature(model, f"{model}_armature")
@@ -213,73 +235,13 @@ def check_armature_transform_does_not_change_the_prediction():
     for obj in (plain, fbx, turned):
         api.keyframe_clip(obj, clip, CMU_MODEL)
         bpy.context.view_layer.objects.active = obj
-        api.extend_motion(obj, 25, CMU_MODEL)
+        api.extend_motion(obj, 25, model=CMU_MODEL)
     want = _world_heads(plain, frames)
     # the turned character walks where it faces: the plain rig's motion turned and moved with it
     turned_want = want @ np.array(Matrix.Rotation(-np.pi / 2, 3, "Z")).T + np.array([2.0, -1.0, 0.0])
     for obj, expected in ((fbx, want), (turned, turned_want)):
         err = np.linalg.norm(_world_heads(obj, frames) - expected, axis=-1)
         assert err.max() < 1e-3, (obj.name, err.max(), frames[int(err.max(1).argmax())])
-
-
-def _rigify_rig():
-    """A rig generated by the bundled Rigify add-on from its human meta-rig (the meta-rig removed)."""
-    import addon_utils
-    addon_utils.enable("rigify", default_set=True)
-    bpy.ops.object.armature_human_metarig_add()
-    meta = bpy.context.active_object
-    bpy.ops.pose.rigify_generate()
-    obj = bpy.data.objects["rig"]
-    bpy.data.objects.remove(meta)
-    bpy.context.view_layer.objects.active = obj
-    return obj
-
-
-def _set_switches(obj, value, limbs=("left arm", "right arm", "left leg", "right leg")):
-    for limb in limbs:
-        obj.pose.bones[rigify_layout.LIMB_SWITCHES[limb]][rigify_layout.SWITCH] = value
-    obj.update_tag()  # a custom property set from Python does not re-run the drivers reading it
-    bpy.context.view_layer.update()
-
-
-def _deform_heads(obj, frames):
-    """World heads of the deform chain the extension maps (frames, bones, 3)."""
-    names = rig.retarget_for(obj, skeletons.H36M).rig.names
-    out = []
-    bpy.context.scene.frame_set(int(frames[0]))  # Rigify settles on the second evaluation after a jump
-    for f in frames:
-        bpy.context.scene.frame_set(int(f))
-        out.append([tuple(obj.matrix_world @ obj.pose.bones[n].head) for n in names])
-    return np.array(out)
-
-
-def _truncate(obj, last):
-    from pvred_blender import compat
-    for fc in compat.action_fcurves(obj):
-        for kp in reversed([kp for kp in fc.keyframe_points if kp.co[0] > last + 1e-6]):
-            fc.keyframe_points.remove(kp)
-        fc.update()
-
-
-def _continues_the_walk(obj, last, n=25):
-    """Extend a truncated copy of the rig's walk by the default call: (summary, the error at 160,
-    320, 400, 560 ms over holding's, hip-relative deform-bone positions, and the largest change of
-    any deform head on frames 1..last)."""
-    frames = np.arange(last + 1, last + n + 1)
-    truth = _deform_heads(obj, frames)
-    _truncate(obj, last)
-    before = _deform_heads(obj, np.arange(1, last + 1))
-    s = api.extend_motion(obj, n)
-    change = np.abs(_deform_heads(obj, np.arange(1, last + 1)) - before).max(axis=-1)
-    worst = np.unravel_index(change.argmax(), change.shape)
-    moved = (float(change.max()), f"frame {worst[0] + 1}", rig.retarget_for(obj, skeletons.H36M).rig.names[worst[1]])
-    got, held = _deform_heads(obj, frames), before[-1:]
-    rel = [x - x[:, :1] for x in (truth, got, held)]
-    fps = api.scene_fps(bpy.context.scene)
-    at = [int(round(ms * fps / 1000)) - 1 for ms in (160, 320, 400, 560)]
-    err = np.linalg.norm(rel[1] - rel[0], axis=-1).mean(axis=1)[at]
-    hold = np.linalg.norm(rel[2] - rel[0], axis=-1).mean(axis=1)[at]
-    return s, err / hold, moved
 
 
 def check_rigify_rig_is_extended_through_its_controls():
@@ -289,8 +251,8 @@ def check_rigify_rig_is_extended_through_its_controls():
     0.7 of holding the pose), keys the controls, and no earlier frame moves."""
     set_fps(cmu_fps())
     clip = cmu_clip()[:100]
-    obj = _rigify_rig()
-    _set_switches(obj, 1.0)
+    obj = rigify_rig()
+    set_switches(obj, 1.0)
     found, source, _ = rig.resolve_mapping(obj, skeletons.CMU)
     assert source == "preset rigify" and found["lfemur"] == "ORG-thigh.L" and found["thorax"] == "ORG-spine.003"
     api.keyframe_clip(obj, clip, CMU_MODEL)
@@ -308,31 +270,11 @@ def check_rigify_rig_is_extended_through_its_controls():
     from pvred_blender import anim
     anim.remove_channel(obj, obj.pose.bones["shoulder.L"], "rotation_quaternion", 4)
     obj.pose.bones["shoulder.L"].rotation_quaternion = (0.98, 0.0, 0.2, 0.0)
-    s, ratio, moved = _continues_the_walk(obj, 60, 34)
+    s, ratio, moved = continues_the_walk(obj, 60, 34)
     assert s["mapping_source"] == "preset rigify" and "thigh_fk.L" in s["controls"], s
     assert "keyed" in s["report"] and "IK to FK" not in s["report"], s["report"]
     assert ratio.max() <= 0.7, ratio
     assert moved[0] < 1e-5, moved
-
-
-def _key_leg_ik_from_fk(obj, frames):
-    """Key the legs' IK controls (foot and the leg's swing control) where the FK legs are, frame by
-    frame, then switch the legs to IK."""
-    pairs = [(f"foot_ik.{s}", f"DEF-foot.{s}") for s in "LR"] + [(f"thigh_ik.{s}", f"DEF-thigh.{s}") for s in "LR"]
-    for f in frames:
-        bpy.context.scene.frame_set(int(f))
-        want = {c: obj.pose.bones[d].matrix @ obj.data.bones[d].matrix_local.inverted() @
-                obj.data.bones[c].matrix_local for c, d in pairs}
-        for c, _ in pairs:  # feet and thighs do not hang from one another
-            pb = obj.pose.bones[c]
-            pb.matrix = want[c]
-        bpy.context.view_layer.update()
-        for c, _ in pairs:
-            pb = obj.pose.bones[c]
-            pb.keyframe_insert("location", frame=int(f))
-            pb.keyframe_insert("rotation_quaternion" if pb.rotation_mode == "QUATERNION" else "rotation_euler",
-                               frame=int(f))
-    _set_switches(obj, 0.0, ("left leg", "right leg"))
 
 
 def check_rigify_legs_in_ik_are_switched_to_fk():
@@ -340,15 +282,15 @@ def check_rigify_legs_in_ik_are_switched_to_fk():
     call continues it as well, switches the legs to FK at its first key (IK_FK keyed, constant)
     and says so; no earlier frame moves."""
     set_fps(cmu_fps())
-    obj = _rigify_rig()
-    _set_switches(obj, 1.0)
+    obj = rigify_rig()
+    set_switches(obj, 1.0)
     api.keyframe_clip(obj, cmu_clip()[:100], CMU_MODEL)
-    fk = _deform_heads(obj, np.arange(1, 81, 5))
-    _key_leg_ik_from_fk(obj, np.arange(1, 101))
-    ik = _deform_heads(obj, np.arange(1, 81, 5))
+    fk = deform_heads(obj, np.arange(1, 81, 5))
+    key_leg_ik_from_fk(obj, np.arange(1, 101))
+    ik = deform_heads(obj, np.arange(1, 81, 5))
     # the same walk to within a few cm (the IK plane follows the thigh control, not the knee)
     assert np.linalg.norm(ik - fk, axis=-1).max() < 0.1, np.linalg.norm(ik - fk, axis=-1).max()
-    s, ratio, moved = _continues_the_walk(obj, 60, 34)
+    s, ratio, moved = continues_the_walk(obj, 60, 34)
     assert s["switched_to_fk"] == ["left leg", "right leg"], s["switched_to_fk"]
     assert "switched the left leg, right leg from IK to FK at frame 61" in s["report"], s["report"]
     assert ratio.max() <= 0.7, ratio
@@ -364,11 +306,9 @@ def check_rigify_rig_keyed_on_a_few_controls_keeps_its_earlier_frames():
     keys every control, and no bone's pose changes on any earlier frame (unkeyed controls hold
     what they showed, not the last pose the writer tried)."""
     import math
-
-    from tests.blender.suite import _evaluated_pose, _pose_change
     set_fps(24)
-    obj = _rigify_rig()
-    _set_switches(obj, 1.0)
+    obj = rigify_rig()
+    set_switches(obj, 1.0)
     for f in range(1, 61):
         for name, side in (("thigh_fk.L", 1), ("thigh_fk.R", -1)):
             pb = obj.pose.bones[name]
@@ -380,14 +320,58 @@ def check_rigify_rig_keyed_on_a_few_controls_keeps_its_earlier_frames():
         torso.location = (0, 0.02 * f, 0)
         torso.keyframe_insert("location", frame=f)
     frames = np.append(np.arange(1, 60, 3.5), 60.0)  # up to the last observed frame, fractional ones too
-    before = _evaluated_pose(obj, frames)
+    before = evaluated_pose(obj, frames)
     s = api.extend_motion(obj, 20)
     assert s["mapping_source"] == "preset rigify" and "spine_fk.002" in s["controls"], s["report"]
-    deg, m = _pose_change(before, _evaluated_pose(obj, frames))
+    deg, m = pose_change(before, evaluated_pose(obj, frames))
     assert deg < 0.01 and m < 1e-4, (deg, m)
 
 
-CHECKS = {name: fn for name, fn in list(globals().items()) if name.startswith("check_")}
+def _still_clip(frames, n, idle_radians=0.0):
+    """n frames holding the pose of frames[0], with an idle sway (a slow sine of idle_radians on
+    every joint's exp maps, root travel none) when asked: standing still, or idling."""
+    clip = np.repeat(np.asarray(frames[:1], dtype=np.float64), n, axis=0)
+    sway = idle_radians * np.sin(2 * np.pi * np.arange(n) / n)[:, None]
+    moving = np.abs(frames[:1, 6:]) > 1e-6  # the joints the pose turns (always-zero columns stay zero)
+    clip[:, 6:] += sway * moving
+    return clip
+
+
+def check_a_still_pose_is_held_within_3_mm_over_a_second():
+    """A character standing still, or idling with a small sway, under the default call (Model
+    Auto, the self-check on): every bone head stays within 3 mm of where it was on the last
+    observed frame for the next second, on the dataset armatures, a Mixamo-named rig and a Rigify
+    rig; the report says the pose was held. Self-Check off is plain PVRED, which moves."""
+    from pvred_blender.core import clips
+    set_fps(cmu_fps())
+    fps = cmu_fps()
+    cmu = cmu_clip()
+    cases = [("cmu", lambda: api.create_armature("cmu", "cmu_armature"), "cmu", cmu[40:41]),
+             ("mixamo", lambda: build_rig(rig_conventions.build("mixamo")[0], "Mannequin"), "cmu", cmu[40:41]),
+             ("rigify", rigify_rig, "cmu", cmu[40:41])]
+    if have_h36m_clip():
+        h36m = clips.read_clip(H36M_CLIP, skeletons.H36M.n_columns)[::2]
+        cases.insert(0, ("h36m", lambda: api.create_armature("h36m", "h36m_armature"), "h36m", h36m[30:31]))
+    for label, make, model, pose in cases:
+        for idle in (0.0, 0.004):
+            obj = make()
+            n = int(1.2 * fps)
+            last = api.keyframe_clip(obj, _still_clip(pose, n // (2 if model == "h36m" else 1), idle), model)
+            bpy.context.view_layer.objects.active = obj
+            names = [pb.name for pb in obj.pose.bones]
+            s = api.extend_motion(obj, int(fps))
+            assert s["still"] and "the pose is held" in s["report"], (label, idle, s["report"])
+            bpy.context.scene.frame_set(int(last))
+            before = world_heads(obj, names)
+            worst = 0.0
+            for f in range(int(last) + 1, int(last) + int(fps) + 1):
+                bpy.context.scene.frame_set(f)
+                worst = max(worst, float(np.linalg.norm(world_heads(obj, names) - before, axis=-1).max()))
+            assert worst < 0.003, (label, idle, worst)
+            bpy.data.objects.remove(obj)
+
+
+CHECKS = checks_of(globals())
 
 if __name__ == "__main__":
     run_as_script(CHECKS)

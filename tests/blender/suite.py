@@ -3,90 +3,52 @@
 Run by tests/test_blender.py:  blender -b --factory-startup --python suite.py -- OUT.json [names]
 or  python suite.py OUT.json [names]  with a bpy module. Each check_* starts from an empty
 scene; results go to OUT.json as {name: "ok" | "skip: why" | traceback}.
-Inputs (environment): PVRED_TEST_CMU_MODEL, PVRED_TEST_H36M_MODEL (small random-weight model
-files made by the test runner), PVRED_TEST_H36M_CLIP (a Human3.6M file, may be absent),
-PVRED_TEST_TMP (a scratch folder).
+Inputs (environment): see blender_helpers.py, which holds what the suites share.
 """
-import json
 import math
 import os
 import sys
-import traceback
 
 ROOT = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
-sys.path.insert(0, ROOT)
+sys.path.insert(0, ROOT)  # a script Blender runs: the repository's packages from this checkout
 
 import bpy
 import numpy as np
 
-import pvred_blender
 from pvred_blender import anim, api, compat, rig
 from pvred_blender.core import bonespace, clips, fallback, rootmotion, rotations, skeletons
 from pvred_blender.core.engine import Engine
 from pvred_blender.core.errors import PVREDError
 from tests import rigs
-from tests.blender.curves import snapshot
-
-CMU_MODEL = os.environ.get("PVRED_TEST_CMU_MODEL")
-H36M_MODEL = os.environ.get("PVRED_TEST_H36M_MODEL")
-H36M_CLIP = os.environ.get("PVRED_TEST_H36M_CLIP", "")
-TMP = os.environ.get("PVRED_TEST_TMP", "/tmp")
-SAMPLE = os.path.join(ROOT, "pvred_blender", "samples", "cmu_walking_5.txt.gz")
-SAMPLE_BVH = os.path.join(ROOT, "pvred_blender", "samples", "cmu_walking_5.bvh")
-BVH_DIR = os.environ.get("PVRED_TEST_BVH_DIR", "")      # BVH files a small model was trained on
-BVH_MODEL = os.environ.get("PVRED_TEST_BVH_MODEL", "")  # that model
-BVH_CLIP = os.environ.get("PVRED_TEST_BVH_CLIP", "")    # the last file's clip as pybvh reads it (dataset layout)
-
-
-class Skip(Exception):
-    pass
-
-
-def cmu_clip():
-    """The shipped CMU walk as the loaders keep it: every second frame, at the CMU model's fps."""
-    return clips.read_clip(SAMPLE, 117)[::2]
-
-
-def cmu_fps():
-    """The CMU model's frame rate (60): a scene at this rate keys one model frame per scene frame."""
-    return api.get_model(CMU_MODEL).meta["fps"]
-
-
-def set_fps(fps):
-    bpy.context.scene.render.fps = int(round(fps))
-    bpy.context.scene.render.fps_base = 1.0
-
-
-def cmu_rig(n=80, fps=None):
-    set_fps(fps or cmu_fps())
-    obj = api.create_armature(CMU_MODEL)
-    bpy.context.view_layer.objects.active = obj
-    last = api.keyframe_clip(obj, cmu_clip()[:n], CMU_MODEL, start_frame=1)
-    return obj, last
-
-
-def all_curves():
-    out = {}
-    for ob in bpy.data.objects:
-        for k, v in snapshot(ob).items():
-            out[(ob.name,) + k] = v
-    return out
-
-
-def same_curves(a, b):
-    assert a.keys() == b.keys(), set(a) ^ set(b)
-    for k in a:
-        assert a[k].shape == b[k].shape and np.array_equal(a[k], b[k], equal_nan=True), k
-
-
-def quat_close(q1, q2, tol):
-    d = np.minimum(np.abs(q1 - q2).max(-1), np.abs(q1 + q2).max(-1))
-    assert d.max() < tol, d.max()
-
-
-def world_heads(obj, bone_names):
-    return np.array([tuple(obj.matrix_world @ obj.pose.bones[n].head) for n in bone_names])
-
+from tests.blender.blender_helpers import (
+    BVH_CLIP,
+    BVH_DIR,
+    BVH_MODEL,
+    CMU_MODEL,
+    H36M_CLIP,
+    H36M_MODEL,
+    SAMPLE_BVH,
+    TMP,
+    Skip,
+    all_curves,
+    build_rig,
+    checks_of,
+    cmu_clip,
+    cmu_fps,
+    cmu_rig,
+    evaluated_pose,
+    have_h36m_clip,
+    import_bvh,
+    need_h36m_clip,
+    old_frames_stay,
+    pose_change,
+    quat_close,
+    refused,
+    run_as_script,
+    set_fps,
+    snapshot,
+    world_heads,
+)
 
 # ---------------------------------------------------------------- skeleton helpers
 
@@ -118,9 +80,7 @@ def check_fk_matches_bone_heads_cmu():
 
 
 def check_fk_matches_bone_heads_h36m():
-    if not os.path.isfile(H36M_CLIP):
-        raise Skip("no Human3.6M data")
-    _fk_check(H36M_MODEL, clips.read_clip(H36M_CLIP, 99)[::2][100:160])
+    _fk_check(H36M_MODEL, clips.read_clip(need_h36m_clip(), 99)[::2][100:160])
 
 
 def check_create_armature_rest_pose():
@@ -148,7 +108,7 @@ def check_read_clip_after_keyframe_clip():
         quat_close(rotations.expmap_to_quat(back[:, 3:].reshape(60, -1, 3)),
                    rotations.expmap_to_quat(clip[:, 3:].reshape(60, -1, 3)), 1e-5)
         assert np.abs(back[:, :3] - clip[:, :3]).max() < 1e-4
-    if os.path.isfile(H36M_CLIP):
+    if have_h36m_clip():
         bpy.ops.wm.read_factory_settings(use_empty=True)
         h = clips.read_clip(H36M_CLIP, 99)[::2][200:250]
         obj = api.create_armature(H36M_MODEL)
@@ -164,7 +124,7 @@ def check_extend_motion_keys_prediction():
     obj, last = cmu_rig(80)
     clip = cmu_clip()[:80]
     seen = []
-    s = api.extend_motion(obj, 25, CMU_MODEL, progress=seen.append, self_check=False)
+    s = api.extend_motion(obj, 25, model=CMU_MODEL, progress=seen.append, self_check=False)
     assert seen == sorted(seen) and seen[0] > 0 and seen[-1] == 1.0 and len(seen) >= 4, seen
     fps = cmu_fps()
     assert s["report"].startswith(f"Extended 38 bones by 25 frames ({25 / fps:.1f} s) with PVRED"), s["report"]
@@ -193,7 +153,7 @@ def check_self_check_keys_the_checked_prediction():
     assert n_read == 125
     clip = cmu_clip()[130 - n_read:130]
     engine = Engine(api.get_model(CMU_MODEL))
-    s = api.extend_motion(obj, 25, CMU_MODEL)
+    s = api.extend_motion(obj, 25, model=CMU_MODEL)
     assert "self-check on 8 earlier points" in s["report"] and s["self_check"]["cuts"] == 8, s["report"]
     window = planning.window_from_clip(engine.model.skeleton, clip, cmu_fps())
     context = window.frames(n_read - 50, n_read)
@@ -207,13 +167,13 @@ def check_self_check_keys_the_checked_prediction():
                rotations.expmap_to_quat(checked[:25, 1:]), 1e-4)
     assert np.abs(checked - plain).max() > 1e-3  # the check changed the prediction
     before = len(compat.action_fcurves(obj)[0].keyframe_points)
-    for bad in ("yes", 1, None):
+    for value in ("yes", 1, None):
         try:
-            api.extend_motion(obj, 5, CMU_MODEL, self_check=bad)
+            api.extend_motion(obj, 5, model=CMU_MODEL, self_check=value)
         except PVREDError as err:
             assert "self_check must be True or False" in str(err), err
         else:
-            raise AssertionError(f"self_check={bad!r} was accepted")
+            raise AssertionError(f"self_check={value!r} was accepted")
     assert len(compat.action_fcurves(obj)[0].keyframe_points) == before
 
 
@@ -224,14 +184,14 @@ def check_short_clip_is_observed_whole():
     clip = cmu_clip()[:12]
     api.keyframe_clip(obj, clip, CMU_MODEL)
     bpy.context.view_layer.objects.active = obj
-    s = api.extend_motion(obj, 10, CMU_MODEL, self_check=False)
+    s = api.extend_motion(obj, 10, model=CMU_MODEL, self_check=False)
     assert s["observed"] == 12 and f"from {12 / cmu_fps():.1f} s observed" in s["report"], s["report"]
     pred = Engine(api.get_model(CMU_MODEL)).predict_clip(clip, 11)
     got = api.read_clip(obj, CMU_MODEL, s["first_frame"], s["last_frame"])
     quat_close(rotations.expmap_to_quat(got[:, 6:].reshape(len(got), -1, 3)),
                rotations.expmap_to_quat(pred[:10, 6:].reshape(10, -1, 3)), 1e-4)
     # asking for less than the action holds observes that much
-    assert api.extend_motion(obj, 5, CMU_MODEL, observed=11)["observed"] == 11
+    assert api.extend_motion(obj, 5, model=CMU_MODEL, observed=11)["observed"] == 11
 
 
 def check_frame_rates():
@@ -245,7 +205,7 @@ def check_frame_rates():
         quat_close(rotations.expmap_to_quat(window[:, 3:].reshape(len(window), -1, 3)),
                    rotations.expmap_to_quat(clip[40:, 3:].reshape(50, -1, 3)), 1e-4)
         n = int(round(fps))  # one second
-        s = api.extend_motion(obj, n, CMU_MODEL, self_check=False)
+        s = api.extend_motion(obj, n, model=CMU_MODEL, self_check=False)
         assert s["keyed_frames"] == n and abs(s["seconds"] - 1.0) < 1e-9, s
         # the prediction, resampled back to scene frames
         pred = Engine(api.get_model(CMU_MODEL)).predict_clip(clip[-50:], int(math.ceil(n / step)) + 1)
@@ -278,7 +238,7 @@ def _walk_speed(obj, frames):
 def check_root_motion_continues_a_walk():
     obj, last = cmu_rig(100)
     before = _walk_speed(obj, np.arange(last - 25, last + 1))
-    s = api.extend_motion(obj, 25, CMU_MODEL)
+    s = api.extend_motion(obj, 25, model=CMU_MODEL)
     after = _walk_speed(obj, np.arange(s["first_frame"] - 1, s["last_frame"] + 1))
     assert before > 0.01, before  # the sample walks (metres per frame)
     assert abs(after - before) <= 0.25 * before, (before, after)
@@ -326,8 +286,8 @@ def check_euler_and_axis_angle_bones_keep_their_motion():
         return np.array(out)
     old = range(1, int(last) + 1)
     before = matrices(obj, old)
-    s = api.extend_motion(obj, 10, CMU_MODEL)
-    api.extend_motion(twin, 10, CMU_MODEL)
+    s = api.extend_motion(obj, 10, model=CMU_MODEL)
+    api.extend_motion(twin, 10, model=CMU_MODEL)
     assert s["converted_to_quaternion"] == [], s["converted_to_quaternion"]
     assert np.abs(matrices(obj, old) - before).max() < 1e-5
     modes = {n: obj.pose.bones[n].rotation_mode for n in ("lfemur", "rtibia", "lhumerus", "thorax")}
@@ -347,7 +307,7 @@ def check_start_at_current_frame_replaces_later_keys_only_on_mapped_bones():
     anim.write_keys(obj, prop, "location", np.arange(1, 90.0), np.random.default_rng(0).normal(size=(89, 3)))
     before = all_curves()
     bpy.context.scene.frame_current = 60
-    s = api.extend_motion(obj, 10, CMU_MODEL, start="current")
+    s = api.extend_motion(obj, 10, model=CMU_MODEL, start="current")
     assert s["first_frame"] == 61 and s["last_frame"] == 70
     after = all_curves()
     # the report says how many old keys went: those after frame 60 on the keyed bones' curves
@@ -386,32 +346,30 @@ def check_start_between_two_keys_keeps_the_frames_before_it():
             fc.update()
         bpy.context.scene.frame_current = 64
         if interpolation in ("BEZIER", "close"):
-            s = _old_frames_stay(obj, lambda o=obj: api.extend_motion(o, 10, CMU_MODEL, start="current"), 1, 64)
+            s = old_frames_stay(obj, lambda o=obj: api.extend_motion(o, 10, model=CMU_MODEL, start="current"), 1, 64)
         else:
             whole = np.arange(1, 65)
-            before = _evaluated_pose(obj, whole)
+            before = evaluated_pose(obj, whole)
             bpy.context.scene.frame_current = 64
-            s = api.extend_motion(obj, 10, CMU_MODEL, start="current")
-            deg, m = _pose_change(before, _evaluated_pose(obj, whole))
+            s = api.extend_motion(obj, 10, model=CMU_MODEL, start="current")
+            deg, m = pose_change(before, evaluated_pose(obj, whole))
             assert deg < 0.01 and m < 1e-4, (interpolation, deg, m)
         assert s["first_frame"] == 65 and s["replaced_keys"] > 0, s
 
 
 def check_key_every_nth_frame():
     obj, last = cmu_rig(80)
-    s = api.extend_motion(obj, 20, CMU_MODEL, key_every=4)
+    s = api.extend_motion(obj, 20, model=CMU_MODEL, key_every=4)
     fc = compat.find_fcurve(obj, obj.pose.bones["lfemur"].path_from_id("rotation_quaternion"), 0)
     new = [k.co[0] for k in fc.keyframe_points if k.co[0] > last]
     assert np.allclose(np.diff(new), 4) and len(new) == 5 and s["keyed_frames"] == 5
 
 
 def check_h36m_model_on_h36m_armature():
-    if not os.path.isfile(H36M_CLIP):
-        raise Skip("no Human3.6M data")
-    h = clips.read_clip(H36M_CLIP, 99)[::2][100:170]
+    h = clips.read_clip(need_h36m_clip(), 99)[::2][100:170]
     obj = api.create_armature(H36M_MODEL)
     last = api.keyframe_clip(obj, h, H36M_MODEL)
-    s = api.extend_motion(obj, 30, H36M_MODEL)
+    s = api.extend_motion(obj, 30, model=H36M_MODEL)
     assert s["bones"] == 32 and s["last_frame"] == math.floor(last) + 30
     got = api.read_clip(obj, H36M_MODEL, s["first_frame"], s["last_frame"])
     assert np.all(np.isfinite(got))
@@ -439,19 +397,6 @@ def check_operator_and_ui():
     assert r == {"FINISHED"} and len(bpy.data.armatures) == 2
 
 
-def _bad(call, message):
-    before = all_curves()
-    try:
-        call()
-    except (PVREDError, RuntimeError) as err:
-        text = str(err)
-        assert message in text, (message, text)
-        assert "\n" not in text.strip(), text
-    else:
-        raise AssertionError(f"no error for {message!r}")
-    same_curves(before, all_curves())
-
-
 def check_bad_input_changes_nothing():
     obj, last = cmu_rig(70)
 
@@ -459,56 +404,56 @@ def check_bad_input_changes_nothing():
         return bpy.ops.pvred.extend_motion(model="FILE", model_path=CMU_MODEL, **settings)
     # no active object
     bpy.context.view_layer.objects.active = None
-    _bad(lambda: api.extend_motion(None, 10, CMU_MODEL), "no active object")
-    _bad(lambda: op(frames=10), "no active object")
+    refused(lambda: api.extend_motion(None, 10, model=CMU_MODEL), "no active object")
+    refused(lambda: op(frames=10), "no active object")
     # not an armature
     mesh = bpy.data.objects.new("Thing", bpy.data.meshes.new("Thing"))
     bpy.context.scene.collection.objects.link(mesh)
     bpy.context.view_layer.objects.active = mesh
-    _bad(lambda: op(frames=10), "Thing is not an armature")
+    refused(lambda: op(frames=10), "Thing is not an armature")
     # named before a setting that cannot apply (a trial saw the preview range's error first)
-    _bad(lambda: op(frames=10, observed_range="PREVIEW"), "Thing is not an armature")
+    refused(lambda: op(frames=10, observed_range="PREVIEW"), "Thing is not an armature")
     bpy.context.view_layer.objects.active = obj
     # frames <= 0: refused by the API, for the operator too (its properties have soft limits only)
-    _bad(lambda: api.extend_motion(obj, 0, CMU_MODEL), "frames to predict must be between 1 and")
-    _bad(lambda: op(frames=0), "frames to predict must be between 1 and")  # refused, not clamped to 1
-    _bad(lambda: op(frames=10, key_every=0), "key every must be at least 1, got 0")
+    refused(lambda: api.extend_motion(obj, 0, model=CMU_MODEL), "frames to predict must be between 1 and")
+    refused(lambda: op(frames=0), "frames to predict must be between 1 and")  # refused, not clamped to 1
+    refused(lambda: op(frames=10, key_every=0), "key every must be at least 1, got 0")
     # arguments of the wrong type or out of range: one line each, nothing changed
     longest = int(api.MAX_SECONDS * api.scene_fps(bpy.context.scene))  # two minutes
     for call, message in (
-            (lambda: api.extend_motion(obj, longest + 1, CMU_MODEL),
+            (lambda: api.extend_motion(obj, longest + 1, model=CMU_MODEL),
              f"between 1 and {longest} (2 minutes at this scene's frame rate), got {longest + 1}"),
-            (lambda: api.extend_motion(obj, float("inf"), CMU_MODEL), "frames to predict must be a whole number"),
-            (lambda: api.extend_motion(obj, "ten", CMU_MODEL), "frames to predict must be a whole number"),
-            (lambda: api.extend_motion(obj, 10, CMU_MODEL, key_every="abc"), "key every must be a whole number"),
-            (lambda: api.extend_motion(obj, 10, CMU_MODEL, key_every=None), "key every must be a whole number"),
-            (lambda: api.extend_motion(obj, 10, CMU_MODEL, key_every=float("nan")), "key every must be a whole"),
-            (lambda: api.extend_motion(obj, 10, CMU_MODEL, key_every=0), "key every must be at least 1, got 0"),
-            (lambda: api.extend_motion(obj, 10, CMU_MODEL, observed="abc"), "observed frames must be a whole"),
-            (lambda: api.extend_motion(obj, 10, CMU_MODEL, observed=0), "observed frames must be at least 2"),
-            (lambda: api.extend_motion(obj, 10, CMU_MODEL, progress=5), "progress must be a callable"),
-            (lambda: api.extend_motion("Armature", 10, CMU_MODEL), "expected a Blender object"),
+            (lambda: api.extend_motion(obj, float("inf"), model=CMU_MODEL), "frames to predict must be a whole number"),
+            (lambda: api.extend_motion(obj, "ten", model=CMU_MODEL), "frames to predict must be a whole number"),
+            (lambda: api.extend_motion(obj, 10, model=CMU_MODEL, key_every="abc"), "key every must be a whole number"),
+            (lambda: api.extend_motion(obj, 10, model=CMU_MODEL, key_every=None), "key every must be a whole number"),
+            (lambda: api.extend_motion(obj, 10, model=CMU_MODEL, key_every=float("nan")), "key every must be a whole"),
+            (lambda: api.extend_motion(obj, 10, model=CMU_MODEL, key_every=0), "key every must be at least 1, got 0"),
+            (lambda: api.extend_motion(obj, 10, model=CMU_MODEL, observed="abc"), "observed frames must be a whole"),
+            (lambda: api.extend_motion(obj, 10, model=CMU_MODEL, observed=0), "observed frames must be at least 2"),
+            (lambda: api.extend_motion(obj, 10, model=CMU_MODEL, progress=5), "progress must be a callable"),
+            (lambda: api.extend_motion("Armature", 10, model=CMU_MODEL), "expected a Blender object"),
     ):
-        _bad(call, message)
+        refused(call, message)
     gone = api.create_armature(CMU_MODEL, name="Gone")
     bpy.data.objects.remove(gone)
-    _bad(lambda: api.extend_motion(gone, 10, CMU_MODEL), "the object was removed from the file")
+    refused(lambda: api.extend_motion(gone, 10, model=CMU_MODEL), "the object was removed from the file")
     # a model file that fails to load
     broken = os.path.join(TMP, "broken.npz")
     with open(CMU_MODEL, "rb") as f, open(broken, "wb") as g:
         g.write(f.read()[:5000])
-    _bad(lambda: bpy.ops.pvred.extend_motion(model="FILE", model_path=broken, frames=10), "truncated")
+    refused(lambda: bpy.ops.pvred.extend_motion(model="FILE", model_path=broken, frames=10), "truncated")
     # too few observed frames
     short, _ = None, None
     set_fps(cmu_fps())
     short = api.create_armature(CMU_MODEL, name="Short")
     api.keyframe_clip(short, cmu_clip()[:8], CMU_MODEL)
     bpy.context.view_layer.objects.active = short
-    _bad(lambda: op(frames=10), f"needs at least 10 observed frames at {cmu_fps():g} fps ({10 / cmu_fps():.1f} s")
+    refused(lambda: op(frames=10), f"needs at least 10 observed frames at {cmu_fps():g} fps ({10 / cmu_fps():.1f} s")
     # no action
     bare = api.create_armature(CMU_MODEL, name="Bare")
     bpy.context.view_layer.objects.active = bare
-    _bad(lambda: op(frames=10), "Bare has no action")
+    refused(lambda: op(frames=10), "Bare has no action")
     # no bone matches
     other = bpy.data.objects.new("Other", bpy.data.armatures.new("Other"))
     bpy.context.scene.collection.objects.link(other)
@@ -520,78 +465,46 @@ def check_bad_input_changes_nothing():
     bpy.ops.object.mode_set(mode="OBJECT")
     compat.ensure_action(other, "OtherAction")
     anim.write_keys(other, other.pose.bones["Foo"], "location", np.arange(1, 100.0), np.zeros((99, 3)))
-    _bad(lambda: op(frames=10), "automatic mapping recognises no body part among the bones of 'Other' (Foo, Bar)")
+    refused(lambda: op(frames=10), "automatic mapping recognises no body part among the bones of 'Other' (Foo, Bar)")
     # NaN in the curves
     bpy.context.view_layer.objects.active = obj
     fc = compat.find_fcurve(obj, obj.pose.bones["ltibia"].path_from_id("rotation_quaternion"), 2)
     fc.keyframe_points[-3].co[1] = float("nan")
     fc.update()
-    _bad(lambda: op(frames=10), "bone ltibia")
+    refused(lambda: op(frames=10), "bone ltibia")
 
 
-def _evaluated_pose(obj, frames):
-    """World matrices of every pose bone at the given (fractional) frames: (frames, bones, 4, 4)."""
-    scene = bpy.context.scene
-    out = []
-    for t in frames:
-        scene.frame_set(int(math.floor(t)), subframe=float(t - math.floor(t)))
-        out.append([np.array(obj.matrix_world @ pb.matrix) for pb in obj.pose.bones])
-    return np.array(out)
+# The never-move matrix: every bone's evaluated pose at every quarter frame up to the prediction's
+# start, and every other take's playback, are unchanged (0.01 degrees / 0.1 mm) by Extend Motion
+# at 24, 30 and 60 fps (keys at fractional frames), and in a busy scene (an unkeyed mapped bone and
+# one whose keys end early, a stale curve and an object key after the motion, a second extension
+# after key_every=3, a second take keying bones in Euler, drivers and constraints on other bones);
+# NLA strips, a shared action, an action without this object's slot and a key at a frame that is
+# not a number are refused in one line and change nothing. One check per scenario: old_frames_stay
+# and refused hold the common assertions.
+
+def _never_move_at(fps):
+    obj, last = cmu_rig(60, fps)
+    s = old_frames_stay(obj, lambda: api.extend_motion(obj, 12, model=CMU_MODEL), 1, last)
+    assert s["first_frame"] == math.floor(last) + 1, (fps, s["first_frame"], last)
 
 
-def angles_between(ra, rb):
-    """Degrees between rotation matrices (..., 3, 3), columns normalised (bone scale is not a
-    turn). ||R1 - R2|| = 2 sqrt(2) sin(angle / 2) is well conditioned at small angles, where the
-    arccos of the trace turns Blender's float32 rounding into 0.07 degrees."""
-    ra, rb = (np.asarray(m, np.float64) for m in (ra, rb))
-    ra = ra / np.linalg.norm(ra, axis=-2, keepdims=True)
-    rb = rb / np.linalg.norm(rb, axis=-2, keepdims=True)
-    sin_half = np.linalg.norm(ra - rb, axis=(-2, -1)) / (2 * np.sqrt(2))
-    return np.degrees(2 * np.arcsin(np.clip(sin_half, 0, 1)))
+def check_earlier_frames_never_move_at_24_fps():
+    _never_move_at(24)
 
 
-def _pose_change(a, b):
-    """(largest rotation change in degrees, largest translation change in metres) between poses."""
-    deg = angles_between(a[..., :3, :3], b[..., :3, :3])
-    return float(deg.max()), float(np.abs(a[..., :3, 3] - b[..., :3, 3]).max())
+def check_earlier_frames_never_move_at_30_fps():
+    _never_move_at(30)
 
 
-def _old_frames_stay(obj, extend, first, end, takes=()):
-    """extend() must leave every bone's evaluated pose at every quarter frame from first to end as it
-    was (0.01 degrees, 0.1 mm), and every other action in `takes` playing as it did."""
-    quarter = np.arange(first, end + 1e-9, 0.25)
-    before = _evaluated_pose(obj, quarter)
-    own = obj.animation_data.action
-    takes_before = []
-    for take in takes:
-        obj.animation_data.action = take
-        takes_before.append(_evaluated_pose(obj, quarter))
-    obj.animation_data.action = own
-    result = extend()
-    deg, m = _pose_change(before, _evaluated_pose(obj, quarter))
-    assert deg < 0.01 and m < 1e-4, (deg, m)
-    for take, was in zip(takes, takes_before):
-        obj.animation_data.action = take
-        deg, m = _pose_change(was, _evaluated_pose(obj, quarter))
-        assert deg < 0.01 and m < 1e-4, (take.name, deg, m)
-    obj.animation_data.action = own
-    return result
+def check_earlier_frames_never_move_at_60_fps():
+    _never_move_at(60)
 
 
-def check_earlier_frames_never_move():
-    """The scene matrix: every bone's evaluated pose at every quarter frame up to the prediction's
-    start, and every other take's playback, are unchanged (0.01 degrees / 0.1 mm) by Extend Motion
-    at 24, 30 and 60 fps (keys at fractional frames), with an unkeyed mapped bone and one whose keys
-    end early, a stale curve and an object key after the motion, a second extension after
-    key_every=3, a second take keying bones in Euler, drivers and constraints on other bones;
-    NLA strips, a shared action and an action without this object's slot are refused in one line
-    and change nothing."""
-    for fps in (24, 30, 60):
-        bpy.ops.wm.read_factory_settings(use_empty=True)
-        obj, last = cmu_rig(60, fps)
-        s = _old_frames_stay(obj, lambda o=obj: api.extend_motion(o, 12, CMU_MODEL), 1, last)
-        assert s["first_frame"] == math.floor(last) + 1, (fps, s["first_frame"], last)
-    bpy.ops.wm.read_factory_settings(use_empty=True)
+def check_earlier_frames_never_move_in_a_busy_scene_extended_twice():
+    """An unkeyed mapped bone and one whose keys end early, a stale curve and an object key after
+    the motion, drivers and constraints on other bones, a second take keying bones in Euler:
+    extended with key_every=3, then again."""
     obj, last = cmu_rig(60)
     anim.remove_channel(obj, obj.pose.bones["lhumerus"], "rotation_quaternion", 4)  # never animated
     obj.pose.bones["lhumerus"].rotation_quaternion = (0.9, 0.3, 0.1, 0.0)
@@ -615,42 +528,64 @@ def check_earlier_frames_never_move():
             pb.rotation_euler = (angle, 0.2, 0.0)
             pb.keyframe_insert("rotation_euler", frame=f)
     obj.animation_data.action = own
-    s = _old_frames_stay(obj, lambda: api.extend_motion(obj, 12, CMU_MODEL, key_every=3), 1, last, [take])
+    s = old_frames_stay(obj, lambda: api.extend_motion(obj, 12, model=CMU_MODEL, key_every=3), 1, last, [take])
     assert s["first_frame"] == last + 1, (s["first_frame"], last)
-    _old_frames_stay(obj, lambda: api.extend_motion(obj, 9, CMU_MODEL), 1, s["last_frame"], [take])
+    old_frames_stay(obj, lambda: api.extend_motion(obj, 9, model=CMU_MODEL), 1, s["last_frame"], [take])
     assert obj.pose.bones["lfemur"].rotation_mode == "XYZ"
-    # refused, nothing changed: NLA strips under the action, with and without a tweak action
-    bpy.ops.wm.read_factory_settings(use_empty=True)
+
+
+def _rig_over_an_nla_strip():
     obj, last = cmu_rig(60)
-    walk = obj.animation_data.action
     track = obj.animation_data.nla_tracks.new()
-    track.strips.new("walk", 1, walk)
+    track.strips.new("walk", 1, obj.animation_data.action)
+    return obj, track
+
+
+def check_nla_strips_under_an_action_are_refused_and_nothing_changes():
+    obj, _ = _rig_over_an_nla_strip()
     obj.animation_data.action = bpy.data.actions.new("Tweak")
     obj.keyframe_insert("location", frame=1)
-    _bad(lambda: api.extend_motion(obj, 10, CMU_MODEL), "plays NLA strips")
+    refused(lambda: api.extend_motion(obj, 10, model=CMU_MODEL), "plays NLA strips")
+
+
+def check_nla_tweak_mode_is_refused_and_nothing_changes():
+    obj, track = _rig_over_an_nla_strip()
     obj.animation_data.action = None
     track.strips[0].select = True
     obj.animation_data.use_tweak_mode = True
-    _bad(lambda: api.extend_motion(obj, 10, CMU_MODEL), "plays NLA strips")
-    # a shared action; 4.4+: an action assigned to an armature without a slot for it
-    bpy.ops.wm.read_factory_settings(use_empty=True)
+    refused(lambda: api.extend_motion(obj, 10, model=CMU_MODEL), "plays NLA strips")
+
+
+def check_a_shared_action_is_refused_and_nothing_changes():
     obj, last = cmu_rig(60)
     twin = obj.copy()
     bpy.context.scene.collection.objects.link(twin)
-    _bad(lambda: api.extend_motion(obj, 10, CMU_MODEL), f"also animates {twin.name}")
-    bpy.data.objects.remove(twin)
-    if compat.LAYERED_ACTIONS:
-        other = api.create_armature(CMU_MODEL, "Other")
-        other.animation_data_create()
-        other.animation_data.action = obj.animation_data.action
-        _bad(lambda: api.extend_motion(other, 10, CMU_MODEL), "has no slot for Other")
-    # a key at a frame that is not a number
-    for value in (float("nan"), float("inf")):
-        bpy.ops.wm.read_factory_settings(use_empty=True)
-        obj, last = cmu_rig(60)
-        fc = compat.find_fcurve(obj, obj.pose.bones["ltibia"].path_from_id("rotation_quaternion"), 1)
-        fc.keyframe_points[10].co[0] = value
-        _bad(lambda o=obj: api.extend_motion(o, 10, CMU_MODEL), "bone ltibia: a key of its rotation_quaternion curve")
+    refused(lambda: api.extend_motion(obj, 10, model=CMU_MODEL), f"also animates {twin.name}")
+
+
+def check_an_action_without_a_slot_for_the_object_is_refused_and_nothing_changes():
+    if not compat.LAYERED_ACTIONS:
+        raise Skip("actions have slots from Blender 4.4 on")
+    obj, last = cmu_rig(60)
+    other = api.create_armature(CMU_MODEL, "Other")
+    other.animation_data_create()
+    other.animation_data.action = obj.animation_data.action
+    refused(lambda: api.extend_motion(other, 10, model=CMU_MODEL), "has no slot for Other")
+
+
+def _key_at_frame(value):
+    obj, last = cmu_rig(60)
+    fc = compat.find_fcurve(obj, obj.pose.bones["ltibia"].path_from_id("rotation_quaternion"), 1)
+    fc.keyframe_points[10].co[0] = value
+    refused(lambda: api.extend_motion(obj, 10, model=CMU_MODEL), "bone ltibia: a key of its rotation_quaternion curve")
+
+
+def check_a_key_at_a_nan_frame_is_refused_and_nothing_changes():
+    _key_at_frame(float("nan"))
+
+
+def check_a_key_at_an_infinite_frame_is_refused_and_nothing_changes():
+    _key_at_frame(float("inf"))
 
 
 def check_corrupted_model_files_through_the_api_and_the_operator():
@@ -669,10 +604,10 @@ def check_corrupted_model_files_through_the_api_and_the_operator():
     assert len(cases) == len(picked), sorted(picked - {n for n, _ in cases})
     for _, path in cases:
         stem = os.path.splitext(os.path.basename(path))[0]
-        _bad(lambda p=path: api.extend_motion(obj, 10, p), stem)
-        _bad(lambda p=path: bpy.ops.pvred.extend_motion(model="FILE", model_path=p, frames=10), stem)
+        refused(lambda p=path: api.extend_motion(obj, 10, model=p), stem)
+        refused(lambda p=path: bpy.ops.pvred.extend_motion(model="FILE", model_path=p, frames=10), stem)
     overflow = dict(cases)["velocity_out.bias huge values"]
-    _bad(lambda: api.extend_motion(obj, 10, overflow), "predicted NaN or infinite values")
+    refused(lambda: api.extend_motion(obj, 10, model=overflow), "predicted NaN or infinite values")
 
 
 def check_linked_action_is_refused():
@@ -690,38 +625,10 @@ def check_linked_action_is_refused():
     assert linked.library is not None
     obj.animation_data.action = linked
     bpy.context.view_layer.objects.active = obj
-    _bad(lambda: bpy.ops.pvred.extend_motion(model="FILE", model_path=CMU_MODEL, frames=10), "is linked from")
+    refused(lambda: bpy.ops.pvred.extend_motion(model="FILE", model_path=CMU_MODEL, frames=10), "is linked from")
 
 
 # ---------------------------------------------------------------- other rigs (issue: any character)
-
-def import_bvh(path):
-    try:
-        r = bpy.ops.import_anim.bvh(filepath=path, update_scene_fps=True, update_scene_duration=True)
-    except RuntimeError as err:
-        if "'rU'" in str(err) and bpy.app.version < (4, 0, 0):  # a known, documented limitation
-            raise Skip("Debian's Blender 3.4 BVH importer fails on Python 3.11 (open(..., 'rU')); "
-                       "the bpy 4.5 and 5.0 builds run this") from None
-        raise
-    assert r == {"FINISHED"}, r
-    return bpy.context.active_object
-
-
-def build_rig(spec, name="Rig"):
-    """An armature from a rigs.py spec [(name, parent, head, tail, roll)]."""
-    arm = bpy.data.armatures.new(name)
-    obj = bpy.data.objects.new(name, arm)
-    bpy.context.scene.collection.objects.link(obj)
-    bpy.context.view_layer.objects.active = obj
-    bpy.ops.object.mode_set(mode="EDIT")
-    for bone, parent, head, tail, roll in spec:
-        eb = arm.edit_bones.new(bone)
-        eb.head, eb.tail, eb.roll = head.tolist(), tail.tolist(), roll
-        if parent is not None:
-            eb.parent = arm.edit_bones[parent]
-    bpy.ops.object.mode_set(mode="OBJECT")
-    return obj
-
 
 def direction_errors(ref, obj, skel, frames, mapping=None):
     """Degrees between the world directions of every mapped segment on the dataset armature `ref`
@@ -773,8 +680,8 @@ def check_retargeted_rig_follows_the_dataset_armature():
     ref = api.create_armature(CMU_MODEL, "Reference")
     api.keyframe_clip(ref, api.read_clip(obj, CMU_MODEL, 1, 80), CMU_MODEL)
     bpy.context.view_layer.objects.active = obj
-    s_rig = api.extend_motion(obj, 25, CMU_MODEL, unmapped="hold")
-    api.extend_motion(ref, 25, CMU_MODEL)
+    s_rig = api.extend_motion(obj, 25, model=CMU_MODEL, unmapped="hold")
+    api.extend_motion(ref, 25, model=CMU_MODEL)
     assert s_rig["mapping_source"] == "preset mixamo", s_rig["mapping_source"]
     assert set(s_rig["unmapped_bones"]) == {"mixamorig:Prop", "mixamorig:LeftHandIndex1"}, s_rig["unmapped_bones"]
     assert "mixamorig:Prop" in s_rig["report"] and "held" in s_rig["report"], s_rig["report"]
@@ -799,14 +706,14 @@ def check_unmapped_bones_damped_or_left_alone():
     prop = obj.pose.bones["mixamorig:Prop"]
     path = prop.path_from_id("rotation_euler")
     before = {k: v for k, v in snapshot(obj).items() if k[0] == path}
-    s = api.extend_motion(obj, 25, CMU_MODEL, unmapped="keep")
+    s = api.extend_motion(obj, 25, model=CMU_MODEL, unmapped="keep")
     after = {k: v.tolist() for k, v in snapshot(obj).items() if k[0] == path}
     assert after == {k: v.tolist() for k, v in before.items()}
     assert "left alone" in s["report"], s["report"]
     obj2 = build_rig(spec, "Rig2")
     api.keyframe_clip(obj2, cmu_clip()[:80], CMU_MODEL)
     _key_free_bones(obj2, ["mixamorig:Prop"], [60, 70, 80])
-    api.extend_motion(obj2, 2 * fps, CMU_MODEL, unmapped="damped")  # two seconds
+    api.extend_motion(obj2, 2 * fps, model=CMU_MODEL, unmapped="damped")  # two seconds
     reader = anim.ChannelReader(obj2)
     x = reader.channel(obj2.pose.bones["mixamorig:Prop"], "rotation_euler", 0,
                        [80.0, 81.0, 80.0 + 0.4 * fps, 80.0 + 2 * fps])  # 0, 1 frame, 0.4 s, 2 s after its last key
@@ -823,10 +730,11 @@ def check_bad_mappings_change_nothing():
     api.keyframe_clip(obj, cmu_clip()[:80], CMU_MODEL)
     bpy.context.view_layer.objects.active = obj
     dup = dict(good, lradius=good["lhumerus"])
-    _bad(lambda: api.extend_motion(obj, 10, CMU_MODEL, mapping=dup), "is mapped from two joints")
-    _bad(lambda: api.extend_motion(obj, 10, CMU_MODEL, mapping=dict(good, lradius="mixamorig:Nope")), "does not have")
+    refused(lambda: api.extend_motion(obj, 10, model=CMU_MODEL, mapping=dup), "is mapped from two joints")
+    refused(lambda: api.extend_motion(obj, 10, model=CMU_MODEL, mapping=dict(good, lradius="mixamorig:Nope")),
+            "does not have")
     cyc = dict(good, lhumerus=good["lwrist"], lwrist=good["lhumerus"])
-    _bad(lambda: api.extend_motion(obj, 10, CMU_MODEL, mapping=cyc), "a cycle")
+    refused(lambda: api.extend_motion(obj, 10, model=CMU_MODEL, mapping=cyc), "a cycle")
     # the sidebar's stored list: filled by the operator, then edited into a duplicate
     r = bpy.ops.pvred.detect_mapping(preset="mixamo", model="FILE", model_path=CMU_MODEL)
     assert r == {"FINISHED"}, r
@@ -834,10 +742,10 @@ def check_bad_mappings_change_nothing():
     assert {k: v for k, v in stored.items() if v} == good and len(stored) == skeletons.CMU.n_joints
     row = next(p for p in obj.pvred_mapping.pairs if p.joint == "lradius")
     row.bone = good["lhumerus"]
-    _bad(lambda: bpy.ops.pvred.extend_motion(model="FILE", model_path=CMU_MODEL, frames=10),
+    refused(lambda: bpy.ops.pvred.extend_motion(model="FILE", model_path=CMU_MODEL, frames=10),
          "is mapped from two joints")
     row.bone = ""  # no bone: the joint is left out, the list is used as it is
-    s = api.extend_motion(obj, 10, CMU_MODEL)
+    s = api.extend_motion(obj, 10, model=CMU_MODEL)
     assert s["mapping_source"] == "the armature's bone list" and "lradius" in s["unmapped_joints"], s
 
 
@@ -860,8 +768,8 @@ def check_bvh_import_is_extended_with_the_bundled_cmu_model():
     ref = api.create_armature("cmu")
     api.keyframe_clip(ref, api.read_clip(obj, "cmu", 1, last), "cmu")
     bpy.context.view_layer.objects.active = obj
-    s = api.extend_motion(obj, 25, "cmu")
-    api.extend_motion(ref, 25, "cmu")
+    s = api.extend_motion(obj, 25, model="cmu")
+    api.extend_motion(ref, 25, model="cmu")
     assert s["mapping_source"] == "preset cmu_bvh" and s["bones"] == 31, (s["mapping_source"], s["bones"])
     assert s["first_frame"] == last + 1 and s["last_frame"] == last + 25
     err = direction_errors(ref, obj, skeletons.CMU, np.arange(last + 1, last + 26, 3))
@@ -892,40 +800,11 @@ def check_model_trained_on_bvh_files_drives_their_armature():
     assert got.shape == expect.shape, (got.shape, expect.shape)
     quat_close(rotations.expmap_to_quat(got[:, 3:].reshape(len(got), -1, 3)),
                rotations.expmap_to_quat(expect[:, 3:].reshape(len(got), -1, 3)), 1e-4)
-    s = api.extend_motion(obj, 20, BVH_MODEL)
+    s = api.extend_motion(obj, 20, model=BVH_MODEL)
     assert s["bones"] == mf.skeleton.n_joints and not s["unmapped_joints"] and s["keyed_frames"] == 20, s
 
 
-CHECKS = {name: fn for name, fn in list(globals().items()) if name.startswith("check_")}
-
-
-def main(argv, checks=CHECKS):
-    """Run the named checks (all by default), each from an empty scene; write OUT.json."""
-    out = argv[0]
-    names = argv[1:] or list(checks)
-    pvred_blender.register()
-    results = {}
-    for name in names:
-        bpy.ops.wm.read_factory_settings(use_empty=True)
-        try:
-            checks[name]()
-            results[name] = "ok"
-        except Skip as s:
-            results[name] = f"skip: {s}"
-        except Exception:
-            results[name] = traceback.format_exc()
-    with open(out + ".tmp", "w") as f:
-        json.dump({"version": bpy.app.version_string, "results": results}, f, indent=1)
-    os.replace(out + ".tmp", out)
-
-
-def run_as_script(checks):
-    args = sys.argv[sys.argv.index("--") + 1:] if "--" in sys.argv else sys.argv[1:]
-    main(args, checks)
-    sys.stdout.flush()
-    sys.stderr.flush()
-    os._exit(0)  # the bpy module can hang in its exit handlers
-
+CHECKS = checks_of(globals())
 
 if __name__ == "__main__":
     run_as_script(CHECKS)

@@ -10,7 +10,7 @@ import sys
 import traceback
 
 ROOT = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
-sys.path.insert(0, ROOT)
+sys.path.insert(0, ROOT)  # a script Blender runs: the repository's packages from this checkout
 
 import bpy
 
@@ -26,7 +26,7 @@ def run():
         import pvred_blender
         from pvred_blender import api
         from pvred_blender.core import clips
-        from tests.blender.curves import snapshot
+        from tests.blender.blender_helpers import snapshot
         pvred_blender.register()
         bpy.context.scene.render.fps = 25
         obj = api.create_armature(model, name="Rig")

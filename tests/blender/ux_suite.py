@@ -6,20 +6,24 @@ import os
 import sys
 
 ROOT = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
-sys.path.insert(0, ROOT)
+sys.path.insert(0, ROOT)  # a script Blender runs: the repository's packages from this checkout
 
 import bpy
 import numpy as np
 
 from pvred_blender import api, compat
-from tests.blender.suite import (
+from tests.blender.blender_helpers import (
     CMU_MODEL,
-    _bad,
-    _evaluated_pose,
-    _pose_change,
+    SAMPLE_BVH,
+    Skip,
     all_curves,
+    checks_of,
     cmu_clip,
     cmu_rig,
+    evaluated_pose,
+    import_bvh,
+    pose_change,
+    refused,
     run_as_script,
     set_fps,
 )
@@ -33,13 +37,13 @@ def _keys(obj, bone, prop="rotation_quaternion", index=0):
 def check_selected_bones_only_keys_those_and_nothing_else():
     obj, last = cmu_rig(70)
     before = all_curves()
-    s = api.extend_motion(obj, 10, CMU_MODEL, bones=["lfemur", "ltibia"])
+    s = api.extend_motion(obj, 10, model=CMU_MODEL, bones=["lfemur", "ltibia"])
     assert s["keyed_bones"] == ["lfemur", "ltibia"] and "keyed 2 of the 38 bones" in s["report"], s["report"]
     after = all_curves()
     changed = {k[1].split('"')[1] for k in after if k not in before or not np.array_equal(before[k], after[k])}
     assert changed == {"lfemur", "ltibia"}, changed
     assert _keys(obj, "lfemur")[-1].co[0] == math.floor(last) + 10
-    _bad(lambda: api.extend_motion(obj, 10, CMU_MODEL, bones=["Nope"]), "has no bone 'Nope'")
+    refused(lambda: api.extend_motion(obj, 10, model=CMU_MODEL, bones=["Nope"]), "has no bone 'Nope'")
     # the operator's option takes the selected pose bones
     for pb in obj.pose.bones:
         compat.set_selected(pb, pb.name == "rfemur")
@@ -69,12 +73,12 @@ def check_root_in_place_keeps_the_character_on_the_spot():
     obj, last = cmu_rig(100)
     frames = np.arange(last, last + 31)
     walk = obj.animation_data.action.copy()
-    s = api.extend_motion(obj, 30, CMU_MODEL, root_motion="in_place")
+    s = api.extend_motion(obj, 30, model=CMU_MODEL, root_motion="in_place")
     assert "root kept in place" in s["report"], s["report"]
     spot = _root_path(obj, frames)
     assert np.abs(spot[:, :2] - spot[:1, :2]).max() < 1e-5  # Blender's ground plane (x, y)
     _assign(obj, walk)
-    api.extend_motion(obj, 30, CMU_MODEL)
+    api.extend_motion(obj, 30, model=CMU_MODEL)
     walking = _root_path(obj, frames)
     assert np.linalg.norm(walking[-1, :2] - walking[0, :2]) > 0.2  # the default walks on (metres)
     np.testing.assert_allclose(spot[:, 2], walking[:, 2], atol=1e-5)  # the same height
@@ -85,7 +89,6 @@ def check_sparse_keys_continue_the_motion_at_the_seam():
     """key_every=3 on BVH motion as Blender's importer keys it (Linear keys whose handles were never
     computed): the root walks on between the new keys as with a key on every frame. (The last old
     key's stale handles, kept as they were, bent the first new segment: a jump of a frame's travel.)"""
-    from tests.blender.suite import SAMPLE_BVH, import_bvh
     obj = import_bvh(SAMPLE_BVH)  # Skip in Debian's 3.4, whose importer cannot read BVH
     keep = obj.animation_data.action.copy()
     last = int(api.extend_motion(obj, 30, key_every=1)["first_frame"]) - 1
@@ -104,7 +107,7 @@ def check_blend_after_the_last_key_keeps_moving():
     root walks on through the seam (from the held pose it stopped dead there, then lurched)."""
     obj, last = cmu_rig(100)
     frames = np.arange(last - 3, last + 8)
-    s = api.extend_motion(obj, 30, CMU_MODEL, blend=0.3)
+    s = api.extend_motion(obj, 30, model=CMU_MODEL, blend=0.3)
     assert "blended in over 0.3 s" in s["report"], s["report"]
     steps = np.linalg.norm(np.diff(_root_path(obj, frames), axis=0), axis=-1)
     before, after = steps[:3].mean(), steps[3:].min()
@@ -119,17 +122,17 @@ def check_blend_goes_from_the_old_motion_into_the_prediction():
     keep = obj.animation_data.action.copy()
     plain_action = obj.animation_data.action.copy()
     _assign(obj, plain_action)
-    api.extend_motion(obj, 30, CMU_MODEL, start="current")
-    plain = _evaluated_pose(obj, np.arange(71, 101))
+    api.extend_motion(obj, 30, model=CMU_MODEL, start="current")
+    plain = evaluated_pose(obj, np.arange(71, 101))
     _assign(obj, keep)
-    old = _evaluated_pose(obj, np.arange(71, 101))
+    old = evaluated_pose(obj, np.arange(71, 101))
     fps = api.scene_fps(bpy.context.scene)
-    bpy.context.scene.frame_set(70)  # _evaluated_pose moved the current frame
-    s = api.extend_motion(obj, 30, CMU_MODEL, start="current", blend=10 / fps)
+    bpy.context.scene.frame_set(70)  # evaluated_pose moved the current frame
+    s = api.extend_motion(obj, 30, model=CMU_MODEL, start="current", blend=10 / fps)
     assert "blended in over" in s["report"] and "self-check" in s["report"] and "self_check" in s, s["report"]
-    got = _evaluated_pose(obj, np.arange(71, 101))
-    assert _pose_change(got[:1], old[:1])[0] < 0.25 * _pose_change(plain[:1], old[:1])[0]
-    assert _pose_change(got[10:], plain[10:])[0] < 0.01, _pose_change(got[10:], plain[10:])
+    got = evaluated_pose(obj, np.arange(71, 101))
+    assert pose_change(got[:1], old[:1])[0] < 0.25 * pose_change(plain[:1], old[:1])[0]
+    assert pose_change(got[10:], plain[10:])[0] < 0.01, pose_change(got[10:], plain[10:])
 
 
 def check_bones_without_keys_are_left_as_they_are():
@@ -142,7 +145,7 @@ def check_bones_without_keys_are_left_as_they_are():
             compat.remove_fcurve(obj, fc)
     for b in still:
         obj.pose.bones[b].rotation_quaternion = (0.9, 0.3, 0.2, 0.1)
-    s = api.extend_motion(obj, 20, CMU_MODEL)
+    s = api.extend_motion(obj, 20, model=CMU_MODEL)
     assert sorted(s["never_keyed_bones"]) == sorted(still), s["never_keyed_bones"]
     assert f"keyed {s['bones'] - 3} of the {s['bones']} bones: 3 have no keys" in s["report"], s["report"]
     assert not [fc for fc in compat.action_fcurves(obj) if any(f'"{b}"' in fc.data_path for b in still)]
@@ -158,7 +161,7 @@ def check_a_moving_parent_of_the_root_walks_on():
     keys are left to carry it; with Selected Only and the parent not selected a warning says the
     travel stops; no parent, no words."""
     obj, last = cmu_rig(100)
-    s = api.extend_motion(obj, 10, CMU_MODEL)
+    s = api.extend_motion(obj, 10, model=CMU_MODEL)
     assert s["moving_root_parents"] == [] and "above the root bone" not in s["report"], s["report"]
 
     def rig_with_mover():
@@ -176,7 +179,7 @@ def check_a_moving_parent_of_the_root_walks_on():
         return obj, last, root, pb
 
     obj, last, root, pb = rig_with_mover()
-    s = api.extend_motion(obj, 10, CMU_MODEL)
+    s = api.extend_motion(obj, 10, model=CMU_MODEL)
     assert s["moving_root_parents"] == ["Mover"] and s["travel_continued_on"] == ["Mover"], s
     assert f"the travel of Mover above the root bone {root} continued straight on" in s["report"], s["report"]
     assert "warning: Mover" not in s["report"] and "outside the mapping" not in s["report"], s["report"]
@@ -185,7 +188,7 @@ def check_a_moving_parent_of_the_root_walks_on():
     assert np.allclose(tuple(pb.location), want, atol=1e-4), (tuple(pb.location), want)
 
     obj, last, root, pb = rig_with_mover()
-    s = api.extend_motion(obj, 10, CMU_MODEL, root_motion="in_place")
+    s = api.extend_motion(obj, 10, model=CMU_MODEL, root_motion="in_place")
     assert s["travel_continued_on"] == [] and "above the root bone" not in s["report"], s["report"]
     bpy.context.scene.frame_set(int(last) + 10)
     assert np.allclose(tuple(pb.location), (0.02 * (last - 1), 0.0, 0.01 * (last - 1)), atol=1e-5)
@@ -193,29 +196,31 @@ def check_a_moving_parent_of_the_root_walks_on():
     obj, last, root, pb = rig_with_mover()  # keys of its own past the body's: they carry it on
     pb.location = (5.0, 0.0, 0.0)
     pb.keyframe_insert("location", frame=int(last) + 20)
-    s = api.extend_motion(obj, 10, CMU_MODEL)
+    s = api.extend_motion(obj, 10, model=CMU_MODEL)
     assert s["travel_continued_on"] == [] and "above the root bone" not in s["report"], s["report"]
     bpy.context.scene.frame_set(int(last) + 20)
     assert np.allclose(tuple(pb.location), (5.0, 0.0, 0.0)), tuple(pb.location)
 
     obj, last, root, pb = rig_with_mover()
-    s = api.extend_motion(obj, 10, CMU_MODEL, bones=["lhumerus"])
+    s = api.extend_motion(obj, 10, model=CMU_MODEL, bones=["lhumerus"])
     assert s["travel_continued_on"] == [], s
     assert f"warning: Mover above the root bone {root} moves and is not continued" in s["report"], s["report"]
 
 
 def check_observed_range_predicts_after_it():
     obj, last = cmu_rig(100)
-    s = api.extend_motion(obj, 10, CMU_MODEL, observe_range=(20, 70))
+    s = api.extend_motion(obj, 10, model=CMU_MODEL, observe_range=(20, 70))
     assert s["first_frame"] == 71 and s["last_frame"] == 80 and s["observed"] == 50, s
     frames = [k.co[0] for k in _keys(obj, "lfemur")]
     assert max(frames) == 80 and 81 not in frames  # the later keys of the mapped bones were replaced
-    _bad(lambda: api.extend_motion(obj, 10, CMU_MODEL, observe_range=(70, 20)), "the first before the last")
-    _bad(lambda: api.extend_motion(obj, 10, CMU_MODEL, observe_range=(60, 64)), "needs at least 10 observed frames")
-    _bad(lambda: api.extend_motion(obj, 10, CMU_MODEL, observe_range=(20, 250)), "after the mapped bones' last key")
+    refused(lambda: api.extend_motion(obj, 10, model=CMU_MODEL, observe_range=(70, 20)), "the first before the last")
+    refused(lambda: api.extend_motion(obj, 10, model=CMU_MODEL, observe_range=(60, 64)),
+            "needs at least 10 observed frames")
+    refused(lambda: api.extend_motion(obj, 10, model=CMU_MODEL, observe_range=(20, 250)),
+            "after the mapped bones' last key")
     # the operator: the scene's preview range (refused while there is none)
     scene = bpy.context.scene
-    _bad(lambda: bpy.ops.pvred.extend_motion(model="FILE", model_path=CMU_MODEL, frames=5, observed_range="PREVIEW"),
+    refused(lambda: bpy.ops.pvred.extend_motion(model="FILE", model_path=CMU_MODEL, frames=5, observed_range="PREVIEW"),
          "the scene has none")
     scene.use_preview_range, scene.frame_preview_start, scene.frame_preview_end = True, 10, 60
     r = bpy.ops.pvred.extend_motion(model="FILE", model_path=CMU_MODEL, frames=5, observed_range="PREVIEW")
@@ -224,14 +229,14 @@ def check_observed_range_predicts_after_it():
 
 def check_predicted_keys_are_marked():
     obj, last = cmu_rig(70)
-    s = api.extend_motion(obj, 10, CMU_MODEL)
+    s = api.extend_motion(obj, 10, model=CMU_MODEL)
     types = {k.co[0]: k.type for k in _keys(obj, "lfemur")}
     assert all(types[f] == compat.PREDICTED_KEY_TYPE for f in range(math.floor(last) + 1, math.floor(last) + 11))
     assert types[1.0] == "KEYFRAME" and types[last] == "KEYFRAME"  # the animator's keys keep theirs
     assert compat.PREDICTED_KEY_TYPE == ("JITTER" if bpy.app.version < (4, 2, 0) else "GENERATED")
     markers = [(m.name, m.frame) for m in bpy.context.scene.timeline_markers]
     assert markers == [("PVRED", int(s["first_frame"]))], markers
-    api.extend_motion(obj, 5, CMU_MODEL, mark=False)
+    api.extend_motion(obj, 5, model=CMU_MODEL, mark=False)
     assert len(bpy.context.scene.timeline_markers) == 1 and _keys(obj, "lfemur")[-1].type == "KEYFRAME"
 
 
@@ -247,7 +252,7 @@ def check_key_reduction_plays_the_prediction_within_the_tolerance():
         obj = api.create_armature("cmu")
         bpy.context.view_layer.objects.active = obj
         api.keyframe_clip(obj, cmu_clip()[:80], "cmu")
-        s = api.extend_motion(obj, 60, "cmu", reduce=reduce)
+        s = api.extend_motion(obj, 60, model="cmu", reduce=reduce)
         frames = np.arange(s["first_frame"], s["last_frame"] + 1)
         played.append(anim.sample_bone_rotations(anim.ChannelReader(obj), list(obj.pose.bones), frames))
     kept = s["reduced_keys"]
@@ -276,7 +281,7 @@ def check_preview_is_applied_or_discarded_in_one_click():
     assert r == {"FINISHED"} and preview.pending(obj) is not None, r
     assert _keys(obj, "lfemur")[-1].co[0] == math.floor(last) + 12 and len(bpy.data.actions) == n_actions + 1
     assert len(bpy.context.scene.timeline_markers) == 1
-    _bad(lambda: bpy.ops.pvred.preview_motion(model="FILE", model_path=CMU_MODEL, frames=12),
+    refused(lambda: bpy.ops.pvred.preview_motion(model="FILE", model_path=CMU_MODEL, frames=12),
          "already shows a preview")  # one at a time
     r = bpy.ops.pvred.discard_preview()
     assert r == {"FINISHED"} and preview.pending(obj) is None, r
@@ -289,10 +294,10 @@ def check_preview_is_applied_or_discarded_in_one_click():
     assert bpy.ops.pvred.apply_preview() == {"FINISHED"}
     assert _keys(obj, "lfemur")[-1].co[0] == math.floor(last) + 12 and len(bpy.data.actions) == n_actions
     assert obj.animation_data.action.name == action_name and preview.pending(obj) is None
-    _bad(lambda: preview.apply_preview(obj), "no preview to apply or discard")
-    _bad(lambda: preview.discard_preview(obj), "no preview to apply or discard")
+    refused(lambda: preview.apply_preview(obj), "no preview to apply or discard")
+    refused(lambda: preview.discard_preview(obj), "no preview to apply or discard")
     # a refused preview leaves nothing behind
-    _bad(lambda: preview.preview_motion(obj, 0, model=CMU_MODEL), "frames to predict")
+    refused(lambda: preview.preview_motion(obj, 0, model=CMU_MODEL), "frames to predict")
     assert len(bpy.data.actions) == n_actions and preview.pending(obj) is None
 
 
@@ -324,15 +329,14 @@ def check_default_settings_work_on_every_bundled_armature_and_the_sample_bvh():
     assert bpy.ops.pvred.extend_motion(frames=7, key_every=1) == {"FINISHED"}
     assert settings.frames == 7  # the sidebar shows what the keys were made with
     bpy.ops.wm.read_factory_settings(use_empty=True)
-    from tests.blender.suite import SAMPLE_BVH, Skip, import_bvh
     try:
         obj = import_bvh(SAMPLE_BVH)
-    except Skip:  # Debian's 3.4 importer cannot read BVH (suite.import_bvh); 4.5 and 5.0 run this part
+    except Skip:  # Debian's 3.4 importer cannot read BVH (blender_helpers.import_bvh); 4.5 and 5.0 run this part
         return
     assert bpy.context.scene.pvred.frames == 25 and _click_with_defaults(obj) == 25
 
 
-CHECKS = {name: fn for name, fn in list(globals().items()) if name.startswith("check_")}
+CHECKS = checks_of(globals())
 
 if __name__ == "__main__":
     run_as_script(CHECKS)

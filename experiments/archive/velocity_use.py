@@ -1,6 +1,6 @@
 """How much of the last observed velocity a model carries into its first predicted frame.
 
-    .venv/bin/python experiments/velocity_use.py MODEL.npz [MODEL.npz ...] [--subject 1] [--windows 64]
+    .venv/bin/python -m experiments.archive.velocity_use MODEL.npz [MODEL.npz ...] [--subject 1] [--windows 64]
 
 On Human3.6M SRNN windows of one subject: the least-squares slope of the first predicted
 per-frame velocity on the last observed one (the data's own slope, true next velocity on last,
@@ -15,14 +15,13 @@ import sys
 
 import numpy as np
 
-sys.path.insert(0, os.path.join(os.path.dirname(os.path.abspath(__file__)), ".."))
-
 from model import protocol
 from pvred_blender.core.engine import Engine
 
 
 def main(argv=None):
-    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    p = argparse.ArgumentParser(prog=".venv/bin/python -m experiments.archive.velocity_use",
+                                description=__doc__.splitlines()[0])
     p.add_argument("models", nargs="+")
     p.add_argument("--data-dir", default="../shared/data")
     p.add_argument("--subject", type=int, default=11)

@@ -1,5 +1,5 @@
 """How fast the velocity that Blend eases from (after a bone's last key) should die away, in numpy:
-.venv/bin/python experiments/blend_half_life.py [--data-dir ../shared/data] [--windows 8]
+.venv/bin/python -m experiments.archive.blend_half_life [--data-dir ../shared/data] [--windows 8]
 
 Blend (api.extend_motion(blend=...)) goes from the old motion into the prediction over the blend
 time; past a bone's last key the old motion is the held pose, which slows the limbs at the seam
@@ -18,13 +18,10 @@ at every blend time on both, else Blend eases from the held pose as before.
 """
 import argparse
 import os
-import sys
-
-ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
-sys.path.insert(0, ROOT)
 
 import numpy as np
 
+from bench.common import ROOT
 from model import data
 from pvred_blender.core import fallback, planning, rotations
 
@@ -82,7 +79,8 @@ def run(dataset, data_dir, n_windows):
 
 
 def main():
-    parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    parser = argparse.ArgumentParser(prog=".venv/bin/python -m experiments.archive.blend_half_life",
+                                     description=__doc__.split("\n")[0])
     parser.add_argument("--data-dir", default=os.path.join(ROOT, "..", "shared", "data"))
     parser.add_argument("--windows", type=int, default=8)
     args = parser.parse_args()

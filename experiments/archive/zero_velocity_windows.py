@@ -1,6 +1,7 @@
 """Where zero-velocity beats a Human3.6M model on S11, window by window (a diagnosis, not the protocol).
 
-    .venv/bin/python experiments/zero_velocity_windows.py [--data-dir DIR] [--predicted N] MODEL.npz ACTION [ACTION ...]
+    .venv/bin/python -m experiments.archive.zero_velocity_windows MODEL.npz ACTION [ACTION ...]
+        [--data-dir DIR] [--predicted N]
 
 For each action: the protocol's 8-window error of the model (as its file says about mirror
 averaging) and of zero-velocity at 80-1000 ms, the same with every Euler difference wrapped to
@@ -9,12 +10,8 @@ with the size of the last observed frame-to-frame change (sum of |delta| over th
 6 on: the root's position and rotation left out). --predicted 100 adds the 4000 ms column.
 """
 import argparse
-import os
-import sys
 
 import numpy as np
-
-sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 
 from model import protocol
 from pvred_blender.core.engine import Engine

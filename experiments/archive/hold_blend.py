@@ -1,5 +1,5 @@
 """Can the self-check lean on holding the pose past 0.3 s where the network is no better? In numpy:
-.venv/bin/python experiments/hold_blend.py [--model FILE] [--converted FILE] [--windows 32]
+.venv/bin/python -m experiments.archive.hold_blend [--model FILE] [--converted FILE] [--windows 32]
 
 The windows of experiments/self_check.py (CMU skeleton, full history; CMU validation, or with
 --converted a converted data set such as S11 on the CMU skeleton). Per window: the checked
@@ -14,15 +14,11 @@ moves a share a to holding only in windows whose root moves slower than v0.
 """
 import argparse
 import os
-import sys
-
-ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
-sys.path.insert(0, ROOT)
-sys.path.insert(0, os.path.join(ROOT, "experiments"))
 
 import numpy as np
-from self_check import HORIZONS_MS, MIN_CONTEXT, horizon_errors, observed_and_truth, sequences, window_ends
 
+from bench.common import ROOT
+from experiments.self_check import HORIZONS_MS, MIN_CONTEXT, horizon_errors, observed_and_truth, sequences, window_ends
 from pvred_blender.core import planning, rotations, selfcheck
 from pvred_blender.core.engine import Engine
 
@@ -100,7 +96,8 @@ def report(r):
 
 
 def main():
-    parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    parser = argparse.ArgumentParser(prog=".venv/bin/python -m experiments.archive.hold_blend",
+                                     description=__doc__.split("\n")[0])
     parser.add_argument("--data-dir", default=os.path.join(ROOT, "..", "shared", "data"))
     parser.add_argument("--model", default=HUMANOID)
     parser.add_argument("--converted")

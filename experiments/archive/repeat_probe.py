@@ -1,6 +1,6 @@
 """The repeat candidate of the self-check's fifth version (BENCHMARKS.md "Self-check", rejected),
 re-measured with its period found in the body's own frame, in numpy:
-.venv/bin/python experiments/repeat_probe.py [--model FILE] [--dataset cmu] [--converted FILE] [--windows 8]
+.venv/bin/python -m experiments.archive.repeat_probe [--model FILE] [--dataset cmu] [--converted FILE] [--windows 8]
 
 Why: the fifth version matched the latest 0.2 s of joint positions against earlier ones with the
 root's orientation included, so a walker who turns (Human3.6M's walks go round the room) never
@@ -18,15 +18,11 @@ cost over lags (the clearly periodic ones) and on the others; then the same per 
 """
 import argparse
 import os
-import sys
-
-ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
-sys.path.insert(0, ROOT)
-sys.path.insert(0, os.path.join(ROOT, "experiments"))
 
 import numpy as np
-from self_check import HORIZONS_MS, MIN_CONTEXT, horizon_errors, observed_and_truth, sequences, window_ends
 
+from bench.common import ROOT
+from experiments.self_check import HORIZONS_MS, MIN_CONTEXT, horizon_errors, observed_and_truth, sequences, window_ends
 from pvred_blender.core import planning, rotations, selfcheck
 from pvred_blender.core.engine import Engine
 
@@ -55,7 +51,8 @@ def repeat_continuation(skeleton, observed, n, fps):
 
 
 def main():
-    parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    parser = argparse.ArgumentParser(prog=".venv/bin/python -m experiments.archive.repeat_probe",
+                                     description=__doc__.split("\n")[0])
     parser.add_argument("--data-dir", default=os.path.join(ROOT, "..", "shared", "data"))
     parser.add_argument("--model", default=os.path.join(ROOT, "pvred_blender", "models", "humanoid.npz"))
     parser.add_argument("--dataset", default="cmu", choices=("cmu", "h36m"), help="the model's skeleton")
