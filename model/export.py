@@ -7,12 +7,21 @@ import torch
 from pvred_blender.core import modelfile
 from pvred_blender.core.engine import fill_predicted_columns
 from pvred_blender.core.errors import PVREDError
+from pvred_blender.core.modelfile import CMU_DATA, licence_for
 
 from .network import PVRED
 
 
+def data_names(dataset, extra_data=None, bvh_dir=None, init_data=()):
+    """meta["data"] of a trained model: its initialisation's data, the data set it was trained on,
+    and each --extra-data file (its name without the folder and .npz)."""
+    own = f"bvh:{os.path.basename(os.path.normpath(bvh_dir))}" if dataset == "bvh" and bvh_dir else dataset
+    extra = [os.path.splitext(os.path.basename(f))[0] for f in (extra_data or "").split(",") if f]
+    return list(dict.fromkeys([*init_data, own, *extra]))
+
+
 def export(module, path, skeleton, qt, observed, predicted, training, validation, float16=False, name=None, fps=25,
-           observed_min=None):
+           observed_min=None, data=None):
     module = getattr(module, "module", module)  # unwrap DistributedDataParallel
     weights = {k: v.cpu().numpy() for k, v in module.paper_state_dict().items()}
     cols = skeleton.pose_columns.tolist()
@@ -34,6 +43,8 @@ def export(module, path, skeleton, qt, observed, predicted, training, validation
     }
     if observed_min is not None:  # trained on observed lengths from observed_min to observed
         meta["observed_min"] = int(observed_min)
+    if data:
+        meta["data"], meta["licence"] = list(data), licence_for(data)
     return modelfile.save_model(path, weights, meta, dtype="float16" if float16 else "float32")
 
 
@@ -102,6 +113,9 @@ def main(argv=None):
                    help="store the self-check's trust table (core/selfcheck.py, SHRINK) as 'seconds:s,...', "
                         "e.g. 0.04:1,0.08:1,0.16:0.65 (experiments/fit_self_check.py prints it)")
     p.add_argument("--name", help="the model's name (the report line and summary['model'] say it), e.g. humanoid")
+    p.add_argument("--data", help="comma-separated names of the data the model was trained on, fine-tunes included "
+                                   f"(meta['data']), e.g. cmu,train_extra; the licence follows ({', '.join(CMU_DATA)}: "
+                                   "commercial use allowed; any h36m: research only)")
     p.add_argument("--fps", type=float,
                    help="the model's frame rate, where its file recorded it wrong (CMU models trained before "
                         "the data set's 60 fps was known were marked 25)")
@@ -112,6 +126,9 @@ def main(argv=None):
         meta["fps"] = a.fps
     if a.name is not None:
         meta["name"] = a.name
+    if a.data is not None:
+        meta["data"] = [d.strip() for d in a.data.split(",") if d.strip()]
+        meta["licence"] = licence_for(meta["data"])
     if a.seam_frames is not None:
         meta["inference"] = {**meta.get("inference", {}), "seam_frames": a.seam_frames}
     if a.self_check_shrink is not None:

@@ -21,7 +21,7 @@ from pvred_blender.core.errors import PVREDError
 
 from . import augment, data, protocol
 from . import config as config_mod
-from .export import export, module_from_model, torch_predictor
+from .export import data_names, export, module_from_model, torch_predictor
 from .losses import get_loss
 from .network import PVRED
 from .tables import render_table
@@ -193,7 +193,7 @@ def warm_start(cfg, net, mask):
     net.load_paper_state_dict(loaded.state_dict())
     net.active_mask.copy_(torch.as_tensor(mask, dtype=torch.float32))
     return {"file": os.path.basename(cfg.init), "iterations": src.meta["training"].get("iterations_total", 0),
-            "seconds": src.meta["training"].get("seconds_total", 0.0)}
+            "seconds": src.meta["training"].get("seconds_total", 0.0), "data": src.meta.get("data", [])}
 
 
 def wrap_for_devices(net, world, device):
@@ -278,8 +278,9 @@ def validate_and_export(run, iteration, seconds, loss_value):
 def export_model(run, path, training, validation):
     cfg = run.cfg
     name = cfg.name or (run.skeleton.name if cfg.dataset == "bvh" else cfg.dataset)
+    data = data_names(cfg.dataset, cfg.extra_data, cfg.bvh_dir, (run.init_info or {}).get("data", ()))
     export(run.net, path, run.skeleton, cfg.qt, cfg.observed, cfg.predicted, training, validation, cfg.float16,
-           name=name, fps=run.fps, observed_min=cfg.observed_min)
+           name=name, fps=run.fps, observed_min=cfg.observed_min, data=data)
 
 
 def train_step(run, iteration):

@@ -15,11 +15,11 @@ from pvred_blender.core.errors import PVREDError
 from pvred_blender.core.options import ExtendOptions
 
 MODEL_ITEMS = (
-    ("auto", "Auto", "Human3.6M on the Human3.6M armature, CMU on a CMU-named one, Humanoid on every other rig"),
-    ("h36m", "Human3.6M", "The bundled PVRED trained on Human3.6M (32-joint skeleton, 25 fps)"),
+    ("auto", "Auto", "Human3.6M on the Human3.6M armature (research use only), CMU on every other rig"),
+    ("h36m", "Human3.6M", "The bundled PVRED trained on Human3.6M (32-joint skeleton, 25 fps): research use only"),
     ("cmu", "CMU", "The bundled PVRED trained on CMU mocap (38-joint skeleton, 60 fps)"),
     ("humanoid", "Humanoid", "The bundled PVRED trained on CMU and Human3.6M motion on the CMU skeleton (60 fps): "
-     "for rigs named like neither"),
+     "research use only"),
     ("FILE", "File", "A .npz model file made by the project's trainer"),
 )
 UNMAPPED_ITEMS = (

@@ -62,26 +62,31 @@ def is_cmu_armature(obj):
     return False
 
 
+# Model Auto's choice for every rig but the Human3.6M armature, best first: trained on CMU motion
+# only, so free for commercial work (docs/benchmarks/licence_clean_default.md). The humanoid model
+# (Human3.6M motion too, research use only) is used only where it is asked for.
+LICENCE_CLEAN = ("cmu",)
+
+
 def foreign_model():
-    """The bundled model Auto gives a rig named like neither data set: the humanoid model, or the
-    CMU model where the humanoid one is not installed."""
-    return "humanoid" if "humanoid" in bundled_models() else "cmu"
+    """The bundled model Auto gives a rig named like neither data set (and a CMU-named one): the
+    first installed of LICENCE_CLEAN."""
+    installed = bundled_models()
+    return next((n for n in LICENCE_CLEAN if n in installed), LICENCE_CLEAN[-1])
 
 
 def auto_choice(obj, mapping=None):
     """(bundled model name, why) that Model: Auto tries first on the armature: the Human3.6M model
-    on an armature with every Human3.6M joint name (end joints too), the CMU model on a CMU-named
-    one, and on every other rig the humanoid model (trained on CMU and Human3.6M motion on one
-    skeleton: it continues motion of either kind, BENCHMARKS.md "A model for any humanoid"), or
-    the CMU model where the humanoid one is not installed. With a mapping given the names are not
-    looked at: the CMU skeleton's model for rigs named like neither is tried first."""
+    on an armature with every Human3.6M joint name (end joints too), and on every other rig the
+    licence-clean CMU-skeleton model (foreign_model). With a mapping given the names are not
+    looked at."""
     foreign = foreign_model()
     if mapping is not None:
         return foreign, "a bone mapping was given"
     if is_h36m_armature(obj):
         return "h36m", "the armature has its joint names"
     if is_cmu_armature(obj):
-        return "cmu", "the armature has the CMU data's bone names"
+        return foreign, "the armature has the CMU data's bone names"
     return foreign, "the armature is named like neither data set"
 
 

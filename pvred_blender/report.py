@@ -2,6 +2,8 @@
 the call planned (api.Call), predicted (the MotionPlan) and wrote (api.Written)."""
 import math
 
+from .core.modelfile import research_only
+
 
 def _shown(names, limit=4):
     return ", ".join(names[:limit]) + (", ..." if len(names) > limit else "")
@@ -29,7 +31,7 @@ def summary_of(call, plan, written, timings):
         "unmapped_mode": o.unmapped, "timings": timings,
         "keyed_bones": [names[b] for b in call.keyed], "replaced_keys": written.replaced,
         "never_keyed_bones": [names[b] for b in call.never_keyed],
-        "root_motion": o.root_motion, "blend": o.blend, "marked": o.mark,
+        "root_motion": o.root_motion, "blend": o.blend, "marked": o.mark, "still": plan.still,
     }
     if plan.check is not None:
         summary["self_check"] = {"cuts": plan.check.cuts, "network_weight": plan.check.weights_for(
@@ -43,6 +45,7 @@ def summary_of(call, plan, written, timings):
     summary["overridden_bones"] = call.overridden
     if call.auto_reason is not None:
         summary["auto_reason"] = call.auto_reason
+    summary["licence"] = mf.meta.get("licence")
     summary["report"] = "; ".join(_report_parts(call, plan, written, summary, missing))
     return summary
 
@@ -66,6 +69,8 @@ def _report_parts(call, plan, written, summary, missing):
         parts.append(f"replaced {written.replaced} F-curve keys after frame {call.end:g}")
     if plan.check is not None:
         parts.append(plan.check.summary(max(1, int(math.ceil(call.frames / call.step)))))
+    if plan.still:
+        parts.append("the pose is held: the character stood still over the last 0.5 s observed")
     parts += _bone_parts(call, summary)
     if o.blend * call.fps:
         parts.append(f"blended in over {o.blend:g} s")
@@ -76,6 +81,8 @@ def _report_parts(call, plan, written, summary, missing):
     if call.overridden:
         parts.append(f"warning: constraints on {len(call.overridden)} mapped bones may override the new keys "
                      f"({_shown(call.overridden)})")
+    if research_only(mf):
+        parts.append(f"the {mf.name} model is for research use only (trained on Human3.6M motion)")
     if call.auto_reason is not None:
         parts.append(f"Auto chose {mf.name}: {call.auto_reason}")
     return parts

@@ -27,6 +27,25 @@ REQUIRED_META = ("format", "format_version", "architecture", "switches", "hidden
                  "skeleton", "training", "validation")
 
 
+# The licence a model's training data gives it (../shared/data/README.md): meta["licence"]
+LICENCE_CMU = "free for research and commercial use (CMU Graphics Lab Motion Capture Database)"
+LICENCE_RESEARCH = "research use only: trained on Human3.6M motion, whose licence allows research use only"
+LICENCE_UNKNOWN = "the licence of the motion it was trained on (not a bundled data set)"
+CMU_DATA = ("cmu", "train_extra")  # the CMU training split; train_extra's CMU clips on the CC_Base skeleton
+
+
+def licence_for(data):
+    """The licence that follows from a model's training data names (meta["data"])."""
+    if any("h36m" in d.lower() or "human3.6m" in d.lower() for d in data):
+        return LICENCE_RESEARCH
+    return LICENCE_CMU if all(d in CMU_DATA for d in data) else LICENCE_UNKNOWN
+
+
+def research_only(model_file):
+    """True when the model file's training data allows research use only (Human3.6M motion)."""
+    return model_file.meta.get("licence") == LICENCE_RESEARCH
+
+
 def expected_shapes(meta):
     """Weight name -> shape implied by the metadata."""
     H, D = int(meta["hidden_size"]), int(meta["pose_dim"])
@@ -113,6 +132,12 @@ def _check_fields(meta, where):
         raise PVREDError(f"{where}: metadata name must be text, got {meta['name']!r:.60}")
     if "dropout" in meta and not _number(meta["dropout"], 0.0, 1.0):  # recorded, unused at inference
         raise PVREDError(f"{where}: metadata dropout must be a number from 0 to 1, got {meta['dropout']!r:.60}")
+    # what the model was trained on and the licence that follows from it (README's table of models)
+    if "data" in meta and not (isinstance(meta["data"], list) and 0 < len(meta["data"]) <= 32
+                               and all(isinstance(d, str) and 0 < len(d) <= 200 for d in meta["data"])):
+        raise PVREDError(f"{where}: metadata data must be a list of data set names, got {meta['data']!r:.60}")
+    if "licence" in meta and not (isinstance(meta["licence"], str) and 0 < len(meta["licence"]) <= 300):
+        raise PVREDError(f"{where}: metadata licence must be text, got {meta['licence']!r:.60}")
 
 
 def _validate(meta, weights, where):

@@ -10,7 +10,7 @@ from dataclasses import dataclass, fields, replace
 
 import numpy as np
 
-from . import fallback, rootmotion, rotations, selfcheck, timing
+from . import fallback, rootmotion, rotations, selfcheck, skeletons, timing
 from .errors import PVREDError
 
 
@@ -63,11 +63,13 @@ def window_from_clip(skeleton, frames, fps):
 class MotionPlan:
     """Keys to write: at key_times (scene frames), the mapped bones' quaternions (F, mapped, 4)
     in the hemisphere of each bone's last observed quaternion, and the root bone's location (F, 3);
-    check: the selfcheck.Check the keys were blended by (None: self-check off)."""
+    check: the selfcheck.Check the keys were blended by (None: self-check off, or still); still:
+    the observation was still and its last pose is held (is_still)."""
     key_times: np.ndarray
     bone_quaternions: np.ndarray
     root_location: np.ndarray
     check: selfcheck.Check = None
+    still: bool = False
 
 
 def model_frames_needed(n_scene_frames, step):
@@ -220,11 +222,27 @@ def blend_from_old(times, end, blend_frames, old_quaternions, new_quaternions, o
 class Prediction:
     """What predict returns: joints (n, J, 3) exp maps (joint 0 the absolute orientation), as keyed;
     plain: the network's own (before the self-check); check: the selfcheck.Check or None; context:
-    the window's frames the network saw."""
+    the window's frames the network saw; still: the observation was still, so the joints are its
+    last pose held (is_still)."""
     joints: np.ndarray
     plain: np.ndarray
     check: selfcheck.Check
     context: ObservedWindow
+    still: bool = False
+
+
+STILL_SECONDS = 0.5   # how much of the latest observation must be still ...
+STILL_METRES = 0.01   # ... with every joint within this of its last position (docs/benchmarks/still_poses.md)
+
+
+def is_still(skeleton, window, fps):
+    """True when over the window's last STILL_SECONDS every joint of the skeleton (world
+    positions, the root's travel included) stays within STILL_METRES of its last position."""
+    n = min(len(window.times), max(2, int(round(STILL_SECONDS * fps)) + 1))
+    recent = window.frames(len(window.times) - n, len(window.times))
+    positions = skeletons.forward_kinematics(skeleton, recent.joint_expmaps, recent.root_positions)
+    spread = np.linalg.norm(positions - positions[-1:], axis=-1).max() * skeleton.units_to_meters
+    return bool(spread <= STILL_METRES)
 
 
 def predict(engine, window, n_context, n_model, check_min_context=None):
@@ -242,6 +260,8 @@ def predict(engine, window, n_context, n_model, check_min_context=None):
     plain = predicted_joints(prediction, engine.model.skeleton, context)
     if check_min_context is None:
         return Prediction(plain, plain, None, context)
+    if is_still(engine.model.skeleton, window, engine.model.meta["fps"]):
+        return Prediction(np.repeat(context.joint_expmaps[-1:], n_model, axis=0), plain, None, context, still=True)
     check = self_check(engine, window, n_context, check_min_context)
     return Prediction(checked_joints(plain, context, check), plain, check, context)
 
@@ -259,6 +279,8 @@ def plan_extension(engine, target, window, n_scene_frames, key_every=1, unmapped
     prediction = predict(engine, window, n_context, n_model, check_min_context)
     expmaps, check, seen = prediction.joints, prediction.check, prediction.context
     positions = predicted_root(seen, expmaps[:, 0], engine.model.meta["fps"])
+    if prediction.still:  # held where it stands, every bone as it was (exactly, not through the model)
+        positions = np.repeat(seen.root_positions[-1:], n_model, axis=0)
     if root_motion == "in_place":
         positions = root_in_place(positions, seen.root_positions[-1], skeleton.up_axis)
     times = source_times(seen.end, seen.step, n_model)
@@ -266,6 +288,8 @@ def plan_extension(engine, target, window, n_scene_frames, key_every=1, unmapped
     mapped = target.mapped
     all_expmaps = np.concatenate([seen.joint_expmaps[-1:], expmaps])
     all_quaternions = target.from_model(all_expmaps, between)[:, mapped]
+    if prediction.still:
+        all_quaternions = np.repeat(seen.bone_quaternions[-1:, mapped], len(all_quaternions), axis=0)
     all_positions = np.concatenate([seen.root_positions[-1:], positions])
     keys_at = key_times(seen.end, n_scene_frames, key_every)
     new_quaternions = timing.resample_quaternions(times, all_quaternions, keys_at)
@@ -273,5 +297,5 @@ def plan_extension(engine, target, window, n_scene_frames, key_every=1, unmapped
     # continue in the hemisphere of each bone's own last observed quaternion (no flip at the seam)
     flip = np.sum(new_quaternions[0] * seen.bone_quaternions[-1, mapped], axis=-1) < 0
     new_quaternions = np.where(flip[None, :, None], -new_quaternions, new_quaternions)
-    return MotionPlan(keys_at, new_quaternions, target.root_location(new_positions), check)
+    return MotionPlan(keys_at, new_quaternions, target.root_location(new_positions), check, prediction.still)
 
