@@ -208,53 +208,134 @@ def save_model(path, weights, meta, dtype="float32"):
     return path
 
 
+MAX_MEMBERS = 256       # a model file holds its metadata and a few dozen weight arrays
+ZIP_METHODS = (zipfile.ZIP_STORED, zipfile.ZIP_DEFLATED)  # what np.savez and np.savez_compressed write
+MAX_MESSAGE = 120       # the part of a refusal quoted from an error or a member name
+
+
+def _quote(text, limit=MAX_MESSAGE):
+    """text on one line, cut to `limit` characters (a refusal stays one short line)."""
+    text = " ".join(str(text).split())
+    return text if len(text) <= limit else text[:limit - 3] + "..."
+
+
+def _shown_path(path):
+    """The file as a refusal names it: its path, or its folder's last part and its name if long."""
+    return path if len(path) <= 70 else os.path.join("...", os.path.basename(os.path.dirname(path)),
+                                                     os.path.basename(path))[-70:]
+
+
+def _megabytes(n):
+    """n bytes in MB, to two decimals without trailing zeros (1.14, 300)."""
+    return f"{n / 2 ** 20:.2f}".rstrip("0").rstrip(".")
+
+
+def _count_members(path):
+    """The member count the archive's end record declares, read before the directory is parsed
+    (a directory of thousands of members takes seconds to parse); None where there is no record."""
+    with open(path, "rb") as f:
+        f.seek(0, os.SEEK_END)
+        size = f.tell()
+        f.seek(max(0, size - (22 + 65535)))
+        tail = f.read()
+    at = tail.rfind(b"PK\x05\x06")
+    if at < 0 or at + 22 > len(tail):
+        return None
+    return int.from_bytes(tail[at + 10:at + 12], "little")
+
+
 def _check_archive(path):
-    """The archive's directory, before anything is decompressed: a zip of .npy members whose
-    sizes stay under the caps (a header may claim any size; nothing is inflated to find out)."""
+    """The archive's directory, before anything is decompressed: at most MAX_MEMBERS members, each
+    a plain .npy array stored or deflated, unencrypted, whose sizes stay under the caps (a header
+    may claim any size; nothing is inflated to find out)."""
     if not zipfile.is_zipfile(path):
         raise PVREDError(f"{path}: not an .npz model file (not a zip archive; a renamed .npy, or truncated?)")
+    declared = _count_members(path)
+    if declared is not None and declared > MAX_MEMBERS:
+        raise PVREDError(f"{path}: its archive declares {declared} members, more than a model file holds "
+                         f"({MAX_MEMBERS})")
     try:
         with zipfile.ZipFile(path) as z:
             members = z.infolist()
-    except (zipfile.BadZipFile, OSError, ValueError) as err:
-        raise PVREDError(f"{path}: not a readable .npz model file ({err})") from None
+    except (zipfile.BadZipFile, OSError, ValueError, NotImplementedError) as err:
+        raise PVREDError(f"{path}: not a readable .npz model file ({_quote(err)})") from None
+    if len(members) > MAX_MEMBERS:
+        raise PVREDError(f"{path}: its archive holds {len(members)} members, more than a model file holds "
+                         f"({MAX_MEMBERS})")
+    names = [m.filename for m in members]
     total = 0
     for m in members:
+        name = _quote(m.filename, 40)
+        stem = m.filename[:-4] if m.filename.endswith(".npy") else ""
+        if not all(part.isidentifier() for part in stem.split(".")) or names.count(m.filename) > 1:
+            raise PVREDError(f"{path}: member {name!r} is not one array named like a weight (NAME.npy, once)")
+        if m.compress_type not in ZIP_METHODS:
+            raise PVREDError(f"{path}: member {name!r} uses zip compression method {m.compress_type}; a model "
+                             f"file's members are stored or deflated")
+        if m.flag_bits & 0x1:
+            raise PVREDError(f"{path}: member {name!r} is encrypted; a model file's members are not")
         cap = MAX_META_BYTES if m.filename == "meta.npy" else MAX_MEMBER_BYTES
         if m.file_size > cap:
-            raise PVREDError(f"{path}: member {m.filename!r:.60} claims {m.file_size / 2 ** 20:.0f} MB, "
-                             f"more than a model file holds ({cap // 2 ** 20} MB)")
+            raise PVREDError(f"{path}: member {name!r} claims {_megabytes(m.file_size)} MB, "
+                             f"more than a model file holds ({_megabytes(cap)} MB)")
         total += m.file_size
     if total > MAX_TOTAL_BYTES:
         raise PVREDError(f"{path}: members claim {total / 2 ** 20:.0f} MB in all, "
                          f"more than a model file holds ({MAX_TOTAL_BYTES // 2 ** 20} MB)")
 
 
+def _limited_int(text):
+    """JSON integers of at most 30 digits: a longer one is no setting of a model file (and Python
+    refuses to convert integers of over 4300 digits)."""
+    if len(text.lstrip("-")) > 30:
+        raise ValueError(f"an integer of {len(text.lstrip('-'))} digits")
+    return int(text)
+
+
 def load_model(path):
-    path = os.fspath(path)
-    if not os.path.isfile(path):
+    """The ModelFile at path, validated; PVREDError with one line naming the file otherwise."""
+    shown = _shown_path(os.fspath(path))
+    try:
+        return _load(os.fspath(path))
+    except PVREDError as err:  # each message names the file: at most its short form, in one line
+        text = str(err)
+        path_text = os.fspath(path)
+        if text.startswith(path_text):
+            text = shown + text[len(path_text):]
+        raise PVREDError(_quote(text, 200)) from None
+
+
+def _load(path):
+    if not os.path.exists(path):
         raise PVREDError(f"{path}: no such model file")
+    if not os.path.isfile(path):
+        what = "a folder" if os.path.isdir(path) else "not a regular file (a pipe, device or socket)"
+        raise PVREDError(f"{path}: {what}, not a model file")
     _check_archive(path)
     try:
-        with np.load(path, allow_pickle=False) as z:
+        with np.errstate(all="ignore"), np.load(path, allow_pickle=False) as z:
             arrays = {k: z[k] for k in z.files}
     except (zipfile.BadZipFile, EOFError, zlib.error) as err:
-        raise PVREDError(f"{path}: not a readable .npz model file ({str(err)[:80]}); is it truncated or damaged?") \
+        raise PVREDError(f"{path}: not a readable .npz model file ({_quote(err, 80)}); is it truncated or damaged?") \
             from None
     except ValueError as err:
-        why = "not an .npz archive of plain arrays" if "pickle" in str(err) else str(err).splitlines()[0]
+        why = "not an .npz archive of plain arrays" if "pickle" in str(err) else _quote(str(err).splitlines()[0], 80)
         raise PVREDError(f"{path}: not a pvred_blender model file ({why})") from None
-    except (OSError, zipfile.LargeZipFile, MemoryError) as err:
-        raise PVREDError(f"{path}: cannot be read as a model file ({str(err)[:80]})") from None
+    except (OSError, zipfile.LargeZipFile, MemoryError, NotImplementedError, RuntimeError) as err:
+        raise PVREDError(f"{path}: cannot be read as a model file ({_quote(err, 80)})") from None
     if "meta" not in arrays:
         raise PVREDError(f"{path}: not a pvred_blender model file (no metadata)")
     meta_array = arrays.pop("meta")
     if meta_array.shape != () or meta_array.dtype.kind != "U":
         raise PVREDError(f"{path}: not a pvred_blender model file (its metadata is not one text)")
     try:
-        meta = json.loads(str(meta_array))
-    except (json.JSONDecodeError, TypeError, RecursionError) as err:
-        raise PVREDError(f"{path}: metadata is not valid JSON ({str(err)[:80]})") from None
+        meta = json.loads(str(meta_array), parse_int=_limited_int)
+    except RecursionError:
+        raise PVREDError(f"{path}: metadata is not valid JSON (nested too deeply)") from None
+    except (json.JSONDecodeError, TypeError, ValueError) as err:
+        raise PVREDError(f"{path}: metadata is not valid JSON ({_quote(err, 80)})") from None
+    if not isinstance(meta, dict):
+        raise PVREDError(f"{path}: its metadata is not a JSON object")
     _validate(meta, arrays, path)
     weights = {k: v.astype(np.float32) for k, v in arrays.items()}
     return ModelFile(meta, weights, path)

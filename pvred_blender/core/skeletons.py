@@ -190,8 +190,14 @@ class Skeleton:
         if not (np.isfinite(self.units_to_meters) and 1e-6 <= self.units_to_meters <= 1e3):
             raise ValueError(f"skeleton units_to_meters must be a finite number in [1e-6, 1000], "
                              f"got {self.units_to_meters!r}")
+        longest = float(np.abs(self.offsets).max(initial=0.0)) * self.units_to_meters
+        if longest > MAX_OFFSET_METRES:  # beyond any body: forward kinematics would overflow to NaN
+            raise ValueError(f"skeleton offsets reach {longest:.3g} m, more than a body's {MAX_OFFSET_METRES:g} m")
         if self.root_rotation not in ROOT_ROTATIONS or self.up_axis != "y":
             raise ValueError(f"skeleton root_rotation {self.root_rotation!r} / up_axis {self.up_axis!r} not supported")
+
+
+MAX_OFFSET_METRES = 100.0  # the longest offset a skeleton file may give one joint
 
 
 def _make(name, table, units, up_axis, root_rotation):
