@@ -229,6 +229,8 @@ def _prepare(obj, frames, o, scene):
     never_keyed = [] if target.is_rigify or o.bones is not None else scene_checks.never_keyed(obj, target, keyed)
     keyed = [b for b in keyed if b not in never_keyed]
     overridden = [] if target.is_rigify else scene_checks.overridden_bones(obj, target)
+    scene_checks.check_scene(scene)
+    scene_checks.check_curves(obj, target, o.unmapped)
     step = timing.model_step(fps, mf.meta["fps"])
     end, n_observed, n_available = reading.observation_end(obj, target, mf, o.observed, o.start, step, scene,
                                                            o.observe_range)

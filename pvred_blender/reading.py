@@ -8,8 +8,6 @@ from . import anim, registry, rigify
 from .core import planning, rootmotion, rotations
 from .core.errors import PVREDError
 
-MAX_FRAME = 1048574  # Blender's last frame (MAXFRAME)
-
 
 def scene_fps(scene):
     return scene.render.fps / scene.render.fps_base
@@ -92,17 +90,6 @@ def keyed_range(obj, target):
         return tuple(obj.animation_data.action.curve_frame_range)
     reader = anim.ChannelReader(obj)
     bones = [obj.pose.bones[target.rig.names[b]] for b in target.mapped]
-    prefixes = {pb.path_from_id("location").rsplit(".", 1)[0]: pb.name for pb in bones}  # 'pose.bones["x"]'
-    for (path, _), fc in reader.curves.items():
-        owner = prefixes.get(path.rsplit(".", 1)[0]) if "." in path else None
-        if owner is None or not len(fc.keyframe_points):
-            continue
-        co = np.empty(2 * len(fc.keyframe_points), dtype=np.float32)
-        fc.keyframe_points.foreach_get("co", co)
-        # an infinite frame is stored clamped to 3.4e38: beyond Blender's last frame counts as not finite
-        if not np.all(np.isfinite(co)) or np.abs(co[0::2]).max() > MAX_FRAME:
-            raise PVREDError(f"bone {owner}: a key of its {path.rsplit('.', 1)[1]} curve sits at a frame or has a "
-                             f"value that is not a finite number: fix or delete that key first")
     ranges = [reader.keyed_range(pb, [anim.rotation_property(pb), ("location", 3)]) for pb in bones]
     ranges = [r for r in ranges if r is not None]
     if not ranges:

@@ -48,6 +48,54 @@ def _check_what_plays(obj):
                          f"pick {obj.name}'s slot or give it an action of its own")
 
 
+MAX_FRAME = 1048574  # Blender's last frame (MAXFRAME)
+# F-curve modifiers whose value on a frame depends on where the curve's keys end: new keys after
+# the last one would change every earlier frame they play on
+KEY_DEPENDENT_MODIFIERS = {"CYCLES"}
+
+
+def check_scene(scene):
+    """Refuse a scene whose frames are not the action's: Time Stretching maps one to the other."""
+    old, new = scene.render.frame_map_old, scene.render.frame_map_new
+    if old != new:
+        raise PVREDError(f"the scene stretches time (Time Stretching: Old {old}, New {new}), so its frames are not "
+                         f"the action's: set Old and New to the same value (Output Properties > Frame Range) to "
+                         f"extend, then set them back")
+
+
+def check_curves(obj, target, unmapped):
+    """Refuse curves that new keys would change before the prediction, or that cannot be read: a
+    key at a frame or with a value that is not a finite number, keys out of order (a script that
+    wrote them without fcurve.update()), a Cycles modifier (the cycle follows the keys' range).
+    Checked: the mapped bones' curves, every bone's where other bones get keys (unmapped not
+    "keep") or on a Rigify rig (its controls are keyed)."""
+    reader = anim.ChannelReader(obj)
+    every_bone = target.is_rigify or unmapped != "keep"
+    names = {pb.name for pb in obj.pose.bones} if every_bone else {target.rig.names[b] for b in target.mapped}
+    prefixes = {obj.pose.bones[n].path_from_id("location").rsplit(".", 1)[0]: n for n in names}  # 'pose.bones["x"]'
+    for (path, _), fc in reader.curves.items():
+        owner = prefixes.get(path.rsplit(".", 1)[0]) if "." in path else None
+        if owner is None:
+            continue
+        channel = path.rsplit(".", 1)[1]
+        modifiers = [m.type for m in fc.modifiers if m.type in KEY_DEPENDENT_MODIFIERS and not m.mute]
+        if modifiers:
+            raise PVREDError(f"bone {owner}: its {channel} curve has a {modifiers[0].title()} modifier, whose "
+                             f"cycle would change on earlier frames with new keys: apply or remove the modifier "
+                             f"(Graph Editor > Channel > Bake Channels), then extend")
+        if not len(fc.keyframe_points):
+            continue
+        co = np.empty(2 * len(fc.keyframe_points), dtype=np.float32)
+        fc.keyframe_points.foreach_get("co", co)
+        # an infinite frame is stored clamped to 3.4e38: beyond Blender's last frame counts as not finite
+        if not np.all(np.isfinite(co)) or np.abs(co[0::2]).max() > MAX_FRAME:
+            raise PVREDError(f"bone {owner}: a key of its {channel} curve sits at a frame or has a "
+                             f"value that is not a finite number: fix or delete that key first")
+        if np.any(np.diff(co[0::2]) < 0):
+            raise PVREDError(f"bone {owner}: the keys of its {channel} curve are out of order (a script wrote them "
+                             f"without fcurve.update()): move one key in the Graph Editor, or call update(), first")
+
+
 def bones_to_key(obj, target, bones, blend_frames, reduce=None):
     """(the mapped rig bones (indices) that get keys, the named bones that follow no joint):
     all mapped bones, or the named ones. Named bones outside the mapping (a selection that

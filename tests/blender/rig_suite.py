@@ -327,13 +327,17 @@ def check_rigify_rig_keyed_on_a_few_controls_keeps_its_earlier_frames():
     assert deg < 0.01 and m < 1e-4, (deg, m)
 
 
-def _still_clip(frames, n, idle_radians=0.0):
-    """n frames holding the pose of frames[0], with an idle sway (a slow sine of idle_radians on
-    every joint's exp maps, root travel none) when asked: standing still, or idling."""
+def _still_clip(frames, n, skeleton, idle_radians=0.0):
+    """n frames holding the pose of frames[0] where it stands (the root's columns rebuilt for no
+    travel or turn: a skeleton may store them as increments), with an idle sway (a slow sine of
+    idle_radians on the exp maps of the joints the pose turns) when asked."""
+    from pvred_blender.core import rootmotion
     clip = np.repeat(np.asarray(frames[:1], dtype=np.float64), n, axis=0)
+    position, orientation = rootmotion.absolute_root(clip[:1, :6], skeleton)
+    clip[:, :6] = rootmotion.relative_root(np.repeat(position, n, axis=0), np.repeat(orientation, n, axis=0),
+                                           skeleton)
     sway = idle_radians * np.sin(2 * np.pi * np.arange(n) / n)[:, None]
-    moving = np.abs(frames[:1, 6:]) > 1e-6  # the joints the pose turns (always-zero columns stay zero)
-    clip[:, 6:] += sway * moving
+    clip[:, 6:] += sway * (np.abs(frames[:1, 6:]) > 1e-6)  # always-zero columns stay zero
     return clip
 
 
@@ -353,10 +357,11 @@ def check_a_still_pose_is_held_within_3_mm_over_a_second():
         h36m = clips.read_clip(H36M_CLIP, skeletons.H36M.n_columns)[::2]
         cases.insert(0, ("h36m", lambda: api.create_armature("h36m", "h36m_armature"), "h36m", h36m[30:31]))
     for label, make, model, pose in cases:
-        for idle in (0.0, 0.004):
+        for idle in (0.0, 0.002):  # 0.002 rad on every turned joint: the hands sway about 5 mm
             obj = make()
             n = int(1.2 * fps)
-            last = api.keyframe_clip(obj, _still_clip(pose, n // (2 if model == "h36m" else 1), idle), model)
+            skeleton = api.get_model(model).skeleton
+            last = api.keyframe_clip(obj, _still_clip(pose, n // (2 if model == "h36m" else 1), skeleton, idle), model)
             bpy.context.view_layer.objects.active = obj
             names = [pb.name for pb in obj.pose.bones]
             s = api.extend_motion(obj, int(fps))
