@@ -336,6 +336,73 @@ def check_default_settings_work_on_every_bundled_armature_and_the_sample_bvh():
     assert bpy.context.scene.pvred.frames == 25 and _click_with_defaults(obj) == 25
 
 
+def check_a_cycles_modifier_is_refused_and_nothing_changes():
+    """A Cycles modifier on a mapped bone's curve (keys from frame 11, scene from 1, and keys from
+    frame 1): new keys would change the cycle on earlier frames, so the call refuses in one line."""
+    for first in (11, 1):
+        obj, last = cmu_rig(60)
+        if first != 1:  # move every key 10 frames later: the cycle plays before the first key
+            for fc in all_fcurves(obj):
+                for kp in fc.keyframe_points:
+                    kp.co.x += first - 1
+                    kp.handle_left.x += first - 1
+                    kp.handle_right.x += first - 1
+        fc = compat.find_fcurve(obj, obj.pose.bones["lfemur"].path_from_id("rotation_quaternion"), 1)
+        fc.modifiers.new("CYCLES")
+        refused(lambda obj=obj: api.extend_motion(obj, 10, model=CMU_MODEL), "has a Cycles modifier")
+        refused(lambda: bpy.ops.pvred.extend_motion(model="FILE", model_path=CMU_MODEL, frames=10),
+                "has a Cycles modifier")
+        bpy.data.objects.remove(obj)
+
+
+def check_time_stretching_is_refused_in_both_directions():
+    """Render > Time Stretching maps scene frames to other action frames (100 to 50, 100 to 200):
+    start at the current frame would read and replace the wrong frames, so the call refuses."""
+    obj, last = cmu_rig(60)
+    scene = bpy.context.scene
+    for new in (50, 200):
+        scene.render.frame_map_old, scene.render.frame_map_new = 100, new
+        scene.frame_set(40)
+        refused(lambda: api.extend_motion(obj, 10, model=CMU_MODEL, start="current"), "stretches time")
+    scene.render.frame_map_old = scene.render.frame_map_new = 100
+    assert api.extend_motion(obj, 10, model=CMU_MODEL)["frames"] == 10
+
+
+def check_keys_out_of_order_are_refused():
+    """Keys a script wrote with foreach_set and no update(): out of order, so the call refuses."""
+    obj, last = cmu_rig(60)
+    fc = compat.find_fcurve(obj, obj.pose.bones["ltibia"].path_from_id("rotation_quaternion"), 1)
+    co = np.empty(2 * len(fc.keyframe_points), dtype=np.float32)
+    fc.keyframe_points.foreach_get("co", co)
+    co[0::2] = co[0::2][::-1].copy()
+    fc.keyframe_points.foreach_set("co", co)
+    refused(lambda: api.extend_motion(obj, 10, model=CMU_MODEL), "out of order")
+
+
+def check_a_broken_model_file_is_refused_by_the_operator_in_one_line():
+    """Model: File with a broken zip container (a member stored with compression method 9):
+    the operator reports one short line naming the file, and nothing changes."""
+    import zipfile
+    obj, last = cmu_rig(40)
+    broken = os.path.join(os.environ.get("PVRED_TEST_TMP", "/tmp"), "method9.npz")
+    with zipfile.ZipFile(CMU_MODEL) as src, zipfile.ZipFile(broken, "w") as dst:
+        for name in src.namelist():
+            dst.writestr(name, src.read(name))
+    data = bytearray(open(broken, "rb").read())
+    for signature, offset in ((b"PK\x03\x04", 8), (b"PK\x01\x02", 10)):
+        at = data.find(signature)
+        while at >= 0:
+            data[at + offset:at + offset + 2] = (9).to_bytes(2, "little")
+            at = data.find(signature, at + 4)
+    open(broken, "wb").write(bytes(data))
+    for message in ("method9.npz: member", "uses zip compression method 9"):
+        refused(lambda: bpy.ops.pvred.extend_motion(model="FILE", model_path=broken, frames=10), message)
+
+
+def all_fcurves(obj):
+    return compat.action_fcurves(obj)
+
+
 CHECKS = checks_of(globals())
 
 if __name__ == "__main__":
