@@ -15,6 +15,8 @@ sequence numpy RandomState(1234) draws --windows seams with 1 s after them.
 Rule, written before the run: the half-life (from 0.05, 0.1, 0.2, 0.4 s) with the lowest mean,
 over the four blend times and the two data sets, of its error over held's; it must be below held
 at every blend time on both, else Blend eases from the held pose as before.
+
+Archived (experiments/archive/, docs/tools.md): its result was not adopted.
 """
 import argparse
 import os

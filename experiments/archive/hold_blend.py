@@ -11,6 +11,8 @@ moved to holding the pose at every horizon, and two things the call could know b
 Prints per action the hold and plain errors, the best fixed share a at 400 ms, the correlation of
 rho with each window's best a, and the ratio to the checked prediction (a = 0) of a gate that
 moves a share a to holding only in windows whose root moves slower than v0.
+
+Archived (experiments/archive/, docs/tools.md): its result was not adopted.
 """
 import argparse
 import os

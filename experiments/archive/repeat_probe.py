@@ -15,6 +15,8 @@ horizon: the errors (metres, model skeleton, root-relative) of the extension's p
 ("checked", the shipped self-check on), of repeat and of holding the pose, mean over windows, and
 the ratio repeat / checked on the windows whose best match cost is below a third of the median
 cost over lags (the clearly periodic ones) and on the others; then the same per action at 1000 ms.
+
+Archived (experiments/archive/, docs/tools.md): its result was not adopted.
 """
 import argparse
 import os

@@ -8,6 +8,8 @@ is printed as 'data', and that slope times the last velocity as a reference pred
 fitted on these very windows), and the mean absolute error of that first velocity against the truth,
 beside zero velocity. Columns 0:6 (root) and frames where any joint jumps by > 0.5 rad (exp-map
 flips near pi) are left out. No mirror averaging: the network alone.
+
+Archived (experiments/archive/, docs/tools.md): its result was not adopted.
 """
 import argparse
 import os

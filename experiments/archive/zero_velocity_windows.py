@@ -8,6 +8,8 @@ averaging) and of zero-velocity at 80-1000 ms, the same with every Euler differe
 (-pi, pi] (separates real misses from angles crossing +-pi), and each window's 320 / 400 ms errors
 with the size of the last observed frame-to-frame change (sum of |delta| over the joint columns,
 6 on: the root's position and rotation left out). --predicted 100 adds the 4000 ms column.
+
+Archived (experiments/archive/, docs/tools.md): its result was not adopted.
 """
 import argparse
 
