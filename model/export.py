@@ -87,6 +87,28 @@ def _shrink_table(text):
     return table
 
 
+def _updated_meta(a, mf):
+    """The model file's metadata with the settings model.export was given."""
+    from pvred_blender.core import mirror
+    meta = dict(mf.meta)
+    if a.fps is not None:
+        meta["fps"] = a.fps
+    if a.name is not None:
+        meta["name"] = a.name
+    if a.data is not None:
+        meta["data"] = [d.strip() for d in a.data.split(",") if d.strip()]
+        meta["licence"] = licence_for(meta["data"])
+    if a.seam_frames is not None:
+        meta["inference"] = {**meta.get("inference", {}), "seam_frames": a.seam_frames}
+    if a.self_check_shrink is not None:
+        meta["inference"] = {**meta.get("inference", {}), "self_check_shrink": _shrink_table(a.self_check_shrink)}
+    if a.mirror_average is not None:
+        meta["inference"] = {**meta.get("inference", {}), "mirror_average": a.mirror_average}
+        if a.mirror_average:
+            mirror.mirror_permutation(mf.skeleton)  # one line, and no file, for a skeleton that does not mirror
+    return meta
+
+
 def main(argv=None):
     """python -m model.export IN.npz OUT.npz [--float16] [--clip FILE] [--mirror-average]
     [--seam-frames N] [--self-check-shrink T] [--fps F]: re-save a model file (in float16: and with
@@ -95,7 +117,7 @@ def main(argv=None):
     --seam-frames, --self-check-shrink: those inference settings; --fps: a corrected frame rate)."""
     import argparse
 
-    from pvred_blender.core import clips, mirror
+    from pvred_blender.core import clips
     from pvred_blender.core.engine import Engine
     p = argparse.ArgumentParser(prog="python -m model.export",
                                 description="Rewrite a model file: float16 weights, inference settings, its name or "
@@ -121,22 +143,7 @@ def main(argv=None):
                         "the data set's 60 fps was known were marked 25)")
     a = p.parse_args(argv)
     mf = modelfile.load_model(a.src)
-    meta = dict(mf.meta)
-    if a.fps is not None:
-        meta["fps"] = a.fps
-    if a.name is not None:
-        meta["name"] = a.name
-    if a.data is not None:
-        meta["data"] = [d.strip() for d in a.data.split(",") if d.strip()]
-        meta["licence"] = licence_for(meta["data"])
-    if a.seam_frames is not None:
-        meta["inference"] = {**meta.get("inference", {}), "seam_frames": a.seam_frames}
-    if a.self_check_shrink is not None:
-        meta["inference"] = {**meta.get("inference", {}), "self_check_shrink": _shrink_table(a.self_check_shrink)}
-    if a.mirror_average is not None:
-        meta["inference"] = {**meta.get("inference", {}), "mirror_average": a.mirror_average}
-        if a.mirror_average:
-            mirror.mirror_permutation(mf.skeleton)  # one line, and no file, for a skeleton that does not mirror
+    meta = _updated_meta(a, mf)
     skel = mf.skeleton
     # the clip is read before anything is written: a bad --clip leaves no output file
     frames = clips.read_clip(a.clip, skel.n_columns)[::2] if a.clip else None
