@@ -19,7 +19,7 @@ def blended(obj, target, reader, plan, end, blend_frames):
     held pose), the root's location from its old keys where it has some after `end`, else from
     the plan's own (its travel continued already: easing from the held location stopped the
     character dead at the seam, then made it lurch to catch up). Easing the rotations from their
-    last velocity instead was measured and rejected (experiments/blend_half_life.py)."""
+    last velocity instead was measured and rejected (experiments/archive/blend_half_life.py)."""
     pose_bones = [obj.pose.bones[target.rig.names[b]] for b in target.mapped]
     old_q = anim.sample_bone_rotations(reader, pose_bones, plan.key_times)
     root = root_bone(obj, target)
