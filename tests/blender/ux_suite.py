@@ -12,6 +12,7 @@ import bpy
 import numpy as np
 
 from pvred_blender import api, compat
+from pvred_blender.core.errors import PVREDError
 from tests.blender.blender_helpers import (
     CMU_MODEL,
     SAMPLE_BVH,
@@ -379,24 +380,33 @@ def check_keys_out_of_order_are_refused():
     refused(lambda: api.extend_motion(obj, 10, model=CMU_MODEL), "out of order")
 
 
-def check_a_broken_model_file_is_refused_by_the_operator_in_one_line():
-    """Model: File with a broken zip container (a member stored with compression method 9):
-    the operator reports one short line naming the file, and nothing changes."""
-    import zipfile
+def check_every_broken_model_file_is_refused_by_the_operator_in_one_line():
+    """Model: File with each broken container of tests/model_file_cases.py (compression method 9,
+    encryption flag, huge integers, member names and counts, a folder, a FIFO, ...): the operator
+    and the API refuse it in one line of at most 200 characters naming the file, within 2 s, with
+    no warning, and nothing changes."""
+    import pathlib
+    import time
+    import warnings
+
+    from tests import model_file_cases
     obj, last = cmu_rig(40)
-    broken = os.path.join(os.environ.get("PVRED_TEST_TMP", "/tmp"), "method9.npz")
-    with zipfile.ZipFile(CMU_MODEL) as src, zipfile.ZipFile(broken, "w") as dst:
-        for name in src.namelist():
-            dst.writestr(name, src.read(name))
-    data = bytearray(open(broken, "rb").read())
-    for signature, offset in ((b"PK\x03\x04", 8), (b"PK\x01\x02", 10)):
-        at = data.find(signature)
-        while at >= 0:
-            data[at + offset:at + offset + 2] = (9).to_bytes(2, "little")
-            at = data.find(signature, at + 4)
-    open(broken, "wb").write(bytes(data))
-    for message in ("method9.npz: member", "uses zip compression method 9"):
-        refused(lambda: bpy.ops.pvred.extend_motion(model="FILE", model_path=broken, frames=10), message)
+    folder = pathlib.Path(os.environ.get("PVRED_TEST_TMP", "/tmp")) / "broken_model_files"
+    folder.mkdir(exist_ok=True)
+    seen = 0
+    for case, path, expected in model_file_cases.cases(pathlib.Path(CMU_MODEL), folder):
+        start = time.perf_counter()
+        with warnings.catch_warnings():
+            warnings.simplefilter("error")
+            refused(lambda path=path: bpy.ops.pvred.extend_motion(model="FILE", model_path=str(path), frames=10),
+                    expected)
+        assert time.perf_counter() - start < 2.0, case
+        try:
+            api.get_model(str(path))
+        except PVREDError as err:
+            assert len(str(err)) <= 200 and os.path.basename(path) in str(err), (case, str(err))
+        seen += 1
+    assert seen == model_file_cases.CASES
 
 
 def all_fcurves(obj):
