@@ -1,0 +1,103 @@
+"""The default prediction (self-check and still gate on) against plain inference, on each
+validation set by itself, in joint positions and in the benchmark's angle metric, in numpy:
+.venv/bin/python -m experiments.default_vs_plain [--windows 32] [--converted-windows 8]
+
+The rule (docs/benchmarks/default_per_set.md): on no set is the default more than 1% worse than
+plain inference at any horizon, in positions or in angles. Sets, each with the model Model Auto
+gives such a rig: the CMU model on CMU validation and on each Human3.6M subject converted to the
+CMU skeleton (runs/converted/h36m_sN_as_cmu.npz); the Human3.6M model on S11 and on CMU
+validation converted to the Human3.6M skeleton (runs/converted/cmu_validation_as_h36m.npz, made by
+`.venv-bpy50/bin/python -m experiments.convert_datasets cmu h36m ... --split validation`). Windows,
+history and the position error as in experiments.self_check (full history); angles: the
+protocol's SRNN Euler error of the joints (model.protocol.euler_error) at the same horizons.
+"""
+import argparse
+import os
+
+import numpy as np
+
+from experiments.self_check import (
+    HORIZONS_MS,
+    MIN_CONTEXT,
+    MODELS,
+    ROOT,
+    horizon_errors,
+    observed_and_truth,
+    sequences,
+    window_ends,
+)
+from model.protocol import euler_error
+from pvred_blender.core import planning, rotations, selfcheck
+from pvred_blender.core.engine import Engine
+
+SUBJECTS = (1, 6, 7, 8, 9, 11)
+TOLERANCE = 1.01
+
+
+def _as_clip(joints):
+    """(n, J, 3) joint exp maps as dataset-layout rows (root columns zero: the metric ignores them)."""
+    return np.concatenate([np.zeros((len(joints), 3)), joints.reshape(len(joints), -1)], axis=-1)
+
+
+def run(dataset, data_dir, n_windows, converted=None):
+    """{method: {"positions": per-horizon m, "angles": per-horizon rad}} for plain and default,
+    each the mean over actions of the mean over windows; and the window count."""
+    engine = Engine(MODELS[dataset])
+    skel, fps = engine.model.skeleton, float(engine.model.meta["fps"])
+    context, n_future = engine.observed_length, int(round(fps))
+    n_history = selfcheck.history_frames(context, fps)
+    frames_at = np.array([int(round(ms * fps / 1000.0)) for ms in HORIZONS_MS])
+    per_action, total = {}, 0
+    for seq in sequences(dataset, data_dir, converted):
+        rng = np.random.RandomState(1234)
+        for e in window_ends(rng, len(seq.frames), n_history, n_future, n_windows):
+            window, truth = observed_and_truth(skel, seq.frames, e, n_history, n_future, fps)
+            truth_joints = seq.frames[e + 1:e + 1 + n_future, 3:].reshape(n_future, -1, 3)
+            p = planning.predict(engine, window, context, n_future, MIN_CONTEXT)
+            rows = per_action.setdefault(seq.action, {m: {"positions": [], "angles": []} for m in ("plain", "default")})
+            for method, joints in (("plain", p.plain), ("default", p.joints)):
+                positions = selfcheck.relative_positions(skel, rotations.expmap_to_quat(joints))
+                rows[method]["positions"].append(horizon_errors(skel, positions, truth, frames_at))
+                angles = euler_error(_as_clip(joints[:, :])[None], _as_clip(truth_joints)[None])
+                rows[method]["angles"].append(angles[frames_at - 1])
+            total += 1
+    out = {m: {k: np.mean([np.mean(a[m][k], axis=0) for a in per_action.values()], axis=0)
+               for k in ("positions", "angles")} for m in ("plain", "default")}
+    return out, total
+
+
+def main():
+    parser = argparse.ArgumentParser(prog=".venv/bin/python -m experiments.default_vs_plain",
+                                     description=__doc__.split("\n")[0])
+    parser.add_argument("--data-dir", default=os.path.join(ROOT, "..", "shared", "data"))
+    parser.add_argument("--converted-dir", default=os.path.join(ROOT, "runs", "converted"))
+    parser.add_argument("--windows", type=int, default=32)
+    parser.add_argument("--converted-windows", type=int, default=8)
+    args = parser.parse_args()
+    conv = args.converted_dir
+    the_sets = [("CMU validation", "cmu", None, args.windows)]
+    the_sets += [(f"S{s} on the CMU skeleton", "cmu", os.path.join(conv, f"h36m_s{s}_as_cmu.npz"),
+                  args.converted_windows) for s in SUBJECTS]
+    the_sets += [("S11", "h36m", None, args.windows),
+                 ("CMU validation on the Human3.6M skeleton", "h36m",
+                  os.path.join(conv, "cmu_validation_as_h36m.npz"), args.converted_windows)]
+    print("| model | set | windows | metric | " + " | ".join(f"{h} ms" for h in HORIZONS_MS) + " | passes |")
+    print("|---" * (len(HORIZONS_MS) + 5) + "|")
+    verdicts = {}
+    for label, dataset, converted, n in the_sets:
+        r, total = run(dataset, args.data_dir, n, converted)
+        for metric in ("positions", "angles"):
+            ratio = r["default"][metric] / r["plain"][metric]
+            ok = bool(np.all(ratio <= TOLERANCE))
+            verdicts.setdefault(dataset, []).append(ok)
+            print(f"| {dataset} | {label} | {total} | {metric} default (/ plain) | "
+                  + " | ".join(f"{v:.4f} ({q:.3f})" for v, q in zip(r["default"][metric], ratio))
+                  + f" | {ok} |", flush=True)
+            print(f"| {dataset} | {label} | {total} | {metric} plain | "
+                  + " | ".join(f"{v:.4f}" for v in r["plain"][metric]) + " | |", flush=True)
+    for dataset, oks in verdicts.items():
+        print(f"the {dataset} model's default passes on every set: {all(oks)}")
+
+
+if __name__ == "__main__":
+    main()
