@@ -39,10 +39,10 @@ def _as_clip(joints):
     return np.concatenate([np.zeros((len(joints), 3)), joints.reshape(len(joints), -1)], axis=-1)
 
 
-def run(dataset, data_dir, n_windows, converted=None):
+def run(dataset, data_dir, n_windows, converted=None, model_path=None):
     """{method: {"positions": per-horizon m, "angles": per-horizon rad}} for plain and default,
     each the mean over actions of the mean over windows; and the window count."""
-    engine = Engine(MODELS[dataset])
+    engine = Engine(model_path or MODELS[dataset])
     skel, fps = engine.model.skeleton, float(engine.model.meta["fps"])
     context, n_future = engine.observed_length, int(round(fps))
     n_history = selfcheck.history_frames(context, fps)
@@ -73,6 +73,8 @@ def main():
     parser.add_argument("--converted-dir", default=os.path.join(ROOT, "runs", "converted"))
     parser.add_argument("--windows", type=int, default=32)
     parser.add_argument("--converted-windows", type=int, default=8)
+    parser.add_argument("--cmu-model", help="another model file of the CMU skeleton in the CMU model's place")
+    parser.add_argument("--only", choices=("cmu", "h36m"), help="only that skeleton's sets")
     args = parser.parse_args()
     conv = args.converted_dir
     the_sets = [("CMU validation", "cmu", None, args.windows)]
@@ -85,7 +87,9 @@ def main():
     print("|---" * (len(HORIZONS_MS) + 5) + "|")
     verdicts = {}
     for label, dataset, converted, n in the_sets:
-        r, total = run(dataset, args.data_dir, n, converted)
+        if args.only and dataset != args.only:
+            continue
+        r, total = run(dataset, args.data_dir, n, converted, args.cmu_model if dataset == "cmu" else None)
         for metric in ("positions", "angles"):
             ratio = r["default"][metric] / r["plain"][metric]
             ok = bool(np.all(ratio <= TOLERANCE))

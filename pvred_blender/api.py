@@ -17,7 +17,7 @@ import time
 import bpy
 import numpy as np
 
-from . import anim, compat, continuation, reading, registry, rig, rigify, scene_checks, writing
+from . import anim, compat, continuation, preview, reading, registry, rig, rigify, scene_checks, writing
 from .core import mapping as mapping_core
 from .core import planning, rootmotion, rotations, selfcheck, timing
 from .core.errors import PVREDError
@@ -163,6 +163,7 @@ class Written:
     moving_parents: list = dataclasses.field(default_factory=list)
     travelling: list = dataclasses.field(default_factory=list)
     not_continued: list = dataclasses.field(default_factory=list)
+    frame_end: int = None     # the scene's End frame after the call
 
 
 def extend_motion(obj, frames, *, context=None, options=None, **settings):
@@ -192,6 +193,8 @@ def extend_motion(obj, frames, *, context=None, options=None, **settings):
         raise PVREDError("give the settings either as an ExtendOptions or as keywords, not both")
     options = options if options is not None else options_from(settings)
     check_object(obj)
+    if preview.pending(obj) is not None:  # its Discard would throw these keys away too
+        raise PVREDError(f"{obj.name} shows a preview: apply or discard it first (PVRED panel)")
     frames, options = check_extension(frames, scene_fps(scene), options)
     notify = options.progress or (lambda fraction: None)
     call = _prepare(obj, frames, options, scene)
@@ -278,8 +281,13 @@ def _write(call, plan, written, fallback_keys, reader, where):
     else:
         written.reduction, written.replaced = writing.write_plan(
             obj, target, reader, plan, fallback_keys, call.end, call.replace_after, call.keyed, key_type, o.reduce)
-    if o.mark:
-        where[0].timeline_markers.new("PVRED", frame=int(plan.key_times[0]))
+    scene = where[0]
+    if o.mark:  # one PVRED marker: on the first frame of the latest extension
+        for marker in [m for m in scene.timeline_markers if m.name == "PVRED"]:
+            scene.timeline_markers.remove(marker)
+        scene.timeline_markers.new("PVRED", frame=int(plan.key_times[0]))
+    # playback reaches the new keys (the scene's End frame grows with the rest of the call's undo step)
+    written.frame_end = scene.frame_end = max(scene.frame_end, int(math.ceil(plan.key_times[-1] - 1e-6)))
     # found from names: kept as the sidebar's editable list (where the add-on is registered)
     if o.mapping is None and target.preset is not None and hasattr(obj, "pvred_mapping"):
         rig.store_mapping(obj, call.model_file.skeleton, target.joint_names_to_bones(), target.preset)

@@ -36,6 +36,7 @@ def preview_motion(obj, frames, *, context=None, options=None, **settings):
     modes = {pb.name: pb.rotation_mode for pb in obj.pose.bones}
     stored = getattr(obj, "pvred_mapping", None)
     had_list = stored is not None and len(stored.pairs) > 0
+    frame_end = (context or bpy.context).scene.frame_end  # the call may move it: Discard puts it back
     try:
         summary = api.extend_motion(obj, frames, context=context, options=options, **settings)
     except PVREDError:
@@ -48,7 +49,7 @@ def preview_motion(obj, frames, *, context=None, options=None, **settings):
         raise
     marker = int(summary["first_frame"]) if summary["marked"] else None
     obj[PREVIEW_KEY] = json.dumps({"backup": backup.name, "action": action.name, "modes": modes, "marker": marker,
-                                   "fake_user": action.use_fake_user, "had_list": had_list})
+                                   "fake_user": action.use_fake_user, "had_list": had_list, "frame_end": frame_end})
     summary["report"] = "Preview: " + summary["report"] + "; apply or discard it in the PVRED panel"
     return summary
 
@@ -93,7 +94,10 @@ def discard_preview(obj, *, context=None):
     for name, mode in state["modes"].items():
         if name in obj.pose.bones:
             obj.pose.bones[name].rotation_mode = mode
-    markers = (context or bpy.context).scene.timeline_markers
+    scene = (context or bpy.context).scene
+    if state.get("frame_end") is not None:
+        scene.frame_end = state["frame_end"]
+    markers = scene.timeline_markers
     for m in [m for m in markers if m.name == "PVRED" and m.frame == state["marker"]][:1]:
         markers.remove(m)
     stored = getattr(obj, "pvred_mapping", None)

@@ -32,6 +32,7 @@ def summary_of(call, plan, written, timings):
         "keyed_bones": [names[b] for b in call.keyed], "replaced_keys": written.replaced,
         "never_keyed_bones": [names[b] for b in call.never_keyed],
         "root_motion": o.root_motion, "blend": o.blend, "marked": o.mark, "still": plan.still,
+        "frame_end": written.frame_end,
     }
     if plan.check is not None:
         summary["self_check"] = {"cuts": plan.check.cuts, "network_weight": plan.check.weights_for(

@@ -409,6 +409,42 @@ def check_every_broken_model_file_is_refused_by_the_operator_in_one_line():
     assert seen == model_file_cases.CASES
 
 
+def check_a_pending_preview_is_applied_or_discarded_before_anything_else():
+    """While a preview plays, Extend Motion (the API and the operator the menus call) refuses in
+    one line, since Discard would throw its keys away too; Discard then leaves no PVRED marker
+    and puts the scene's End frame back."""
+    from pvred_blender import preview
+    obj, last = cmu_rig(60)
+    scene = bpy.context.scene
+    for m in list(scene.timeline_markers):
+        scene.timeline_markers.remove(m)
+    scene.frame_end = int(last)
+    preview.preview_motion(obj, 30, model=CMU_MODEL)
+    assert scene.frame_end == int(last) + 30, (scene.frame_end, last)
+    refused(lambda: api.extend_motion(obj, 10, model=CMU_MODEL), "shows a preview: apply or discard it first")
+    refused(lambda: bpy.ops.pvred.extend_motion(model="FILE", model_path=CMU_MODEL, frames=10), "shows a preview")
+    preview.discard_preview(obj)
+    assert [m.name for m in scene.timeline_markers] == [], list(scene.timeline_markers)
+    assert scene.frame_end == int(last), scene.frame_end
+
+
+def check_the_scene_end_grows_and_one_marker_marks_the_latest_extension():
+    """Playback reaches the new keys (the End frame grows to the last one, never shrinks), and
+    repeated extensions leave one PVRED marker, on the latest one's first frame."""
+    obj, last = cmu_rig(60)
+    scene = bpy.context.scene
+    scene.frame_end = 20
+    s = api.extend_motion(obj, 30, model=CMU_MODEL)
+    assert scene.frame_end == int(s["last_frame"]) == s["frame_end"], (scene.frame_end, s["last_frame"])
+    s = api.extend_motion(obj, 30, model=CMU_MODEL)
+    assert scene.frame_end == int(s["last_frame"]), (scene.frame_end, s["last_frame"])
+    markers = [(m.name, m.frame) for m in scene.timeline_markers if m.name == "PVRED"]
+    assert markers == [("PVRED", int(s["first_frame"]))], markers
+    scene.frame_end = 10000
+    api.extend_motion(obj, 10, model=CMU_MODEL)
+    assert scene.frame_end == 10000
+
+
 def all_fcurves(obj):
     return compat.action_fcurves(obj)
 
