@@ -1,13 +1,17 @@
 """Holding still observations (core/planning.py is_still) against the prediction without the gate,
 on every validation set by itself, in numpy: .venv/bin/python -m experiments.still_gate
-[--windows 32] [--converted-windows 8] [--sets ...]
+[--windows 32] [--converted-windows 8]
 
 The rule and its result: docs/benchmarks/still_poses.md. Windows and error as in
 experiments.self_check (full history, the self-check on, joint positions relative to the root,
 m). Sets: CMU validation with the CMU model; each Human3.6M subject converted to the CMU skeleton
 (runs/converted/h36m_sN_as_cmu.npz, made by experiments.convert_datasets) with the CMU model; S11
-on its own skeleton with the Human3.6M model. A window the gate holds is predicted a second time
-with the gate off, so both errors come from the same windows.
+on its own skeleton with the Human3.6M model. The gate changes only the windows it holds, so only
+those are predicted (with the gate off, and held): the error over all windows with the gate is
+no worse than without it (the rule) whenever it is no worse on the held windows themselves, which
+is what the held-window columns show; the last column is the change of the set's error
+(experiments.default_vs_plain's default rows, with the same windows, are the set's error with
+the gate).
 """
 import argparse
 import os
@@ -41,27 +45,33 @@ def without_gate(engine, window, n_context, n_future):
 
 
 def run(dataset, data_dir, n_windows, converted=None):
-    """{"gated": per-horizon error, "ungated": ..., "held": windows held, "windows": all}, each
-    error the mean over actions of the mean over windows."""
+    """{"gated", "ungated": per-horizon error on the held windows, "held": their count, "windows":
+    all windows, "change": what the gate changes the set's error by (m, the mean over actions of
+    each action's summed change over its window count: the protocol's averaging)}."""
     engine = Engine(MODELS[dataset])
     skel, fps = engine.model.skeleton, float(engine.model.meta["fps"])
     context, n_future = engine.observed_length, int(round(fps))
     n_history = selfcheck.history_frames(context, fps)
     frames_at = [int(round(ms * fps / 1000.0)) for ms in HORIZONS_MS]
-    per_action, held, total = {}, 0, 0
+    rows, counts, changes = {"gated": [], "ungated": []}, {}, {}
     for seq in sequences(dataset, data_dir, converted):
         rng = np.random.RandomState(1234)
         for e in window_ends(rng, len(seq.frames), n_history, n_future, n_windows):
+            counts[seq.action] = counts.get(seq.action, 0) + 1
+            changes.setdefault(seq.action, np.zeros(len(HORIZONS_MS)))
             window, truth = observed_and_truth(skel, seq.frames, e, n_history, n_future, fps)
-            p = planning.predict(engine, window, context, n_future, MIN_CONTEXT)
-            ungated = without_gate(engine, window, context, n_future) if p.still else p.joints
-            held, total = held + p.still, total + 1
-            rows = per_action.setdefault(seq.action, {"gated": [], "ungated": []})
-            for name, joints in (("gated", p.joints), ("ungated", ungated)):
+            if not planning.is_still(skel, window, fps):
+                continue  # the gate leaves it as it was
+            errors = {}
+            for name, joints in (("gated", planning.predict(engine, window, context, n_future, MIN_CONTEXT).joints),
+                                 ("ungated", without_gate(engine, window, context, n_future))):
                 positions = selfcheck.relative_positions(skel, rotations.expmap_to_quat(joints))
-                rows[name].append(horizon_errors(skel, positions, truth, frames_at))
-    out = {k: np.mean([np.mean(a[k], axis=0) for a in per_action.values()], axis=0) for k in ("gated", "ungated")}
-    return out | {"held": held, "windows": total}
+                errors[name] = horizon_errors(skel, positions, truth, frames_at)
+                rows[name].append(errors[name])
+            changes[seq.action] += errors["gated"] - errors["ungated"]
+    out = {k: np.mean(v, axis=0) if v else np.zeros(len(HORIZONS_MS)) for k, v in rows.items()}
+    change = np.mean([changes[a] / counts[a] for a in counts], axis=0)
+    return out | {"held": len(rows["gated"]), "windows": sum(counts.values()), "change": change}
 
 
 def main():
@@ -76,16 +86,15 @@ def main():
     sets += [(f"S{s} on the CMU skeleton (CMU model)", "cmu",
               os.path.join(args.converted_dir, f"h36m_s{s}_as_cmu.npz"), args.converted_windows) for s in SUBJECTS]
     sets.append(("S11 (Human3.6M model)", "h36m", None, args.windows))
-    print("| set | windows held | " + " | ".join(f"{h} ms" for h in HORIZONS_MS) + " | passes |")
+    print("| set | windows held | on them, held (/ predicted) at " + " | ".join(f"{h} ms" for h in HORIZONS_MS)
+          + " | the set's error changes by (mm) |")
     print("|---" * (len(HORIZONS_MS) + 3) + "|")
-    passes = []
     for label, dataset, converted, windows in sets:
         r = run(dataset, args.data_dir, windows, converted)
-        ratio = r["gated"] / r["ungated"]
-        passes.append(bool(np.all(ratio <= 1.01)))
+        ratio = r["gated"] / np.maximum(r["ungated"], 1e-12) if r["held"] else np.ones(len(HORIZONS_MS))
         print(f"| {label} | {r['held']} of {r['windows']} | "
-              + " | ".join(f"{g:.4f} ({q:.3f})" for g, q in zip(r["gated"], ratio)) + f" | {passes[-1]} |", flush=True)
-    print(f"the gate passes its rule on every set: {all(passes)}")
+              + " | ".join(f"{g:.4f} ({q:.3f})" for g, q in zip(r["gated"], ratio)) + " | "
+              + " ".join(f"{1000 * c:+.3f}" for c in r["change"]) + " |", flush=True)
 
 
 if __name__ == "__main__":
