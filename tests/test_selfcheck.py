@@ -1,5 +1,7 @@
-"""The self-check (core/selfcheck.py, planning.self_check) on the bundled CMU model and real CMU
-frames (the shipped walk, 60 fps)."""
+"""The self-check (core/selfcheck.py, planning.self_check) on the bundled CMU model's network and real
+CMU frames (the shipped walk, 60 fps). The bundled file trusts its check nowhere (s = 0: it failed
+docs/benchmarks/default_per_set.md's rule in angles), so the mechanism is tested with the table it
+had before (TABLE)."""
 import os
 
 import numpy as np
@@ -7,6 +9,7 @@ import pytest
 
 from pvred_blender.core import planning, rotations, selfcheck, skeletons
 from pvred_blender.core.engine import Engine
+from pvred_blender.core.modelfile import ModelFile, load_model
 from tests.helpers import joint_position_errors, plain_and_checked
 
 MODEL = os.path.join(os.path.dirname(os.path.dirname(os.path.abspath(__file__))), "pvred_blender", "models", "cmu.npz")
@@ -15,9 +18,18 @@ FPS = 60.0
 CONTEXT = 50
 
 
+TABLE = [[0.04, 1.0], [0.08, 1.0], [0.16, 0.65], [0.32, 0.0], [0.56, 0.0], [1.0, 0.0]]
+
+
 @pytest.fixture(scope="module")
 def engine():
-    return Engine(MODEL)
+    mf = load_model(MODEL)
+    return Engine(ModelFile(dict(mf.meta, inference={**mf.meta["inference"], "self_check_shrink": TABLE}),
+                            mf.weights, mf.path))
+
+
+def test_the_bundled_cmu_model_trusts_its_check_nowhere():
+    assert all(s == 0 for _, s in load_model(MODEL).meta["inference"]["self_check_shrink"])
 
 
 def _value(G, c, w):
