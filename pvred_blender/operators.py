@@ -99,8 +99,10 @@ def settings_properties(options=frozenset()):
                                    "from the prediction", default=1.0, min=0.01, max=180.0, soft_max=5.0,
                                    **opts),
         "self_check": BoolProperty(name="Self-Check", default=True,
-                                   description="Test the network on the action's own earlier motion first, and "
-                                   "lean on holding the pose or Linear continuation where it did worse there",
+                                   description="Test the network on the action's own earlier motion first and "
+                                   "lean on holding the pose or Linear continuation where it did worse there, as far "
+                                   "as the model file trusts that test (the bundled CMU and Human3.6M files: not at "
+                                   "all); a still pose is held",
                                    **opts),
         "mark": BoolProperty(name="Mark Keys", default=True,
                              description="Give the new keys the Generated keyframe type (Jitter before Blender 4.2) "
