@@ -30,6 +30,7 @@ import time
 import bpy
 
 from bench.common import ROOT
+from bench.external_motion import import_bvh
 from model import data
 from pvred_blender import api
 from pvred_blender.core.errors import PVREDError
@@ -71,9 +72,7 @@ def bvh_sequences(bvh_dir, target):
             with (gzip.open(path, "rb") if path.endswith(".gz") else open(path, "rb")) as src, \
                     open(plain, "wb") as dst:
                 shutil.copyfileobj(src, dst)
-            bpy.ops.wm.read_factory_settings(use_empty=True)
-            bpy.ops.import_anim.bvh(filepath=plain, update_scene_fps=True, update_scene_duration=True)
-            obj = bpy.context.view_layer.objects.active
+            obj = import_bvh(plain)
             first, last = (int(round(f)) for f in obj.animation_data.action.curve_frame_range)
             yield data.Sequence(stem, stem.split("_")[0], api.read_clip(obj, target, first + 1, last))
 

@@ -21,13 +21,12 @@ from experiments.self_check import (
     MIN_CONTEXT,
     MODELS,
     ROOT,
-    horizon_errors,
-    observed_and_truth,
-    sequences,
-    window_ends,
+    frames_at_horizons,
+    full_history_windows,
+    joint_errors,
 )
 from model.protocol import euler_error
-from pvred_blender.core import planning, rotations, selfcheck
+from pvred_blender.core import planning
 from pvred_blender.core.engine import Engine
 
 SUBJECTS = (1, 6, 7, 8, 9, 11)
@@ -44,23 +43,17 @@ def run(dataset, data_dir, n_windows, converted=None, model_path=None):
     each the mean over actions of the mean over windows; and the window count."""
     engine = Engine(model_path or MODELS[dataset])
     skel, fps = engine.model.skeleton, float(engine.model.meta["fps"])
-    context, n_future = engine.observed_length, int(round(fps))
-    n_history = selfcheck.history_frames(context, fps)
-    frames_at = np.array([int(round(ms * fps / 1000.0)) for ms in HORIZONS_MS])
+    context, n_future, frames_at = engine.observed_length, int(round(fps)), frames_at_horizons(fps)
     per_action, total = {}, 0
-    for seq in sequences(dataset, data_dir, converted):
-        rng = np.random.RandomState(1234)
-        for e in window_ends(rng, len(seq.frames), n_history, n_future, n_windows):
-            window, truth = observed_and_truth(skel, seq.frames, e, n_history, n_future, fps)
-            truth_joints = seq.frames[e + 1:e + 1 + n_future, 3:].reshape(n_future, -1, 3)
-            p = planning.predict(engine, window, context, n_future, MIN_CONTEXT)
-            rows = per_action.setdefault(seq.action, {m: {"positions": [], "angles": []} for m in ("plain", "default")})
-            for method, joints in (("plain", p.plain), ("default", p.joints)):
-                positions = selfcheck.relative_positions(skel, rotations.expmap_to_quat(joints))
-                rows[method]["positions"].append(horizon_errors(skel, positions, truth, frames_at))
-                angles = euler_error(_as_clip(joints[:, :])[None], _as_clip(truth_joints)[None])
-                rows[method]["angles"].append(angles[frames_at - 1])
-            total += 1
+    for seq, e, window, truth in full_history_windows(engine, dataset, data_dir, n_windows, converted):
+        truth_joints = seq.frames[e + 1:e + 1 + n_future, 3:].reshape(n_future, -1, 3)
+        p = planning.predict(engine, window, context, n_future, MIN_CONTEXT)
+        rows = per_action.setdefault(seq.action, {m: {"positions": [], "angles": []} for m in ("plain", "default")})
+        for method, joints in (("plain", p.plain), ("default", p.joints)):
+            rows[method]["positions"].append(joint_errors(skel, joints, truth, frames_at))
+            angles = euler_error(_as_clip(joints)[None], _as_clip(truth_joints)[None])
+            rows[method]["angles"].append(angles[frames_at - 1])
+        total += 1
     out = {m: {k: np.mean([np.mean(a[m][k], axis=0) for a in per_action.values()], axis=0)
                for k in ("positions", "angles")} for m in ("plain", "default")}
     return out, total

@@ -69,6 +69,30 @@ def horizon_errors(skel, positions, truth, frames_at):
     return d[np.asarray(frames_at) - 1] * skel.units_to_meters
 
 
+def joint_errors(skel, joints, truth, frames_at):
+    """horizon_errors of predicted joint exp maps (n, J, 3), joint 0 the absolute orientation."""
+    return horizon_errors(skel, selfcheck.relative_positions(skel, rotations.expmap_to_quat(joints)), truth, frames_at)
+
+
+def full_history_windows(engine, dataset, data_dir, n_windows, converted=None):
+    """The full-history protocol's windows for the engine's model: yields (sequence, window end,
+    the observed window, the real continuation's root-relative joint positions), n_windows drawn
+    per sequence with RandomState(1234), one second of continuation each."""
+    skel, fps = engine.model.skeleton, float(engine.model.meta["fps"])
+    n_future = int(round(fps))
+    n_history = selfcheck.history_frames(engine.observed_length, fps)
+    for seq in sequences(dataset, data_dir, converted):
+        rng = np.random.RandomState(1234)
+        for e in window_ends(rng, len(seq.frames), n_history, n_future, n_windows):
+            window, truth = observed_and_truth(skel, seq.frames, e, n_history, n_future, fps)
+            yield seq, e, window, truth
+
+
+def frames_at_horizons(fps):
+    """The model frames (1 = the first predicted) of HORIZONS_MS at the model's rate."""
+    return np.array([int(round(ms * fps / 1000.0)) for ms in HORIZONS_MS])
+
+
 def run(dataset, data_dir, n_windows, model_path=None, converted=None, only=None, plain_only=False):
     engine = Engine(model_path or MODELS[dataset])
     skel, fps = engine.model.skeleton, float(engine.model.meta["fps"])

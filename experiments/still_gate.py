@@ -23,25 +23,14 @@ from experiments.self_check import (
     MIN_CONTEXT,
     MODELS,
     ROOT,
-    horizon_errors,
-    observed_and_truth,
-    sequences,
-    window_ends,
+    frames_at_horizons,
+    full_history_windows,
+    joint_errors,
 )
-from pvred_blender.core import planning, rotations, selfcheck
+from pvred_blender.core import planning
 from pvred_blender.core.engine import Engine
 
 SUBJECTS = (1, 6, 7, 8, 9, 11)
-
-
-def without_gate(engine, window, n_context, n_future):
-    """The default prediction with the still gate off."""
-    limit = planning.STILL_METRES
-    planning.STILL_METRES = -1.0
-    try:
-        return planning.predict(engine, window, n_context, n_future, MIN_CONTEXT).joints
-    finally:
-        planning.STILL_METRES = limit
 
 
 def run(dataset, data_dir, n_windows, converted=None):
@@ -50,25 +39,19 @@ def run(dataset, data_dir, n_windows, converted=None):
     each action's summed change over its window count: the protocol's averaging)}."""
     engine = Engine(MODELS[dataset])
     skel, fps = engine.model.skeleton, float(engine.model.meta["fps"])
-    context, n_future = engine.observed_length, int(round(fps))
-    n_history = selfcheck.history_frames(context, fps)
-    frames_at = [int(round(ms * fps / 1000.0)) for ms in HORIZONS_MS]
+    context, n_future, frames_at = engine.observed_length, int(round(fps)), frames_at_horizons(fps)
     rows, counts, changes = {"gated": [], "ungated": []}, {}, {}
-    for seq in sequences(dataset, data_dir, converted):
-        rng = np.random.RandomState(1234)
-        for e in window_ends(rng, len(seq.frames), n_history, n_future, n_windows):
-            counts[seq.action] = counts.get(seq.action, 0) + 1
-            changes.setdefault(seq.action, np.zeros(len(HORIZONS_MS)))
-            window, truth = observed_and_truth(skel, seq.frames, e, n_history, n_future, fps)
-            if not planning.is_still(skel, window, fps):
-                continue  # the gate leaves it as it was
-            errors = {}
-            for name, joints in (("gated", planning.predict(engine, window, context, n_future, MIN_CONTEXT).joints),
-                                 ("ungated", without_gate(engine, window, context, n_future))):
-                positions = selfcheck.relative_positions(skel, rotations.expmap_to_quat(joints))
-                errors[name] = horizon_errors(skel, positions, truth, frames_at)
-                rows[name].append(errors[name])
-            changes[seq.action] += errors["gated"] - errors["ungated"]
+    for seq, _, window, truth in full_history_windows(engine, dataset, data_dir, n_windows, converted):
+        counts[seq.action] = counts.get(seq.action, 0) + 1
+        changes.setdefault(seq.action, np.zeros(len(HORIZONS_MS)))
+        if not planning.is_still(skel, window, fps):
+            continue  # the gate leaves it as it was
+        errors = {}
+        for name, hold in (("gated", True), ("ungated", False)):
+            joints = planning.predict(engine, window, context, n_future, MIN_CONTEXT, hold_still=hold).joints
+            errors[name] = joint_errors(skel, joints, truth, frames_at)
+            rows[name].append(errors[name])
+        changes[seq.action] += errors["gated"] - errors["ungated"]
     out = {k: np.mean(v, axis=0) if v else np.zeros(len(HORIZONS_MS)) for k, v in rows.items()}
     change = np.mean([changes[a] / counts[a] for a in counts], axis=0)
     return out | {"held": len(rows["gated"]), "windows": sum(counts.values()), "change": change}

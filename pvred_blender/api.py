@@ -195,6 +195,7 @@ def extend_motion(obj, frames, *, context=None, options=None, **settings):
     check_object(obj)
     if preview.pending(obj) is not None:  # its Discard would throw these keys away too
         raise PVREDError(f"{obj.name} shows a preview: apply or discard it first (PVRED panel)")
+    scene_checks.check_scene(scene)
     frames, options = check_extension(frames, scene_fps(scene), options)
     notify = options.progress or (lambda fraction: None)
     call = _prepare(obj, frames, options, scene)
@@ -232,7 +233,6 @@ def _prepare(obj, frames, o, scene):
     never_keyed = [] if target.is_rigify or o.bones is not None else scene_checks.never_keyed(obj, target, keyed)
     keyed = [b for b in keyed if b not in never_keyed]
     overridden = [] if target.is_rigify else scene_checks.overridden_bones(obj, target)
-    scene_checks.check_scene(scene)
     scene_checks.check_curves(obj, target, o.unmapped)
     step = timing.model_step(fps, mf.meta["fps"])
     end, n_observed, n_available = reading.observation_end(obj, target, mf, o.observed, o.start, step, scene,

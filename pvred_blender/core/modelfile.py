@@ -262,18 +262,18 @@ def _check_archive(path):
     if len(members) > MAX_MEMBERS:
         raise PVREDError(f"{path}: its archive holds {len(members)} members, more than a model file holds "
                          f"({MAX_MEMBERS})")
-    names = [m.filename for m in members]
-    total = 0
+    seen, total = set(), 0
     for m in members:
         name = _quote(m.filename, 40)
         stem = m.filename[:-4] if m.filename.endswith(".npy") else ""
-        if not all(part.isidentifier() for part in stem.split(".")) or names.count(m.filename) > 1:
+        if not all(part.isidentifier() for part in stem.split(".")) or m.filename in seen:
             raise PVREDError(f"{path}: member {name!r} is not one array named like a weight (NAME.npy, once)")
         if m.compress_type not in ZIP_METHODS:
             raise PVREDError(f"{path}: member {name!r} uses zip compression method {m.compress_type}; a model "
                              f"file's members are stored or deflated")
         if m.flag_bits & 0x1:
             raise PVREDError(f"{path}: member {name!r} is encrypted; a model file's members are not")
+        seen.add(m.filename)
         cap = MAX_META_BYTES if m.filename == "meta.npy" else MAX_MEMBER_BYTES
         if m.file_size > cap:
             raise PVREDError(f"{path}: member {name!r} claims {_megabytes(m.file_size)} MB, "
@@ -294,14 +294,13 @@ def _limited_int(text):
 
 def load_model(path):
     """The ModelFile at path, validated; PVREDError with one line naming the file otherwise."""
-    shown = _shown_path(os.fspath(path))
+    path = os.fspath(path)
     try:
-        return _load(os.fspath(path))
+        return _load(path)
     except PVREDError as err:  # each message names the file: at most its short form, in one line
         text = str(err)
-        path_text = os.fspath(path)
-        if text.startswith(path_text):
-            text = shown + text[len(path_text):]
+        if text.startswith(path):
+            text = _shown_path(path) + text[len(path):]
         raise PVREDError(_quote(text, 200)) from None
 
 

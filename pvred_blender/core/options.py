@@ -78,13 +78,14 @@ def one_of(value, name, choices):
     return value
 
 
-def real_number(value, name, lowest, highest, lowest_allowed=True):
-    """value as a float in [lowest, highest] ((lowest, highest] unless lowest_allowed), or None
-    when it is not one (the caller words the refusal)."""
-    if isinstance(value, bool) or not isinstance(value, _NUMBER) or not math.isfinite(value):
-        return None
-    inside = (lowest <= value if lowest_allowed else lowest < value) and value <= highest
-    return float(value) if inside else None
+def real_number(value, refusal, lowest, highest, lowest_allowed=True):
+    """value as a float in [lowest, highest] ((lowest, highest] unless lowest_allowed), or
+    PVREDError with the one line `refusal`."""
+    inside = not isinstance(value, bool) and isinstance(value, _NUMBER) and math.isfinite(value) and \
+        (lowest <= value if lowest_allowed else lowest < value) and value <= highest
+    if not inside:
+        raise PVREDError(refusal)
+    return float(value)
 
 
 def frame_pair(value):
@@ -125,14 +126,13 @@ def check_extension(frames, scene_fps, options):
         raise PVREDError(f"progress must be a callable taking a fraction, got {o.progress!r}")
     start = one_of(o.start, "start", STARTS)
     unmapped = one_of(o.unmapped, "unmapped bones", UNMAPPED_MODES)
-    reduce = None if o.reduce is None else real_number(o.reduce, "reduce", 0.0, 180.0, lowest_allowed=False)
-    if o.reduce is not None and reduce is None:
-        raise PVREDError(f"reduce must be a tolerance in degrees above 0 and at most 180, or None, got {o.reduce!r}")
+    reduce = None if o.reduce is None else real_number(
+        o.reduce, f"reduce must be a tolerance in degrees above 0 and at most 180, or None, got {o.reduce!r}",
+        0.0, 180.0, lowest_allowed=False)
     root_motion = one_of(o.root_motion, "root_motion", ROOT_MOTIONS)
     mark, self_check = switch(o.mark, "mark"), switch(o.self_check, "self_check")
-    blend = real_number(o.blend, "blend", 0.0, MAX_SECONDS)
-    if blend is None:
-        raise PVREDError(f"blend must be a number of seconds from 0 to {MAX_SECONDS:g}, got {o.blend!r}")
+    blend = real_number(o.blend, f"blend must be a number of seconds from 0 to {MAX_SECONDS:g}, got {o.blend!r}",
+                        0.0, MAX_SECONDS)
     observe_range = None if o.observe_range is None else frame_pair(o.observe_range)
     if observe_range is not None and start != "end":
         raise PVREDError("give either observe_range or start='current': the prediction starts after the range's "

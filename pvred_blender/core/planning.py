@@ -245,10 +245,11 @@ def is_still(skeleton, window, fps):
     return bool(spread <= STILL_METRES)
 
 
-def predict(engine, window, n_context, n_model, check_min_context=None):
+def predict(engine, window, n_context, n_model, check_min_context=None, hold_still=True):
     """The network's n_model frames from the window's last n_context frames, then (unless
-    check_min_context is None) the self-check on the whole window and its blend: a Prediction.
-    The one sequence Extend Motion, the experiments and the tests run."""
+    check_min_context is None) the self-check on the whole window and its blend, or, where the
+    window is still (is_still) and hold_still, its last pose held: a Prediction. The one sequence
+    Extend Motion, the experiments and the tests run."""
     if not 2 <= n_context <= len(window.times):
         raise PVREDError(f"n_context must be from 2 to the window's {len(window.times)} frames, got {n_context}")
     context = window.frames(len(window.times) - n_context, len(window.times))
@@ -260,7 +261,7 @@ def predict(engine, window, n_context, n_model, check_min_context=None):
     plain = predicted_joints(prediction, engine.model.skeleton, context)
     if check_min_context is None:
         return Prediction(plain, plain, None, context)
-    if is_still(engine.model.skeleton, window, engine.model.meta["fps"]):
+    if hold_still and is_still(engine.model.skeleton, window, engine.model.meta["fps"]):
         return Prediction(np.repeat(context.joint_expmaps[-1:], n_model, axis=0), plain, None, context, still=True)
     check = self_check(engine, window, n_context, check_min_context)
     return Prediction(checked_joints(plain, context, check), plain, check, context)
@@ -278,18 +279,18 @@ def plan_extension(engine, target, window, n_scene_frames, key_every=1, unmapped
     n_context = len(window.times) if n_context is None else n_context
     prediction = predict(engine, window, n_context, n_model, check_min_context)
     expmaps, check, seen = prediction.joints, prediction.check, prediction.context
-    positions = predicted_root(seen, expmaps[:, 0], engine.model.meta["fps"])
+    times = source_times(seen.end, seen.step, n_model)
+    mapped = target.mapped
     if prediction.still:  # held where it stands, every bone as it was (exactly, not through the model)
         positions = np.repeat(seen.root_positions[-1:], n_model, axis=0)
+        all_quaternions = np.repeat(seen.bone_quaternions[-1:, mapped], n_model + 1, axis=0)
+    else:
+        positions = predicted_root(seen, expmaps[:, 0], engine.model.meta["fps"])
+        between = between_bones_future(target, seen, times, unmapped)
+        all_expmaps = np.concatenate([seen.joint_expmaps[-1:], expmaps])
+        all_quaternions = target.from_model(all_expmaps, between)[:, mapped]
     if root_motion == "in_place":
         positions = root_in_place(positions, seen.root_positions[-1], skeleton.up_axis)
-    times = source_times(seen.end, seen.step, n_model)
-    between = between_bones_future(target, seen, times, unmapped)
-    mapped = target.mapped
-    all_expmaps = np.concatenate([seen.joint_expmaps[-1:], expmaps])
-    all_quaternions = target.from_model(all_expmaps, between)[:, mapped]
-    if prediction.still:
-        all_quaternions = np.repeat(seen.bone_quaternions[-1:, mapped], len(all_quaternions), axis=0)
     all_positions = np.concatenate([seen.root_positions[-1:], positions])
     keys_at = key_times(seen.end, n_scene_frames, key_every)
     new_quaternions = timing.resample_quaternions(times, all_quaternions, keys_at)

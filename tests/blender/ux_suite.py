@@ -445,6 +445,16 @@ def check_the_scene_end_grows_and_one_marker_marks_the_latest_extension():
     assert scene.frame_end == 10000
 
 
+def check_clear_cache_makes_the_next_call_load_the_model_file_again():
+    """api.clear_cache forgets every loaded model file and engine: the next get_model reads the
+    file again (a new ModelFile with the same metadata); without it the loaded one is reused."""
+    first = api.get_model(CMU_MODEL)
+    assert api.get_model(CMU_MODEL) is first and api.get_engine(CMU_MODEL) is api.get_engine(CMU_MODEL)
+    api.clear_cache()
+    again = api.get_model(CMU_MODEL)
+    assert again is not first and again.meta == first.meta
+
+
 def all_fcurves(obj):
     return compat.action_fcurves(obj)
 
