@@ -10,16 +10,15 @@ A facade: model files and Model Auto (registry), scene checks (scene_checks), re
 ValueError) with one line, before anything in the file changes. bpy.context is read here only,
 once per call, where the caller gives no context.
 """
-import dataclasses
 import math
 import time
 
 import bpy
 import numpy as np
 
-from . import anim, compat, continuation, preview, reading, registry, rig, rigify, scene_checks, writing
+from . import anim, compat, extension_call, preview, reading, rig, rigify, scene_checks, writing
 from .core import mapping as mapping_core
-from .core import planning, rootmotion, rotations, selfcheck, timing
+from .core import planning, rootmotion, rotations, timing
 from .core.errors import PVREDError
 from .core.options import MAX_SECONDS, ExtendOptions, check_extension, options_from
 from .registry import (
@@ -130,42 +129,6 @@ def keyframe_clip(obj, clip, model, start_frame=1, mapping=None, *, context=None
     return float(key_times[-1])
 
 
-@dataclasses.dataclass
-class Call:
-    """What one extend_motion call works with, found before anything is read."""
-    obj: object
-    frames: int
-    options: ExtendOptions
-    fps: float                # the scene's
-    model_file: object
-    engine: object
-    target: object            # the Retarget onto the armature
-    auto_reason: object       # why Model Auto chose the model, or None
-    keyed: list               # mapped rig bones (indices) that get keys
-    keyed_free: list          # named bones that follow no joint
-    never_keyed: list         # mapped bones the action never keys (left as they are)
-    overridden: list          # mapped bones constraints may override (names)
-    step: float               # scene frames per model frame
-    end: float                # the scene frame of the last observed frame
-    n_observed: int           # model frames the network observes
-    n_read: int               # model frames read (the self-check reads more)
-    replace_after: object     # later keys of the keyed bones are replaced after this frame, or None
-
-
-@dataclasses.dataclass
-class Written:
-    """What the write step did, for the report."""
-    converted: list = dataclasses.field(default_factory=list)
-    switched: list = dataclasses.field(default_factory=list)
-    replaced: int = 0
-    reduction: tuple = (0, 0)
-    free_bones: list = dataclasses.field(default_factory=list)
-    moving_parents: list = dataclasses.field(default_factory=list)
-    travelling: list = dataclasses.field(default_factory=list)
-    not_continued: list = dataclasses.field(default_factory=list)
-    frame_end: int = None     # the scene's End frame after the call
-
-
 def extend_motion(obj, frames, *, context=None, options=None, **settings):
     """Predict `frames` scene frames after the mapped bones' last key (start="end") or after the
     current frame (start="current", replacing later keys of the bones it keys) and key them.
@@ -188,6 +151,28 @@ def extend_motion(obj, frames, *, context=None, options=None, **settings):
     context: whose scene and view layer (default bpy.context). Returns a summary dict;
     summary["report"] is the line the operator shows.
     """
+    return run_steps(extension_steps(obj, frames, context=context, options=options, **settings))
+
+
+def run_steps(steps):
+    """Run a steps generator (extension_steps) to its end; returns what it returns."""
+    while True:
+        try:
+            next(steps)
+        except StopIteration as done:
+            return done.value
+
+
+# The share of a call's progress each part ends at: reading, the network (with the self-check),
+# writing (key reduction included). Within each, progress moves on as the part's own work does.
+READ_DONE, PLAN_DONE = 0.2, 0.7
+
+
+def extension_steps(obj, frames, *, context=None, options=None, **settings):
+    """extend_motion as a generator: it yields the fraction done between its parts (prepare, read,
+    plan, write) and returns the summary. Nothing in the file changes before the last part, so a
+    caller that stops early (the operator, when Esc is pressed) leaves the scene as it was.
+    options.progress is called at least every 10% of the work, within the parts too."""
     scene, view_layer = _where(context)
     if options is not None and settings:
         raise PVREDError("give the settings either as an ExtendOptions or as keywords, not both")
@@ -198,96 +183,28 @@ def extend_motion(obj, frames, *, context=None, options=None, **settings):
     scene_checks.check_scene(scene)
     frames, options = check_extension(frames, scene_fps(scene), options)
     notify = options.progress or (lambda fraction: None)
-    call = _prepare(obj, frames, options, scene)
+    call = extension_call.prepare(obj, frames, options, scene)
     notify(0.05)
+    yield 0.05
     clock = [time.perf_counter()]
     future = planning.source_times(call.end, call.step, planning.model_frames_needed(frames, call.step)) \
         if options.unmapped == "keep" else None
     window, reader = reading.read_window(obj, call.target, timing.window_times(call.end, call.n_read, call.step),
-                                         call.step, scene, future)
-    notify(0.2)
+                                         call.step, scene, future, progress=_within(notify, 0.05, READ_DONE))
+    notify(READ_DONE)
+    yield READ_DONE
     clock.append(time.perf_counter())
-    plan, written, fallback_keys = _plan(call, window, reader)
-    notify(0.7)
+    plan, written, fallback_keys = extension_call.plan(call, window, reader, _within(notify, READ_DONE, PLAN_DONE))
+    notify(PLAN_DONE)
+    yield PLAN_DONE
     clock.append(time.perf_counter())
-    _write(call, plan, written, fallback_keys, reader, (scene, view_layer))
+    extension_call.write(call, plan, written, fallback_keys, reader, (scene, view_layer),
+                         _within(notify, PLAN_DONE, 1.0))
     notify(1.0)
     clock.append(time.perf_counter())
     return summary_of(call, plan, written, dict(zip(("read", "infer", "write"), np.diff(clock).tolist())))
 
 
-def _prepare(obj, frames, o, scene):
-    """The Call: model, mapping, bones to key and the observed window's extent, all checked."""
-    auto_reason = target = None
-    model = o.model
-    if isinstance(model, str) and model == AUTO:
-        model, auto_reason, target = choose_model(obj, o.mapping, o.allow_partial)
-    mf = get_model(model)
-    engine = get_engine(mf)
-    target = target or rig.retarget_for(obj, mf.skeleton, o.mapping, o.allow_partial)
-    if target.is_rigify and o.unmapped != "keep":
-        raise PVREDError(f"{obj.name} is a Rigify rig: its other bones follow its controls, so unmapped must be "
-                         f"'keep', got {o.unmapped!r}")
-    fps = scene_fps(scene)
-    keyed, keyed_free = scene_checks.bones_to_key(obj, target, o.bones, o.blend * fps, o.reduce)
-    never_keyed = [] if target.is_rigify or o.bones is not None else scene_checks.never_keyed(obj, target, keyed)
-    keyed = [b for b in keyed if b not in never_keyed]
-    overridden = [] if target.is_rigify else scene_checks.overridden_bones(obj, target)
-    scene_checks.check_curves(obj, target, o.unmapped)
-    step = timing.model_step(fps, mf.meta["fps"])
-    end, n_observed, n_available = reading.observation_end(obj, target, mf, o.observed, o.start, step, scene,
-                                                           o.observe_range)
-    n_read = min(n_available, selfcheck.history_frames(n_observed, mf.meta["fps"])) if o.self_check else n_observed
-    replace_after = end if o.start == "current" or o.observe_range is not None else None
-    return Call(obj, frames, o, fps, mf, engine, target, auto_reason, keyed, keyed_free, never_keyed, overridden,
-                step, end, n_observed, n_read, replace_after)
-
-
-def _plan(call, window, reader):
-    """(the MotionPlan, the Written record so far, the keys of bones the network does not predict)."""
-    obj, target, o = call.obj, call.target, call.options
-    plan = planning.plan_extension(call.engine, target, window, call.frames, o.key_every, o.unmapped, o.root_motion,
-                                   n_context=call.n_observed,
-                                   check_min_context=registry.shortest_observed(call.model_file)
-                                   if o.self_check else None)
-    if o.blend:
-        plan = continuation.blended(obj, target, reader, plan, call.end, o.blend * call.fps)
-    free_bones = [] if target.is_rigify else reading.animated_free_bones(obj, target, reader)
-    moving = [] if target.is_rigify else scene_checks.moving_root_parents(obj, target, reader, window.times)
-    if o.bones is not None:  # only the named bones get keys, the fallback's too
-        free_bones = [pb for pb in free_bones if pb.name in call.keyed_free]
-    fallback_keys = [] if o.unmapped == "keep" else continuation.fallback_keys(
-        reader, free_bones, window.times[-2:], plan.key_times, window.scene_fps, o.unmapped)
-    # the moving parents' location is theirs to continue (the travel) or, In Place, to hold: not the
-    # fallback's (damped, it drifted on)
-    travelling, not_continued = scene_checks.travelling_parents(obj, reader, moving, call.end, call.replace_after,
-                                                                o.bones, call.keyed_free)
-    fallback_keys = [k for k in fallback_keys if not (k[1] == "location" and k[0].name in travelling)]
-    fallback_keys += continuation.travel_keys(obj, reader, travelling, window.times, plan.key_times,
-                                              window.scene_fps, hold=o.root_motion == "in_place")
-    written = Written(free_bones=[pb for pb in free_bones if pb.name not in travelling], moving_parents=moving,
-                      travelling=travelling, not_continued=not_continued)
-    return plan, written, fallback_keys
-
-
-def _write(call, plan, written, fallback_keys, reader, where):
-    """Key the plan: everything is computed, now the file changes."""
-    obj, target, o = call.obj, call.target, call.options
-    key_type = compat.PREDICTED_KEY_TYPE if o.mark else None
-    if target.is_rigify:
-        written.converted, written.switched, written.replaced = rigify.write(
-            obj, target, plan.key_times, plan.bone_quaternions, plan.root_location, call.end, where,
-            key_type=key_type)
-    else:
-        written.reduction, written.replaced = writing.write_plan(
-            obj, target, reader, plan, fallback_keys, call.end, call.replace_after, call.keyed, key_type, o.reduce)
-    scene = where[0]
-    if o.mark:  # one PVRED marker: on the first frame of the latest extension
-        for marker in [m for m in scene.timeline_markers if m.name == "PVRED"]:
-            scene.timeline_markers.remove(marker)
-        scene.timeline_markers.new("PVRED", frame=int(plan.key_times[0]))
-    # playback reaches the new keys (the scene's End frame grows with the rest of the call's undo step)
-    written.frame_end = scene.frame_end = max(scene.frame_end, int(math.ceil(plan.key_times[-1] - 1e-6)))
-    # found from names: kept as the sidebar's editable list (where the add-on is registered)
-    if o.mapping is None and target.preset is not None and hasattr(obj, "pvred_mapping"):
-        rig.store_mapping(obj, call.model_file.skeleton, target.joint_names_to_bones(), target.preset)
+def _within(notify, start, end):
+    """progress(fraction of one part) as the call's progress between `start` and `end`."""
+    return lambda fraction: notify(start + (end - start) * min(max(float(fraction), 0.0), 1.0))

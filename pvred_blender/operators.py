@@ -2,7 +2,7 @@
 import dataclasses
 
 import bpy
-from bpy.props import BoolProperty, EnumProperty, FloatProperty, IntProperty, StringProperty
+from bpy.props import EnumProperty, StringProperty
 
 # By the absolute name, not `from . import api`: batch mode imports `pvred_blender.api`, and
 # register() makes that name find this package unless another copy (a repository on PYTHONPATH)
@@ -11,106 +11,11 @@ from bpy.props import BoolProperty, EnumProperty, FloatProperty, IntProperty, St
 import pvred_blender.api as api
 import pvred_blender.compat as compat
 import pvred_blender.preview as preview
+import pvred_blender.settings as extend_settings
 from pvred_blender.core.errors import PVREDError
 from pvred_blender.core.options import ExtendOptions
+from pvred_blender.settings import MODEL_ITEMS, PRESET_ITEMS, SETTINGS, settings_properties
 
-MODEL_ITEMS = (
-    ("auto", "Auto", "Human3.6M on the Human3.6M armature (research use only), CMU on every other rig"),
-    ("h36m", "Human3.6M", "The bundled PVRED trained on Human3.6M (32-joint skeleton, 25 fps): research use only"),
-    ("cmu", "CMU", "The bundled PVRED trained on CMU mocap (38-joint skeleton, 60 fps)"),
-    ("humanoid", "Humanoid", "The bundled PVRED trained on CMU and Human3.6M motion on the CMU skeleton (60 fps): "
-     "research use only"),
-    ("FILE", "File", "A .npz model file made by the project's trainer"),
-)
-UNMAPPED_ITEMS = (
-    ("keep", "Leave Alone", "Animated bones outside the mapping keep their curves"),
-    ("hold", "Hold", "Key bones outside the mapping at their last value"),
-    ("damped", "Damped Velocity", "Continue bones outside the mapping with their last velocity, slowing to a stop"),
-)
-PRESET_ITEMS = (
-    ("AUTO", "Detect", "A naming preset that maps the whole body, else automatic mapping"),
-    ("auto", "Automatic", "Body parts found from bone names and the bone tree (Rigify, CC_Base, Unreal, Biped, "
-     "VRM, UpperLeg_L, ...)"),
-    ("dataset", "Model Joint Names",
-     "Bones named like the model's joints (armatures made here, or the model's BVH files)"),
-    ("cmu_bvh", "CMU BVH", "The CMU database's BVH conversions (Hips, LHipJoint, LeftUpLeg, ...)"),
-    ("mixamo", "Mixamo", "Mixamo rigs (mixamorig:Hips, ...)"),
-)
-START_ITEMS = (
-    ("end", "After Last Key", "Predict after the action's last key"),
-    ("current", "At Current Frame", "Predict after the current frame, replacing later keys of the mapped bones"),
-)
-RANGE_ITEMS = (
-    ("ALL", "Whole Action", "Observe the action up to where the prediction starts"),
-    ("PREVIEW", "Preview Range", "Observe the scene's preview range only and predict after its end, replacing later "
-     "keys of the mapped bones"),
-    ("FRAMES", "Frame Range", "Observe the frames From..To only and predict after To, replacing later keys of the "
-     "mapped bones"),
-)
-ROOT_ITEMS = (
-    ("continue", "Walk On", "The root keeps travelling at its last ground speed and heading, at its last height"),
-    ("in_place", "In Place", "The root stays where it was on the ground, at the height it had: walking on the "
-     "spot, for cycles and game clips"),
-)
-
-
-def settings_properties(options=frozenset()):
-    """The Extend Motion settings, shared by the operator and the sidebar's property group."""
-    opts = {"options": set(options)}
-    return {
-        "model": EnumProperty(name="Model", items=MODEL_ITEMS, default="auto",
-                              description="Which trained network predicts the motion", **opts),
-        "model_path": StringProperty(name="Model File", subtype="FILE_PATH",
-                                     description="A .npz model file made by the project's trainer (Model: Model file)",
-                                     **opts),
-        # soft limits only: a typed 0 reaches the API and is refused in one line, not clamped to 1
-        "frames": IntProperty(name="Frames", description="How many scene frames to predict (the panel shows the "
-                              "seconds beside)", default=25, soft_min=1, soft_max=500, **opts),
-        "observed": IntProperty(name="Context", description="The most model frames of motion the network looks back "
-                                "at (Human3.6M: 25 per second, CMU: 60 per second; the panel shows the seconds). A "
-                                "shorter action is observed whole", default=50, min=2, soft_max=200, **opts),
-        "start": EnumProperty(name="Start", items=START_ITEMS, default="end",
-                              description="Where the prediction starts", **opts),
-        "observed_range": EnumProperty(name="Observe", items=RANGE_ITEMS, default="ALL",
-                                       description="Which frames of the action the network observes", **opts),
-        "range_start": IntProperty(name="From", description="First observed frame (Observe: Frame Range)",
-                                   default=1, **opts),
-        "range_end": IntProperty(name="To", description="Last observed frame; the prediction starts after it "
-                                 "(Observe: Frame Range)", default=100, **opts),
-        "key_every": IntProperty(name="Key Every", description="Key every Nth scene frame", default=1, soft_min=1,
-                                 soft_max=10, **opts),
-        "unmapped": EnumProperty(name="Other Bones", items=UNMAPPED_ITEMS, default="keep",
-                                 description="What animated bones outside the bone mapping do", **opts),
-        "selected_only": BoolProperty(name="Selected Only", default=False,
-                                      description="Key only the selected bones (the network still reads the whole "
-                                      "body)", **opts),
-        "root_motion": EnumProperty(name="Root", items=ROOT_ITEMS, default="continue",
-                                    description="Whether the character travels or stays on the spot", **opts),
-        "blend": FloatProperty(name="Blend", description="Seconds over which the new keys ease from the old motion "
-                               "(the keys being replaced, or the held pose; the root's travel goes on) into the "
-                               "prediction; 0 = none",
-                               default=0.0, min=0.0, soft_max=2.0, unit="TIME_ABSOLUTE", subtype="TIME_ABSOLUTE",
-                               **opts),
-        "reduce_keys": BoolProperty(name="Reduce Keys", default=False,
-                                    description="Keep only the keys the curves need to play the prediction within "
-                                    "the tolerance: a few editable Bezier keys per second instead of every frame",
-                                    **opts),
-        "tolerance": FloatProperty(name="Tolerance", description="How far, in degrees, the reduced keys may play "
-                                   "from the prediction", default=1.0, min=0.01, max=180.0, soft_max=5.0,
-                                   **opts),
-        "self_check": BoolProperty(name="Self-Check", default=True,
-                                   description="Test the network on the action's own earlier motion first and "
-                                   "lean on holding the pose or Linear continuation where it did worse there, as far "
-                                   "as the model file trusts that test (the bundled CMU and Human3.6M files: not at "
-                                   "all); a still pose is held",
-                                   **opts),
-        "mark": BoolProperty(name="Mark Keys", default=True,
-                             description="Give the new keys the Generated keyframe type (Jitter before Blender 4.2) "
-                             "and put a PVRED marker on the first new frame", **opts),
-    }
-
-
-SETTINGS = tuple(settings_properties())
 SAME_NAMED = tuple(f.name for f in dataclasses.fields(ExtendOptions) if f.name in SETTINGS and f.name != "model")
 # An operator does not remember its last call's settings (SKIP_SAVE): what the caller does not
 # give comes from the sidebar, every time, in _settings_from_sidebar (the one place that copies).
@@ -127,14 +32,23 @@ def _settings_from_sidebar(op, context, names):
 
 
 def _reported(op, call, message):
-    """Run an API call for an operator: its one-line error, or message(result), goes to the report."""
+    """Run an API call for an operator: its one-line error, or message(result) (a line, or lines
+    with the status bar's last), goes to the report."""
     try:
         result = call()
     except PVREDError as err:
         op.report({"ERROR"}, str(err))
         return {"CANCELLED"}
-    op.report({"INFO"}, message(result))
+    lines = message(result)
+    for line in (lines,) if isinstance(lines, str) else lines:
+        op.report({"INFO"}, line)
     return {"FINISHED"}
+
+
+def report_lines(summary):
+    """What an extension reports: the full report (the Info editor keeps it), then the short
+    status line, last, so that the status bar shows it (it shows the latest report)."""
+    return summary["report"], summary["status"]
 
 
 def _model_arg(model, path):
@@ -170,36 +84,37 @@ def tag_redraw(context):
     return areas
 
 
-class PVRED_OT_extend_motion(bpy.types.Operator):
-    """Predict the next frames of the active armature's action with PVRED and key them"""
-    bl_idname = "pvred.extend_motion"
-    bl_label = "Extend Motion"
+class _Extending:
+    """What Extend Motion and its preview share: a script's call (execute, the redo panel's too)
+    runs at once; a click (invoke) runs in parts (_start_steps); the redo panel draws the
+    sidebar's rows in its order. `calls`: (the API call, its steps generator)."""
     bl_options = {"REGISTER", "UNDO"}
-    __annotations__ = settings_properties(OPERATOR_OPTIONS)
+    calls = None
 
     # no poll: execute checks the context itself, so a wrong selection gets a clear message
 
     def execute(self, context):
-        return _run_extension(self, context, api.extend_motion)
+        return _run_extension(self, context, self.calls()[0])
+
+    def invoke(self, context, event):
+        return _start_steps(self, context, self.calls()[1])
+
+    def modal(self, context, event):
+        return _next_step(self, context, event)
 
     def draw(self, context):
-        draw_settings(self.layout, self)
+        extend_settings.draw_settings(self.layout, self, context)
 
 
-def draw_settings(layout, op):
-    """The redo panel: the settings that apply (no Model File row unless Model is File)."""
-    layout.use_property_split = True
-    layout.use_property_decorate = False
-    hidden = set()
-    if op.model != "FILE":
-        hidden.add("model_path")
-    if op.observed_range != "FRAMES":
-        hidden.update(("range_start", "range_end"))
-    if not op.reduce_keys:
-        hidden.add("tolerance")
-    for name in SETTINGS:
-        if name not in hidden:
-            layout.prop(op, name)
+class PVRED_OT_extend_motion(_Extending, bpy.types.Operator):
+    """Predict the next frames of the active armature's action with PVRED and key them"""
+    bl_idname = "pvred.extend_motion"
+    bl_label = "Extend Motion"
+    __annotations__ = settings_properties(OPERATOR_OPTIONS)
+
+    @staticmethod
+    def calls():
+        return api.extend_motion, api.extension_steps
 
 
 def _options(op, context, obj):
@@ -225,13 +140,79 @@ def _run_extension(op, context, call):
         return call(obj, op.frames, context=context, options=_options(op, context, obj))
     wm.progress_begin(0, 100)
     try:
-        result = _reported(op, run, lambda summary: summary["report"])
+        result = _reported(op, run, report_lines)
     finally:
         wm.progress_end()
     if result == {"FINISHED"}:
         _settings_to_sidebar(op, context)
         tag_redraw(context)
     return result
+
+
+# A click runs the call as a modal operator, one part per timer tick (api.extension_steps), so
+# the window redraws its progress between parts and Esc can stop it before anything is written.
+_RUNNING = {}  # operator instance id -> (steps generator, timer)
+
+
+def _start_steps(op, context, steps_of):
+    """invoke: the first part at once (a refusal is reported now), the rest from timer ticks."""
+    if context.window is None:  # no window to tick in (a script's INVOKE_DEFAULT in background)
+        return op.execute(context)
+    _settings_from_sidebar(op, context, SETTINGS)
+    obj = context.active_object
+    wm = context.window_manager
+    try:
+        api.check_object(obj)
+        steps = steps_of(obj, op.frames, context=context, options=_options(op, context, obj))
+        wm.progress_begin(0, 100)
+        next(steps)
+    except StopIteration as done:
+        return _finish(op, context, done.value)
+    except PVREDError as err:
+        wm.progress_end()
+        op.report({"ERROR"}, str(err))
+        return {"CANCELLED"}
+    _RUNNING[id(op)] = (steps, wm.event_timer_add(0.01, window=context.window))
+    wm.modal_handler_add(op)
+    return {"RUNNING_MODAL"}
+
+
+def _stop(op, context):
+    steps, timer = _RUNNING.pop(id(op))
+    context.window_manager.event_timer_remove(timer)
+    return steps
+
+
+def _next_step(op, context, event):
+    """modal: Esc stops the call with nothing changed; a timer tick runs its next part; every other
+    event waits (the scene must not change under the call)."""
+    if event.type == "ESC":
+        _stop(op, context).close()  # the parts not run yet write nothing (a preview's copy goes too)
+        context.window_manager.progress_end()
+        op.report({"WARNING"}, "Extend Motion cancelled: nothing was changed")
+        return {"CANCELLED"}
+    if event.type != "TIMER" or id(op) not in _RUNNING:
+        return {"RUNNING_MODAL"}
+    try:
+        next(_RUNNING[id(op)][0])
+    except StopIteration as done:
+        _stop(op, context)
+        return _finish(op, context, done.value)
+    except PVREDError as err:
+        _stop(op, context)
+        context.window_manager.progress_end()
+        op.report({"ERROR"}, str(err))
+        return {"CANCELLED"}
+    return {"RUNNING_MODAL"}
+
+
+def _finish(op, context, summary):
+    context.window_manager.progress_end()
+    for line in report_lines(summary):
+        op.report({"INFO"}, line)
+    _settings_to_sidebar(op, context)
+    tag_redraw(context)
+    return {"FINISHED"}
 
 
 def _settings_to_sidebar(op, context):
@@ -243,19 +224,16 @@ def _settings_to_sidebar(op, context):
                 setattr(settings, name, getattr(op, name))
 
 
-class PVRED_OT_preview_motion(bpy.types.Operator):
+class PVRED_OT_preview_motion(_Extending, bpy.types.Operator):
     """Extend Motion so that it can be taken back: the prediction plays on the armature until
     Apply keeps it or Discard puts the action back as it was"""
     bl_idname = "pvred.preview_motion"
     bl_label = "Preview Extend Motion"
-    bl_options = {"REGISTER", "UNDO"}
     __annotations__ = settings_properties(OPERATOR_OPTIONS)
 
-    def execute(self, context):
-        return _run_extension(self, context, preview.preview_motion)
-
-    def draw(self, context):
-        draw_settings(self.layout, self)
+    @staticmethod
+    def calls():
+        return preview.preview_motion, preview.preview_steps
 
 
 def _preview_step(op, context, call):

@@ -26,6 +26,13 @@ def pending(obj):
 def preview_motion(obj, frames, *, context=None, options=None, **settings):
     """Extend Motion (api.extend_motion's arguments) with a way back; returns its summary."""
     import pvred_blender.api as api  # the one package the operators and batch mode share
+    return api.run_steps(preview_steps(obj, frames, context=context, options=options, **settings))
+
+
+def preview_steps(obj, frames, *, context=None, options=None, **settings):
+    """preview_motion as api.extension_steps' generator: stopped early, it leaves nothing behind
+    (the action's copy is removed)."""
+    import pvred_blender.api as api
     if pending(obj) is not None:
         raise PVREDError(f"{obj.name} already shows a preview: apply or discard it first")
     api.check_object(obj)
@@ -38,9 +45,9 @@ def preview_motion(obj, frames, *, context=None, options=None, **settings):
     had_list = stored is not None and len(stored.pairs) > 0
     frame_end = (context or bpy.context).scene.frame_end  # the call may move it: Discard puts it back
     try:
-        summary = api.extend_motion(obj, frames, context=context, options=options, **settings)
-    except PVREDError:
-        bpy.data.actions.remove(backup)  # refused before writing: nothing to take back
+        summary = yield from api.extension_steps(obj, frames, context=context, options=options, **settings)
+    except (PVREDError, GeneratorExit):
+        bpy.data.actions.remove(backup)  # refused or stopped before writing: nothing to take back
         raise
     except Exception:  # failed while writing: put the action back as it was, then report
         obj[PREVIEW_KEY] = json.dumps({"backup": backup.name, "action": action.name, "modes": modes, "marker": None,
@@ -51,6 +58,7 @@ def preview_motion(obj, frames, *, context=None, options=None, **settings):
     obj[PREVIEW_KEY] = json.dumps({"backup": backup.name, "action": action.name, "modes": modes, "marker": marker,
                                    "fake_user": action.use_fake_user, "had_list": had_list, "frame_end": frame_end})
     summary["report"] = "Preview: " + summary["report"] + "; apply or discard it in the PVRED panel"
+    summary["status"] = "Preview: " + summary["status"]  # report.status_line leaves room for this
     return summary
 
 

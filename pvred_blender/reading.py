@@ -13,13 +13,14 @@ def scene_fps(scene):
     return scene.render.fps / scene.render.fps_base
 
 
-def read_window(obj, target, times, step, scene, future_times=None):
+def read_window(obj, target, times, step, scene, future_times=None, progress=None):
     """An ObservedWindow at scene-frame times (joint 0 the absolute orientation) and the channel
     reader. future_times: also sample the bones between mapped ones there (for unmapped="keep").
-    A Rigify rig is read from its evaluated deform bones instead of curves."""
+    A Rigify rig is read from its evaluated deform bones instead of curves (progress:
+    callable(fraction of its evaluations done); curves are read at once)."""
     reader = anim.ChannelReader(obj)
     if target.is_rigify:
-        return _read_rigify_window(obj, target, times, step, scene, future_times), reader
+        return _read_rigify_window(obj, target, times, step, scene, future_times, progress), reader
     bone_quaternions = sample_bones(reader, obj, target, target.chain, times)
     location = anim.sample_location(reader, root_bone(obj, target), times)
     initial = _root_before(obj, target, reader, times[0] - step)
@@ -39,12 +40,12 @@ def window_of(target, times, step, fps, bone_quaternions, location, initial, bet
                                     bone_quaternions, root_positions, root_orientations, between)
 
 
-def _read_rigify_window(obj, target, times, step, scene, future_times):
+def _read_rigify_window(obj, target, times, step, scene, future_times, progress=None):
     """The window of a driven rig: every bone of its deform chain is mapped, none lies between."""
     first_key = obj.animation_data.action.curve_frame_range[0]
     before = target.skeleton.root_rotation == "increment" and times[0] - step >= first_key - 1e-6
     read_at = np.concatenate([[times[0] - step], times]) if before else np.asarray(times)
-    bone_quaternions, location = rigify.read(obj, target, read_at, scene)
+    bone_quaternions, location = rigify.read(obj, target, read_at, scene, progress)
     initial = None
     if before:
         orientation = rotations.expmap_to_rotmat(target.to_model(bone_quaternions[:1])[:, 0])

@@ -1,5 +1,5 @@
 """The summary dict extend_motion returns and its one-line report, built in one place from what
-the call planned (api.Call), predicted (the MotionPlan) and wrote (api.Written)."""
+the call planned (extension_call.Call), predicted (the MotionPlan) and wrote (extension_call.Written)."""
 import math
 
 from .core.modelfile import research_only
@@ -48,14 +48,56 @@ def summary_of(call, plan, written, timings):
         summary["auto_reason"] = call.auto_reason
     summary["licence"] = mf.meta.get("licence")
     summary["report"] = "; ".join(_report_parts(call, plan, written, summary, missing))
+    summary["status"] = status_line(call, plan, written)
     return summary
+
+
+STATUS_LIMIT = 100  # characters: what Blender's status bar shows of a report without cutting it
+PREFIX_ROOM = len("Preview: ")  # left free for preview.preview_motion's prefix
+MODEL_NAMES = {"cmu": "CMU", "h36m": "Human3.6M", "humanoid": "Humanoid"}
+# Model Auto's reasons (registry.auto_choice) in a few words
+AUTO_SHORT = {"the armature has its joint names": "Human3.6M names",
+              "the armature has the CMU data's bone names": "CMU names",
+              "the armature is named like neither data set": "other names", "a bone mapping was given": "your mapping"}
+
+
+def model_label(mf):
+    """The model as an animator reads it: "the CMU model", "model my_take.npz"."""
+    name = MODEL_NAMES.get(mf.name)
+    return f"the {name} model" if name else f"model {mf.name if len(mf.name) <= 24 else mf.name[:21] + '...'}"
+
+
+def status_line(call, plan, written):
+    """The status bar's line, at most STATUS_LIMIT characters: what was extended, by how long and
+    with which model (and why, under Auto); the rest is the full report's."""
+    n_keyed, n_mapped = len(call.keyed), len(call.target.mapped)
+    if call.target.is_rigify:
+        what = f"{len(written.converted)} Rigify controls"
+    else:
+        what = f"{n_keyed} bones" if n_keyed == n_mapped else f"{n_keyed} of {n_mapped} bones"
+    limit = STATUS_LIMIT - PREFIX_ROOM
+    line = f"Extended {what} by {call.frames / call.fps:.1f} s with {model_label(call.model_file)}"
+    extras = []
+    if call.auto_reason is not None:
+        extras.append("Auto: " + AUTO_SHORT.get(call.auto_reason, "other skeleton"))
+    if research_only(call.model_file):
+        extras.append("research use only")
+    if plan.still:
+        extras.append("pose held")
+    while extras and len(line) + len(", ".join(extras)) + 3 > limit:
+        extras.pop()
+    line += f" ({', '.join(extras)})" if extras else ""
+    return line if len(line) <= limit else line[:limit - 3] + "..."
 
 
 def _report_parts(call, plan, written, summary, missing):
     """The report line's parts, in the order the line reads."""
     mf, target, o = call.model_file, call.target, call.options
-    parts = [f"Extended {summary['bones']} bones by {call.frames} frames ({summary['seconds']:.1f} s) with PVRED "
-             f"{mf.name} ({target.source}) from {summary['observed_seconds']:.1f} s observed"]
+    n_keyed, n_mapped = len(call.keyed), len(target.mapped)
+    what = f"{n_mapped} bones" if target.is_rigify or n_keyed == n_mapped else \
+        f"{n_keyed} of the {n_mapped} mapped bones"
+    parts = [f"Extended {what} by {call.frames} frames ({summary['seconds']:.1f} s) with {model_label(mf)} "
+             f"(bones found by {_readable_source(target.source)}) from {summary['observed_seconds']:.1f} s observed"]
     if target.is_rigify:
         parts.append(f"keyed {len(written.converted)} controls")
     if written.switched:
@@ -89,15 +131,26 @@ def _report_parts(call, plan, written, summary, missing):
     return parts
 
 
+PRESET_WORDS = {"dataset": "the model's joint names", "mixamo": "Mixamo names", "cmu_bvh": "CMU BVH names",
+                "rigify": "Rigify names"}
+
+
+def _readable_source(source):
+    """summary["mapping_source"] in an animator's words ("preset mixamo": "Mixamo names")."""
+    if source.startswith("preset "):
+        return PRESET_WORDS.get(source[len("preset "):], source)
+    return source
+
+
 def _bone_parts(call, summary):
     """Which of the mapped bones got keys, and whether the root stayed in place."""
     n_keyed, n_mapped = len(call.keyed), len(call.target.mapped)
     parts = []
     if call.never_keyed:
-        parts.append(f"keyed {n_keyed} of the {n_mapped} bones: {len(call.never_keyed)} have no keys in the action "
-                     f"and were left as they are ({_shown(summary['never_keyed_bones'])})")
+        parts.append(f"{len(call.never_keyed)} mapped bones have no keys in the action and were left as they are "
+                     f"({_shown(summary['never_keyed_bones'])})")
     elif n_keyed < n_mapped:
-        parts.append(f"keyed {n_keyed} of the {n_mapped} bones (the others left alone)")
+        parts.append(f"the other {n_mapped - n_keyed} mapped bones were left alone")
     if call.options.root_motion == "in_place" and call.target.root_bone in call.keyed:
         parts.append("root kept in place")
     return parts

@@ -3,6 +3,7 @@ import bpy
 from bpy.props import CollectionProperty, IntProperty, PointerProperty, StringProperty
 
 import pvred_blender.preview as preview  # by the absolute name, as operators.py explains
+import pvred_blender.settings as extend_settings
 
 from .operators import (
     PVRED_OT_apply_preview,
@@ -38,7 +39,9 @@ class PVRED_UL_mapping(bpy.types.UIList):
     """Model joint -> bone rows; the bone is picked from the armature's bones."""
 
     def draw_item(self, context, layout, data, item, icon, active_data, active_propname, index):
-        row = layout.row(align=True)
+        # the bone's name gets most of the width: at the default sidebar width an even split cut
+        # every name to its first letters ("ORG-thigh.L" read "OR...")
+        row = layout.split(factor=0.35, align=True)
         row.label(text=item.joint)
         obj = context.active_object
         if obj is not None and obj.type == "ARMATURE":
@@ -47,76 +50,38 @@ class PVRED_UL_mapping(bpy.types.UIList):
             row.prop(item, "bone", text="")
 
 
-def _beside(layout, settings, prop, text):
-    """A setting with its value in the other unit beside it (frames are what Blender counts,
-    seconds what a person thinks in)."""
-    row = layout.row(align=True)
-    row.prop(settings, prop)
-    row.label(text=text)
-
-
-def _model_fps(settings, obj):
-    """The chosen bundled model's frame rate for the seconds shown (Auto: the model api.auto_choice
-    picks for the active armature); None for a model file."""
-    import pvred_blender.api as api  # lazily: the model's metadata is read once and cached
-    name = settings.model
-    if name == api.AUTO:
-        name = api.auto_choice(obj)[0] if obj is not None and obj.type == "ARMATURE" else api.foreign_model()
-    return api.get_model(name).meta["fps"] if name in api.BUNDLED else None
+def draw_actions(layout, obj):
+    """The panel's first two rows: Extend Motion and Preview, or while a preview plays, Apply and
+    Discard in their places, so a second click never lands on another button."""
+    col = layout.column(align=True)
+    col.scale_y = 1.3
+    if preview.pending(obj) is not None:
+        col.operator(PVRED_OT_apply_preview.bl_idname, icon="CHECKMARK")
+        col.operator(PVRED_OT_discard_preview.bl_idname, icon="CANCEL")
+    else:
+        col.operator(PVRED_OT_extend_motion.bl_idname, icon="ANIM")
+        col.operator(PVRED_OT_preview_motion.bl_idname, text="Preview", icon="HIDE_OFF")
 
 
 def _draw_panel(self, context):
     layout = self.layout
-    layout.use_property_split = True  # labels left, values right: readable at the default width
-    layout.use_property_decorate = False
-    s = context.scene.pvred
-    fps = context.scene.render.fps / context.scene.render.fps_base
-    layout.prop(s, "model")
-    if s.model == "FILE":
-        layout.prop(s, "model_path")
-    _beside(layout, s, "frames", f"{s.frames / fps:.2f} s")
-    model_fps = _model_fps(s, context.active_object)
-    if model_fps:
-        _beside(layout, s, "observed", f"{s.observed / model_fps:.2f} s")
-    else:
-        layout.prop(s, "observed")
-    layout.prop(s, "start")
-    layout.prop(s, "observed_range")
-    if s.observed_range == "FRAMES":
-        row = layout.row(align=True)
-        row.prop(s, "range_start")
-        row.prop(s, "range_end")
-    layout.prop(s, "root_motion")
-    _beside(layout, s, "blend", f"{s.blend * fps:.0f} frames")
-    layout.prop(s, "selected_only")
-    layout.prop(s, "key_every")
-    layout.prop(s, "unmapped")
-    layout.prop(s, "reduce_keys")
-    if s.reduce_keys:
-        _beside(layout, s, "tolerance", "degrees")
-    layout.prop(s, "self_check")
-    layout.prop(s, "mark")
-    # the operators take every setting they are not given from these (operators._settings_from_sidebar)
     obj = context.active_object
-    if preview.pending(obj) is not None:  # a preview plays: keep it or take it back
-        row = layout.row(align=True)
-        row.operator(PVRED_OT_apply_preview.bl_idname, icon="CHECKMARK")
-        row.operator(PVRED_OT_discard_preview.bl_idname, icon="CANCEL")
-    else:
-        layout.operator(PVRED_OT_extend_motion.bl_idname, icon="ANIM")
-        layout.operator(PVRED_OT_preview_motion.bl_idname, text="Preview", icon="HIDE_OFF")
+    draw_actions(layout, obj)
+    # the operators take every setting they are not given from these (operators._settings_from_sidebar)
+    extend_settings.draw_settings(layout.column(), context.scene.pvred, context)
+    if obj is not None and obj.type == "ARMATURE":
+        box = layout.box()
+        m = obj.pvred_mapping
+        box.label(text=f"Bones: {m.preset or 'custom'}, {m.skeleton}" if len(m.pairs) else "Bones: found at each run",
+                  icon="BONE_DATA")
+        row = box.row(align=True)
+        row.operator_menu_enum(PVRED_OT_detect_mapping.bl_idname, "preset", text="Fill From Preset")
+        row.operator(PVRED_OT_clear_mapping.bl_idname, text="", icon="X")
+        if len(m.pairs):
+            box.template_list("PVRED_UL_mapping", "", m, "pairs", m, "active", rows=6)
+    # last: it adds an object, so it sits where no click meant for the motion lands
+    layout.separator()
     layout.operator(PVRED_OT_create_armature.bl_idname, icon="ARMATURE_DATA")
-    if obj is None or obj.type != "ARMATURE":
-        return
-    box = layout.box()
-    m = obj.pvred_mapping
-    box.label(text=f"Bones: {m.preset or 'custom'}, {m.skeleton}" if len(m.pairs) else "Bones: found at each run",
-              icon="BONE_DATA")
-    row = box.row(align=True)
-    row.operator_menu_enum(PVRED_OT_detect_mapping.bl_idname, "preset", text="Fill From Preset")
-    row.operator(PVRED_OT_clear_mapping.bl_idname, text="", icon="X")
-    if len(m.pairs):
-        box.template_list("PVRED_UL_mapping", "", m, "pairs", m, "active", rows=6)
 
 
 def _panel(space, class_name):

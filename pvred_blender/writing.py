@@ -6,15 +6,18 @@ REDUCE_LOCATION = 1e-3  # the root's location tolerance when keys are reduced: 1
 
 
 def write_plan(obj, target, reader, plan, fallback_keys, end, replace_after=None, keyed=None, key_type=None,
-                reduce=None):
+               reduce=None, progress=None):
     """Key the plan on the `keyed` mapped bones (all by default), each in its own rotation mode;
     every channel keyed holds what it showed up to `end` (anim.write_keys' hold_at); with
     `reduce`, only the keys each bone needs (anim.reduce_keys). Returns (rotation keys kept,
-    rotation keys written) of the reduction ((0, 0) without it) and the number of old keys replaced."""
+    rotation keys written) of the reduction ((0, 0) without it) and the number of old keys replaced.
+    progress: callable(fraction of the bones written)."""
     curves = anim.curve_index(obj)
     keyed = set(target.mapped if keyed is None else keyed)
     kept = written = replaced = 0
     for i, b in enumerate(target.mapped):
+        if progress is not None:
+            progress(i / len(target.mapped))
         if b not in keyed:
             continue
         pb = obj.pose.bones[target.rig.names[b]]

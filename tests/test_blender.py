@@ -186,7 +186,7 @@ def test_main_job_scene_and_batch_mode(build, tmp_path):
     expr = ("import bpy, pvred_blender.api as p; s = p.extend_motion(bpy.data.objects['Armature'], 10, model='cmu'); "
             "print('SUMMARY', s['report']); bpy.ops.wm.save_mainfile()")
     r = subprocess.run(_python_expr_cmd(build, str(blend), expr), env=env, capture_output=True, text=True, timeout=300)
-    assert "SUMMARY Extended 38 bones by 10 frames (0.2 s) with PVRED cmu" in r.stdout, (
+    assert "SUMMARY Extended 38 bones by 10 frames (0.2 s) with the CMU model" in r.stdout, (
         r.stdout[-2000:] + r.stderr[-2000:])
     check = ("import bpy; ad = bpy.data.objects['Armature'].animation_data; import pvred_blender.compat as c; "
              "fc = c.find_fcurve(bpy.data.objects['Armature'], 'pose.bones[\"root\"].location', 0); "
@@ -209,6 +209,24 @@ def test_undo_restores_the_scene_in_one_step(blender_inputs, tmp_path):
     res = json.loads(out.read_text())
     assert "DOPESHEET_EDITOR" in res.pop("redrawn", []), res
     assert res == {"finished": True, "changed": True, "restored": True, "preview_steps": True}, res
+
+
+def test_a_click_runs_in_parts_and_esc_stops_it_with_nothing_changed(blender_inputs, tmp_path):
+    """Blender 3.4 with a window (Xvfb, simulated input): a click on Extend Motion (30 s with Reduce
+    Keys) returns to the window while it works, one part per timer tick, so its progress shows;
+    Esc stops it with no key, marker or End frame changed; left alone it keys every frame."""
+    out = tmp_path / "modal.json"
+    cmd = ["xvfb-run", "-a", "blender", "--factory-startup", "--enable-event-simulate", "--python",
+           os.path.join(ROOT, "tests", "blender", "modal_check.py"), "--", blender_inputs["PVRED_TEST_CMU_MODEL"],
+           str(out)]
+    r = subprocess.run(cmd, env=blender_env(str(tmp_path)), capture_output=True, text=True, timeout=300,
+                       cwd=str(tmp_path))
+    assert out.is_file(), r.stdout[-2000:] + r.stderr[-2000:]
+    res = json.loads(out.read_text())
+    assert "error" not in res, res.get("error")
+    assert res["first_click"] == ["RUNNING_MODAL"] and res["running_before_esc"], res
+    assert res["stopped_by_esc"] and res["nothing_changed"], res
+    assert res["second_click"] == ["RUNNING_MODAL"] and res["ticks"] >= 1 and res["keyed_frames"] == 1800, res
 
 
 def test_external_motion_benchmark_runs_fast(tmp_path):

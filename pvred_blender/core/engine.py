@@ -101,8 +101,9 @@ class Engine:
         candidate = np.tanh(projected[..., 2 * H:] + (r * h) @ self.W_h)
         return (1.0 - z) * h + z * candidate
 
-    def predict(self, observed, n_future):
-        """observed: (M, D) or (B, M, D) pose vectors (M >= 2); returns (n_future, D) or (B, n_future, D)."""
+    def predict(self, observed, n_future, progress=None):
+        """observed: (M, D) or (B, M, D) pose vectors (M >= 2); returns (n_future, D) or (B, n_future,
+        D). progress: callable(fraction of the predicted frames done), every 5% of them."""
         observed = np.asarray(observed, dtype=self.dtype)
         single = observed.ndim == 2
         if single:
@@ -118,10 +119,10 @@ class Engine:
             raise PVREDError("observed poses contain NaN or infinite values")
         if B <= 8:  # small products: BLAS threads cost more than they give (blas.py)
             with blas.single_threaded():
-                return self._run(observed, n_future, single)
-        return self._run(observed, n_future, single)
+                return self._run(observed, n_future, single, progress)
+        return self._run(observed, n_future, single, progress)
 
-    def _run(self, observed, n_future, single):
+    def _run(self, observed, n_future, single, progress=None):
         B, n, D = observed.shape
         first = self.observed_length - n + 1
         pos = position_embedding(np.arange(first, first + n + n_future), D).astype(self.dtype)
@@ -132,14 +133,17 @@ class Engine:
             h = self._gru(projected[:, t], h)
         x, v = observed[:, -1], velocity[:, -1]
         out = np.empty((B, n_future, D), dtype=self.dtype)
+        every = max(1, n_future // 20)
         for k in range(n_future):
+            if progress is not None and k % every == 0:
+                progress(k / n_future)
             h = self._gru(self._step_inputs(x, v, pos[n - 1 + k]) @ self.U + self.b, h)
             v = (h @ self.W_out + self.b_out) * self.active_mask
             x = x + v
             out[:, k] = x
         return out[0] if single else out
 
-    def predict_clip(self, frames, n_future):
+    def predict_clip(self, frames, n_future, progress=None):
         """Dataset-layout frames (M, columns) or (B, M, columns) -> the next n_future frames in
         the same layout. Columns the model does not produce (the root position) repeat the last
         observed frame. With mirror_average, the mean of two predictions (below)."""
@@ -149,17 +153,18 @@ class Engine:
             raise PVREDError(f"clip has shape {frames.shape}, expected (frames, {n_cols}) "
                              f"for skeleton {self.model.skeleton.name}")
         if not self.mirror_average:
-            return seam.blend(frames, self._predict_clip(frames, n_future), self.model.skeleton, self.seam_frames)
+            return seam.blend(frames, self._predict_clip(frames, n_future, progress), self.model.skeleton,
+                              self.seam_frames)
         # mirror averaging (not in the paper): the clip and its mirror image run as one batch; the
         # mirror image's prediction, mirrored back, is averaged with the clip's, joint by joint.
         # Two views of one motion average out part of each one's drift at long horizons.
         skel, perm = self.model.skeleton, self._mirror_perm
         stacked = np.stack([frames, mirror.mirror_frames(skel, frames, perm)])
-        both = self._predict_clip(stacked.reshape((-1,) + frames.shape[-2:]), n_future)
+        both = self._predict_clip(stacked.reshape((-1,) + frames.shape[-2:]), n_future, progress)
         both = both.reshape((2,) + frames.shape[:-2] + both.shape[-2:])
         averaged = mirror.average_frames(both[0], mirror.mirror_frames(skel, both[1], perm))
         return seam.blend(frames, averaged, skel, self.seam_frames)
 
-    def _predict_clip(self, frames, n_future):
-        pred = self.predict(frames[..., self.input_columns], n_future)
+    def _predict_clip(self, frames, n_future, progress=None):
+        pred = self.predict(frames[..., self.input_columns], n_future, progress)
         return fill_predicted_columns(frames, pred, self.output_columns)

@@ -245,7 +245,7 @@ def is_still(skeleton, window, fps):
     return bool(spread <= STILL_METRES)
 
 
-def predict(engine, window, n_context, n_model, check_min_context=None, hold_still=True):
+def predict(engine, window, n_context, n_model, check_min_context=None, hold_still=True, progress=None):
     """The network's n_model frames from the window's last n_context frames, then (unless
     check_min_context is None) the self-check on the whole window and its blend, or, where the
     window is still (is_still) and hold_still, its last pose held: a Prediction. The one sequence
@@ -254,7 +254,7 @@ def predict(engine, window, n_context, n_model, check_min_context=None, hold_sti
         raise PVREDError(f"n_context must be from 2 to the window's {len(window.times)} frames, got {n_context}")
     context = window.frames(len(window.times) - n_context, len(window.times))
     with np.errstate(all="ignore"):  # a broken model's overflow is reported below, in one line
-        prediction = engine.predict_clip(context.clip, n_model)
+        prediction = engine.predict_clip(context.clip, n_model, progress)
     if not np.all(np.isfinite(prediction)):
         raise PVREDError(f"the model {engine.model.path or engine.model.name} predicted NaN or infinite values: "
                          f"its file is broken (weights or metadata), nothing was keyed")
@@ -263,21 +263,24 @@ def predict(engine, window, n_context, n_model, check_min_context=None, hold_sti
         return Prediction(plain, plain, None, context)
     if hold_still and is_still(engine.model.skeleton, window, engine.model.meta["fps"]):
         return Prediction(np.repeat(context.joint_expmaps[-1:], n_model, axis=0), plain, None, context, still=True)
+    if not selfcheck.trusted(engine.self_check_shrink):  # its weights would be the network's alone
+        return Prediction(plain, plain, None, context)
     check = self_check(engine, window, n_context, check_min_context)
     return Prediction(checked_joints(plain, context, check), plain, check, context)
 
 
 def plan_extension(engine, target, window, n_scene_frames, key_every=1, unmapped="keep", root_motion="continue",
-                   n_context=None, check_min_context=None):
+                   n_context=None, check_min_context=None, progress=None):
     """The keys Extend Motion writes (an MotionPlan), from an ObservedWindow. root_motion:
     "continue" (the root walks on) or "in_place" (its ground-plane position held).
     n_context: the network sees the window's last n_context frames (None: all of it);
     check_min_context: run the self-check (core/selfcheck.py) on the window's earlier frames with
-    backtests of at least this many frames of context (None: no check, plain PVRED)."""
+    backtests of at least this many frames of context (None: no check, plain PVRED). progress:
+    callable(fraction of the network's frames predicted)."""
     skeleton = target.skeleton
     n_model = model_frames_needed(n_scene_frames, window.step)
     n_context = len(window.times) if n_context is None else n_context
-    prediction = predict(engine, window, n_context, n_model, check_min_context)
+    prediction = predict(engine, window, n_context, n_model, check_min_context, progress=progress)
     expmaps, check, seen = prediction.joints, prediction.check, prediction.context
     times = source_times(seen.end, seen.step, n_model)
     mapped = target.mapped

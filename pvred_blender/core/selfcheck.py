@@ -100,6 +100,13 @@ class Check:
 NETWORK_ONLY = np.array([1.0, 0.0, 0.0])
 
 
+def trusted(shrink):
+    """Whether a trust table (None: SHRINK) lets the check change the network's answer anywhere:
+    with s = 0 at every horizon the weights are the network's alone, so its backtests (and the
+    extra history they read) can be skipped."""
+    return shrink is None or any(float(s) > 0.0 for _, s in shrink)
+
+
 def shrink_at(seconds, shrink=SHRINK):
     """s (step 3) at horizons given in seconds."""
     knots = np.asarray(shrink, dtype=np.float64)

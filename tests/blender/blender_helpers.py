@@ -292,6 +292,57 @@ def key_leg_ik_from_fk(obj, frames):
     set_switches(obj, 0.0, ("left leg", "right leg"))
 
 
+# ---------------------------------------------------------------- drawing, recorded
+
+class DrawnRows:
+    """What a panel's draw function puts on the screen, recorded in order: given in place of the
+    UILayout (which exists only while Blender draws a window), with the real context. Each entry:
+    (kind, operator id / property name / label text, whether it is enabled)."""
+
+    def __init__(self, log=None, parent=None):
+        self.log = [] if log is None else log
+        self.parent, self.enabled, self.active = parent, True, True
+        self.use_property_split = self.use_property_decorate = False
+        self.scale_x = self.scale_y = 1.0
+
+    def _enabled(self):
+        return self.enabled and (self.parent is None or self.parent._enabled())
+
+    def _child(self, *args, **kwargs):
+        return DrawnRows(self.log, self)
+
+    row = column = box = split = _child
+
+    def operator(self, idname, **kwargs):
+        self.log.append(("operator", idname, self._enabled()))
+
+    def operator_menu_enum(self, idname, prop, **kwargs):
+        self.log.append(("operator", idname, self._enabled()))
+
+    def prop(self, data, name, **kwargs):
+        self.log.append(("prop", name, self._enabled()))
+
+    def prop_search(self, data, name, *args, **kwargs):
+        self.log.append(("prop", name, self._enabled()))
+
+    def label(self, text="", **kwargs):
+        self.log.append(("label", text, self._enabled()))
+
+    def separator(self, **kwargs):
+        self.log.append(("separator", "", True))
+
+    def template_list(self, *args, **kwargs):
+        self.log.append(("list", args[0], self._enabled()))
+
+
+def drawn(draw, context, **holder):
+    """The rows a draw(self, context) function draws (holder: other attributes of its `self`)."""
+    import types
+    rows = DrawnRows()
+    draw(types.SimpleNamespace(layout=rows, **holder), context)
+    return rows.log
+
+
 # ---------------------------------------------------------------- the runner
 
 def checks_of(namespace):

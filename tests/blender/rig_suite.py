@@ -12,7 +12,7 @@ sys.path.insert(0, ROOT)  # a script Blender runs: the repository's packages fro
 import bpy
 import numpy as np
 
-from pvred_blender import api, rig
+from pvred_blender import api, compat, report, rig
 from pvred_blender.core import automap, mapping, rigify_layout, skeletons
 from tests import rig_conventions
 from tests.blender.blender_helpers import (
@@ -25,6 +25,7 @@ from tests.blender.blender_helpers import (
     cmu_fps,
     continues_the_walk,
     deform_heads,
+    drawn,
     evaluated_pose,
     have_h36m_clip,
     key_leg_ik_from_fk,
@@ -93,7 +94,7 @@ def check_every_convention_is_mapped_and_driven_without_a_hand_mapping():
         expected_source = {"mixamo": "preset mixamo", "cmu_bvh": "preset cmu_bvh"}.get(convention,
                                                                                         "automatic mapping")
         assert s["mapping_source"] == expected_source, (convention, s["mapping_source"])
-        assert s["mapping_source"] in s["report"], s["report"]
+        assert f"bones found by {report._readable_source(s['mapping_source'])}" in s["report"], s["report"]
         assert rig.stored_mapping(obj, skeletons.CMU) == {**{j: "" for j in skeletons.CMU.joint_names},
                                                           **s["mapping"]}
         h36m, _, _ = rig.resolve_mapping(obj, skeletons.H36M)
@@ -149,7 +150,7 @@ def check_auto_picks_each_dataset_model_on_its_own_armature():
     on the armature Add Model Armature makes for the humanoid model, which has the CMU names); a rig
     with the CMU database's BVH names gets the CMU model too; foreign rigs (Unreal, Mixamo names)
     get the licence-clean model (api.foreign_model, no Human3.6M motion); the report says which and why."""
-    from pvred_blender import ui
+    from pvred_blender import settings as extend_settings
     from pvred_blender.core import clips
     set_fps(cmu_fps())
     settings = bpy.context.scene.pvred
@@ -176,13 +177,13 @@ def check_auto_picks_each_dataset_model_on_its_own_armature():
         bpy.context.view_layer.objects.active = obj
         assert api.auto_choice(obj) == (expected, reason), (model, api.auto_choice(obj))
         # the sidebar's seconds are those of the model Auto picks (Human3.6M 25 fps, the others 60)
-        assert ui._model_fps(settings, obj) == api.get_model(expected).meta["fps"], (model, expected)
+        assert extend_settings.model_fps(settings, obj) == api.get_model(expected).meta["fps"], (model, expected)
         s = api.extend_motion(obj, 10)
         assert s["model"] == expected, (model, s["report"])
         assert s["report"].endswith(f"; Auto chose {expected}: {reason}"), s["report"]
-    assert ui._model_fps(settings, None) == api.get_model(api.foreign_model()).meta["fps"]
+    assert extend_settings.model_fps(settings, None) == api.get_model(api.foreign_model()).meta["fps"]
     settings.model = "FILE"
-    assert ui._model_fps(settings, obj) is None
+    assert extend_settings.model_fps(settings, obj) is None
 
 
 def _copy_armature(src, name, turn, scale):
@@ -268,8 +269,10 @@ def check_rigify_rig_is_extended_through_its_controls():
     bpy.context.view_layer.objects.active = obj
     # a control the animator never keyed (held where it is: it must not move earlier frames either)
     from pvred_blender import anim
-    anim.remove_channel(obj, obj.pose.bones["shoulder.L"], "rotation_quaternion", 4)
-    obj.pose.bones["shoulder.L"].rotation_quaternion = (0.98, 0.0, 0.2, 0.0)
+    shoulder = obj.pose.bones["shoulder.L"]
+    assert shoulder.rotation_mode == "YXZ"  # Rigify's; keyframe_clip keys it in its own mode
+    anim.remove_channel(obj, shoulder, *anim.rotation_property(shoulder))
+    shoulder.rotation_euler = (0.0, 0.4, 0.0)
     s, ratio, moved = continues_the_walk(obj, 60, 34)
     assert s["mapping_source"] == "preset rigify" and "thigh_fk.L" in s["controls"], s
     assert "keyed" in s["report"] and "IK to FK" not in s["report"], s["report"]
@@ -321,10 +324,34 @@ def check_rigify_rig_keyed_on_a_few_controls_keeps_its_earlier_frames():
         torso.keyframe_insert("location", frame=f)
     frames = np.append(np.arange(1, 60, 3.5), 60.0)  # up to the last observed frame, fractional ones too
     before = evaluated_pose(obj, frames)
+    modes = {pb.name: pb.rotation_mode for pb in obj.pose.bones}
     s = api.extend_motion(obj, 20)
     assert s["mapping_source"] == "preset rigify" and "spine_fk.002" in s["controls"], s["report"]
     deg, m = pose_change(before, evaluated_pose(obj, frames))
     assert deg < 0.01 and m < 1e-4, (deg, m)
+    # every control keeps its rotation mode (Rigify's shoulders are YXZ Euler), keyed in it
+    assert {pb.name: pb.rotation_mode for pb in obj.pose.bones} == modes
+    assert modes["shoulder.L"] == "YXZ" and "shoulder.L" in s["controls"]
+    assert compat.find_fcurve(obj, obj.pose.bones["shoulder.L"].path_from_id("rotation_euler"), 0) is not None
+    _check_options_greyed_on_rigify(obj)
+
+
+def _check_options_greyed_on_rigify(obj):
+    """The sidebar greys out the settings a Rigify rig cannot use, and their tooltips say why."""
+    from pvred_blender import settings as extend_settings
+    from pvred_blender import ui
+    bpy.context.view_layer.objects.active = obj
+    settings = bpy.context.scene.pvred
+    settings.reduce_keys = True  # its Tolerance row shows
+    rows = {r[1]: r[2] for r in drawn(ui._draw_panel, bpy.context) if r[0] == "prop"}
+    greyed = {name for name, enabled in rows.items() if not enabled}
+    assert greyed == set(extend_settings.NOT_ON_RIGIFY), greyed
+    for name in greyed:
+        assert "Rigify" in bpy.ops.pvred.extend_motion.get_rna_type().properties[name].description, name
+        assert "Rigify" in settings.bl_rna.properties[name].description, name
+    plain = api.create_armature("cmu", "Plain")
+    bpy.context.view_layer.objects.active = plain
+    assert all(r[2] for r in drawn(ui._draw_panel, bpy.context)), "greyed out on a plain armature"
 
 
 def _still_clip(frames, n, skeleton, idle_radians=0.0):

@@ -127,7 +127,7 @@ def check_extend_motion_keys_prediction():
     s = api.extend_motion(obj, 25, model=CMU_MODEL, progress=seen.append, self_check=False)
     assert seen == sorted(seen) and seen[0] > 0 and seen[-1] == 1.0 and len(seen) >= 4, seen
     fps = cmu_fps()
-    assert s["report"].startswith(f"Extended 38 bones by 25 frames ({25 / fps:.1f} s) with PVRED"), s["report"]
+    assert s["report"].startswith(f"Extended 38 bones by 25 frames ({25 / fps:.1f} s) with model "), s["report"]
     assert f"from {50 / fps:.1f} s observed" in s["report"] and s["observed"] == 50, s["report"]
     assert s["first_frame"] == math.floor(last) + 1 and s["keyed_frames"] == 25
     # at the model's fps the new keys are the engine's prediction from the last 50 frames, exactly

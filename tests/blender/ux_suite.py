@@ -21,6 +21,7 @@ from tests.blender.blender_helpers import (
     checks_of,
     cmu_clip,
     cmu_rig,
+    drawn,
     evaluated_pose,
     import_bvh,
     pose_change,
@@ -39,7 +40,9 @@ def check_selected_bones_only_keys_those_and_nothing_else():
     obj, last = cmu_rig(70)
     before = all_curves()
     s = api.extend_motion(obj, 10, model=CMU_MODEL, bones=["lfemur", "ltibia"])
-    assert s["keyed_bones"] == ["lfemur", "ltibia"] and "keyed 2 of the 38 bones" in s["report"], s["report"]
+    assert s["keyed_bones"] == ["lfemur", "ltibia"] and s["report"].startswith("Extended 2 of the 38 mapped bones")
+    assert s["status"].startswith("Extended 2 of 38 bones by 0.") and "38 bones" not in s["report"].replace(
+        "of the 38 mapped", ""), s["report"]  # no line contradicts itself
     after = all_curves()
     changed = {k[1].split('"')[1] for k in after if k not in before or not np.array_equal(before[k], after[k])}
     assert changed == {"lfemur", "ltibia"}, changed
@@ -148,7 +151,8 @@ def check_bones_without_keys_are_left_as_they_are():
         obj.pose.bones[b].rotation_quaternion = (0.9, 0.3, 0.2, 0.1)
     s = api.extend_motion(obj, 20, model=CMU_MODEL)
     assert sorted(s["never_keyed_bones"]) == sorted(still), s["never_keyed_bones"]
-    assert f"keyed {s['bones'] - 3} of the {s['bones']} bones: 3 have no keys" in s["report"], s["report"]
+    assert s["report"].startswith(f"Extended {s['bones'] - 3} of the {s['bones']} mapped bones"), s["report"]
+    assert "3 mapped bones have no keys in the action" in s["report"], s["report"]
     assert not [fc for fc in compat.action_fcurves(obj) if any(f'"{b}"' in fc.data_path for b in still)]
     bpy.context.scene.frame_set(int(last) + 15)
     for b in still:
@@ -453,6 +457,118 @@ def check_clear_cache_makes_the_next_call_load_the_model_file_again():
     api.clear_cache()
     again = api.get_model(CMU_MODEL)
     assert again is not first and again.meta == first.meta
+
+
+def check_the_panel_opens_with_extend_motion_and_preview_moves_no_button():
+    """The PVRED panel's first button is Extend Motion; while a preview plays, Apply and Discard
+    take the places of Extend Motion and Preview, and every other row stays where it was (a
+    second click on Preview lands on Discard, never on Add Model Armature)."""
+    from pvred_blender import preview, ui
+    obj, _ = cmu_rig(60)
+    bpy.context.view_layer.objects.active = obj
+    before = drawn(ui._draw_panel, bpy.context)
+    assert before[0][:2] == ("operator", "pvred.extend_motion"), before[:3]
+    assert before[1][:2] == ("operator", "pvred.preview_motion"), before[:3]
+    preview.preview_motion(obj, 10, model=CMU_MODEL)
+    during = drawn(ui._draw_panel, bpy.context)
+    assert [r[:2] for r in during[:2]] == [("operator", "pvred.apply_preview"), ("operator", "pvred.discard_preview")]
+    # every row above the bone list is where it was (the run stores the bones it found: the list
+    # opens below them, and Add Model Armature stays last)
+    settings_rows = next(i for i, r in enumerate(before) if r[1].startswith("Bones:"))
+    assert during[2:settings_rows] == before[2:settings_rows], (before, during)
+    assert before[-1][:2] == during[-1][:2] == ("operator", "pvred.create_armature"), (before[-3:], during[-3:])
+    preview.discard_preview(obj)
+    assert drawn(ui._draw_panel, bpy.context) == before
+
+
+def check_the_status_line_is_short_and_the_full_report_goes_to_info():
+    """summary["status"] is at most 100 characters and says what happened (bones, seconds, model,
+    Auto's reason); the operator reports the full line first and the status line last (the status
+    bar shows the latest report); no line says all bones were extended when some were not."""
+    from pvred_blender import operators, preview
+    obj, _ = cmu_rig(80)
+    fps = api.scene_fps(bpy.context.scene)
+    lines = []
+    s = api.extend_motion(obj, 60)  # Auto on the CMU armature
+    lines.append(s["status"])
+    assert s["status"] == f"Extended 38 bones by {60 / fps:.1f} s with the CMU model (Auto: CMU names)", s["status"]
+    assert operators.report_lines(s) == (s["report"], s["status"]) and len(s["report"]) > len(s["status"])
+    s = api.extend_motion(obj, 10, model=CMU_MODEL, bones=["lfemur", "ltibia"])
+    lines.append(s["status"])
+    assert s["status"].startswith("Extended 2 of 38 bones") and s["report"].startswith("Extended 2 of the 38"), s
+    long_name = os.path.join(os.environ.get("PVRED_TEST_TMP", "/tmp"), "a_model_file_with_a_very_long_name_" * 3
+                             + ".npz")
+    import shutil
+    shutil.copy(CMU_MODEL, long_name)
+    s = preview.preview_motion(obj, 600, model=long_name, reduce=1.0, blend=0.5, unmapped="hold")
+    lines.append(s["status"])
+    assert s["status"].startswith("Preview: Extended"), s["status"]
+    preview.discard_preview(obj)
+    assert all(len(line) <= 100 for line in lines), [(len(line), line) for line in lines]
+
+
+def check_the_redo_panel_lists_the_sidebar_settings_in_its_order():
+    """The redo panel (Adjust Last Operation) draws the sidebar's settings, in the sidebar's
+    order, with the seconds beside the frames."""
+    from pvred_blender import operators, ui
+    obj, _ = cmu_rig(40)
+    bpy.context.view_layer.objects.active = obj
+    settings = bpy.context.scene.pvred
+    for reduce_keys in (False, True):
+        settings.reduce_keys = reduce_keys
+        panel = drawn(ui._draw_panel, bpy.context)
+        values = {name: getattr(settings, name) for name in operators.SETTINGS}
+        redo = drawn(operators.PVRED_OT_extend_motion.draw, bpy.context, **values)
+        shown = [r for r in panel if r[0] in ("prop", "label")][:len(redo)]
+        assert redo == shown, (redo, shown)
+        assert any(r[0] == "label" and r[1].endswith(" s") for r in redo), redo
+
+
+def check_progress_is_reported_at_least_every_tenth_of_the_work():
+    """A long call (30 s at 60 fps with Reduce Keys) calls its progress callback in order, from
+    near 0 to 1, with no gap longer than a tenth of the call's time (the operator passes
+    window_manager.progress_update)."""
+    import time
+    obj, _ = cmu_rig(120)
+    seen = []
+    start = time.perf_counter()
+    api.extend_motion(obj, 1800, model=CMU_MODEL, reduce=1.0,
+                      progress=lambda f: seen.append((time.perf_counter(), f)))
+    end = time.perf_counter()
+    fractions = [f for _, f in seen]
+    assert fractions == sorted(fractions) and fractions[0] <= 0.1 and fractions[-1] == 1.0, fractions
+    times = [start] + [t for t, _ in seen] + [end]
+    gaps = np.diff(times) / (end - start)
+    assert gaps.max() <= 0.1, (gaps.max(), fractions[int(gaps.argmax()) - 1:int(gaps.argmax()) + 1])
+
+
+def check_a_call_stopped_between_its_parts_changes_nothing():
+    """extension_steps and preview_steps (what a click runs, part by part) stopped after each
+    part but the last (Esc) leave every curve, marker, action and the End frame as they were."""
+    from pvred_blender import preview
+    obj, _ = cmu_rig(60)
+    scene = bpy.context.scene
+    for m in list(scene.timeline_markers):
+        scene.timeline_markers.remove(m)
+    before, actions, frame_end = all_curves(), set(bpy.data.actions.keys()), scene.frame_end
+    for steps_of in (api.extension_steps, preview.preview_steps):
+        for parts in (1, 2, 3):
+            steps = steps_of(obj, 120, model=CMU_MODEL, reduce=1.0)
+            for _ in range(parts):
+                next(steps)
+            steps.close()
+            after = all_curves()
+            assert after.keys() == before.keys() and all(np.array_equal(before[k], after[k]) for k in before), \
+                (steps_of.__name__, parts)
+            assert set(bpy.data.actions.keys()) == actions and not len(scene.timeline_markers), steps_of.__name__
+            assert scene.frame_end == frame_end and preview.pending(obj) is None, steps_of.__name__
+    s = api.run_steps(api.extension_steps(obj, 120, model=CMU_MODEL))  # run to its end, it keys
+    assert s["keyed_frames"] == 120 and pose_change_of_curves(before, all_curves())
+
+
+def pose_change_of_curves(a, b):
+    """Whether any curve's keys differ between two all_curves() snapshots."""
+    return a.keys() != b.keys() or any(a[k].shape != b[k].shape or not np.array_equal(a[k], b[k]) for k in a)
 
 
 def all_fcurves(obj):
