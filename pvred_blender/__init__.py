@@ -13,7 +13,7 @@ bl_info = {
     "version": (0, 1, 0),
     "blender": (3, 4, 0),
     "location": "Dope Sheet / Graph Editor > Key, 3D Viewport > Pose > Extend Motion; Sidebar > PVRED",
-    "description": "Extend an armature's motion with the PVRED motion-prediction network",
+    "description": "Extend an armature's motion with PVRED",
     "category": "Animation",
 }
 

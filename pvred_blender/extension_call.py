@@ -6,7 +6,7 @@ import dataclasses
 import math
 
 from . import compat, continuation, reading, registry, rig, rigify, scene_checks, writing
-from .core import planning, selfcheck, timing
+from .core import longrun, planning, selfcheck, timing
 from .core.errors import PVREDError
 from .core.options import ExtendOptions
 from .reading import scene_fps
@@ -73,6 +73,8 @@ def prepare(obj, frames, o, scene):
     # the self-check reads more history, unless the model's trust table lets it change nothing
     checked = o.self_check and selfcheck.trusted(engine.self_check_shrink)
     n_read = min(n_available, selfcheck.history_frames(n_observed, mf.meta["fps"])) if checked else n_observed
+    if longrun.needs_fallback(planning.model_frames_needed(frames, step), mf.meta["fps"]):  # its cycle is looked for
+        n_read = max(n_read, min(n_available, int(round(longrun.HISTORY_SECONDS * mf.meta["fps"]))))
     replace_after = end if o.start == "current" or o.observe_range is not None else None
     return Call(obj, frames, o, fps, mf, engine, target, auto_reason, keyed, keyed_free, never_keyed, overridden,
                 step, end, n_observed, n_read, replace_after)

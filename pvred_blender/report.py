@@ -1,8 +1,10 @@
 """The summary dict extend_motion returns and its one-line report, built in one place from what
 the call planned (extension_call.Call), predicted (the MotionPlan) and wrote (extension_call.Written)."""
 import math
+import os
 
 from .core.modelfile import research_only
+from .registry import MODELS_DIR
 
 
 def _shown(names, limit=4):
@@ -34,6 +36,10 @@ def summary_of(call, plan, written, timings):
         "root_motion": o.root_motion, "blend": o.blend, "marked": o.mark, "still": plan.still,
         "frame_end": written.frame_end,
     }
+    if plan.fallback is not None:  # a long extension: what it eased into past the measured horizon
+        f, fps = plan.fallback, mf.meta["fps"]
+        summary["long_run"] = {"kind": f.kind, "from_seconds": f.start / fps, "ease_seconds": f.ease / fps,
+                               "period_seconds": f.period / fps if f.kind == "loop" else None}
     if plan.check is not None:
         summary["self_check"] = {"cuts": plan.check.cuts, "network_weight": plan.check.weights_for(
             len(plan.check.weights))[:, 0].tolist(), "model_fps": plan.check.fps}
@@ -62,9 +68,13 @@ AUTO_SHORT = {"the armature has its joint names": "Human3.6M names",
 
 
 def model_label(mf):
-    """The model as an animator reads it: "the CMU model", "model my_take.npz"."""
-    name = MODEL_NAMES.get(mf.name)
-    return f"the {name} model" if name else f"model {mf.name if len(mf.name) <= 24 else mf.name[:21] + '...'}"
+    """The model as an animator reads it: a bundled one by its data ("the CMU model"), a file by
+    its name ("model my_take.npz")."""
+    path = os.path.abspath(mf.path) if mf.path else ""
+    if os.path.dirname(path) == os.path.abspath(MODELS_DIR) and mf.name in MODEL_NAMES:
+        return f"the {MODEL_NAMES[mf.name]} model"
+    name = os.path.basename(path) or mf.name
+    return f"model {name if len(name) <= 24 else name[:21] + '...'}"
 
 
 def status_line(call, plan, written):
@@ -84,6 +94,8 @@ def status_line(call, plan, written):
         extras.append("research use only")
     if plan.still:
         extras.append("pose held")
+    if plan.fallback is not None:
+        extras.append("then loops" if plan.fallback.kind == "loop" else "then holds")
     while extras and len(line) + len(", ".join(extras)) + 3 > limit:
         extras.pop()
     line += f" ({', '.join(extras)})" if extras else ""
@@ -114,6 +126,8 @@ def _report_parts(call, plan, written, summary, missing):
         parts.append(plan.check.summary(max(1, int(math.ceil(call.frames / call.step)))))
     if plan.still:
         parts.append("the pose is held: the character stood still over the last 0.5 s observed")
+    if plan.fallback is not None:
+        parts.append(plan.fallback.phrase(mf.meta["fps"]))
     parts += _bone_parts(call, summary)
     if o.blend * call.fps:
         parts.append(f"blended in over {o.blend:g} s")

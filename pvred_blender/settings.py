@@ -163,8 +163,8 @@ def draw_settings(layout, holder, context):
     obj = context.active_object
     greyed = NOT_ON_RIGIFY if is_rigify_armature(obj) else ()
     per_second = model_fps(holder, obj)
-    beside = {"frames": f"{holder.frames / fps:.2f} s", "blend": f"{holder.blend * fps:.0f} fr",
-              "tolerance": "\u00b0",
+    # the frames' seconds beside them (Blend shows its own seconds; a unit beside it cut its value)
+    beside = {"frames": f"{holder.frames / fps:.2f} s",
               "observed": f"{holder.observed / per_second:.2f} s" if per_second else None}
     for name in shown_settings(holder):
         _prop(layout, holder, name, greyed, beside.get(name))

@@ -284,3 +284,4 @@ def test_readme_screenshots_are_made_under_xvfb(tmp_path):
     assert made == ["panel.png", "pose_menu.png", "predicted_keys.png"], log[-2000:]
     assert "Traceback" not in log and "Error" not in log.replace("Errors", ""), log[-2000:]
     assert "kept" in log and "rotation keys" in log, log[-2000:]  # the click reduced the keys
+    assert "labels cut: none" in log, log[-2000:]  # every setting's label fits its column

@@ -10,7 +10,7 @@ from dataclasses import dataclass, fields, replace
 
 import numpy as np
 
-from . import fallback, rootmotion, rotations, selfcheck, skeletons, timing
+from . import fallback, longrun, rootmotion, rotations, selfcheck, skeletons, timing
 from .errors import PVREDError
 
 
@@ -70,6 +70,7 @@ class MotionPlan:
     root_location: np.ndarray
     check: selfcheck.Check = None
     still: bool = False
+    fallback: object = None  # longrun.Fallback: what a long extension eased into, or None
 
 
 def model_frames_needed(n_scene_frames, step):
@@ -102,11 +103,16 @@ def predicted_joints(prediction, skeleton, window):
     return expmaps
 
 
-def predicted_root(window, root_expmaps, model_fps):
+def predicted_root(window, root_expmaps, model_fps, speed=None):
     """Root positions (n, 3) for predicted root orientations (n, 3 exp maps), continued from the
-    observed root velocity."""
-    return rootmotion.continue_root(window.root_positions, window.root_orientations,
-                                    rotations.expmap_to_rotmat(root_expmaps), window=int(model_fps))
+    observed root velocity; speed: a factor on it per frame (n,) (a long extension that eases into
+    holding slows to a stop)."""
+    positions = rootmotion.continue_root(window.root_positions, window.root_orientations,
+                                         rotations.expmap_to_rotmat(root_expmaps), window=int(model_fps))
+    if speed is None:
+        return positions
+    steps = np.diff(np.concatenate([window.root_positions[-1:], positions]), axis=0)
+    return window.root_positions[-1] + np.cumsum(steps * np.asarray(speed)[:, None], axis=0)
 
 
 @dataclass
@@ -284,11 +290,15 @@ def plan_extension(engine, target, window, n_scene_frames, key_every=1, unmapped
     expmaps, check, seen = prediction.joints, prediction.check, prediction.context
     times = source_times(seen.end, seen.step, n_model)
     mapped = target.mapped
+    fps = engine.model.meta["fps"]
+    settled = None
     if prediction.still:  # held where it stands, every bone as it was (exactly, not through the model)
         positions = np.repeat(seen.root_positions[-1:], n_model, axis=0)
         all_quaternions = np.repeat(seen.bone_quaternions[-1:, mapped], n_model + 1, axis=0)
     else:
-        positions = predicted_root(seen, expmaps[:, 0], engine.model.meta["fps"])
+        # past the measured horizon: a loop of the observed cycle, or holding (core/longrun.py)
+        expmaps, settled, speed = longrun.settle(skeleton, window.joint_expmaps, expmaps, fps)
+        positions = predicted_root(seen, expmaps[:, 0], fps, speed)
         between = between_bones_future(target, seen, times, unmapped)
         all_expmaps = np.concatenate([seen.joint_expmaps[-1:], expmaps])
         all_quaternions = target.from_model(all_expmaps, between)[:, mapped]
@@ -301,5 +311,6 @@ def plan_extension(engine, target, window, n_scene_frames, key_every=1, unmapped
     # continue in the hemisphere of each bone's own last observed quaternion (no flip at the seam)
     flip = np.sum(new_quaternions[0] * seen.bone_quaternions[-1, mapped], axis=-1) < 0
     new_quaternions = np.where(flip[None, :, None], -new_quaternions, new_quaternions)
-    return MotionPlan(keys_at, new_quaternions, target.root_location(new_positions), check, prediction.still)
+    return MotionPlan(keys_at, new_quaternions, target.root_location(new_positions), check, prediction.still,
+                      settled)
 

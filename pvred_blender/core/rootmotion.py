@@ -59,7 +59,9 @@ def heading(orientations):
     return np.arctan2(-lateral[..., 2], lateral[..., 0])
 
 
-def _yaw(angle):
+def yaw_matrix(angle):
+    """The turn about the up axis (y) by `angle`, as the right factor of an orientation G: the
+    heading (heading()) of G @ yaw_matrix(a) is heading(G) - a."""
     c, s = np.cos(angle), np.sin(angle)
     z, o = np.zeros_like(angle), np.ones_like(angle)
     return np.stack([np.stack([c, z, s], -1), np.stack([z, o, z], -1), np.stack([-s, z, c], -1)], -2)
@@ -80,10 +82,10 @@ def continue_root(observed_positions, observed_orientations, predicted_orientati
         return np.repeat(obs_p[-1:], len(predicted_orientations), axis=0)
     w = min(window, len(obs_p) - 1)
     steps = np.diff(obs_p[-w - 1:], axis=0)                          # (w, 3) world steps
-    H = _yaw(heading(np.asarray(observed_orientations)[-w - 1:-1]))  # heading at each step's start
+    H = yaw_matrix(heading(np.asarray(observed_orientations)[-w - 1:-1]))  # heading at each step's start
     local = np.einsum("tji,tj->ti", H, steps).mean(axis=0)          # H^T step
     local[1] = 0.0                                                    # y is up: the height is held
-    Hp = _yaw(heading(np.concatenate([np.asarray(observed_orientations)[-1:], predicted_orientations[:-1]])))
+    Hp = yaw_matrix(heading(np.concatenate([np.asarray(observed_orientations)[-1:], predicted_orientations[:-1]])))
     world_steps = np.einsum("tij,j->ti", Hp, local)
     return obs_p[-1] + np.cumsum(world_steps, axis=0)
 

@@ -566,6 +566,29 @@ def check_a_call_stopped_between_its_parts_changes_nothing():
     assert s["keyed_frames"] == 120 and pose_change_of_curves(before, all_curves())
 
 
+def check_a_30_s_walk_eases_into_a_loop_of_its_cycle_and_says_so():
+    """A walk extended by 30 s: past the measured horizon it eases into a loop of its observed gait
+    cycle (the report names it): after the ease every bone's pose repeats with the cycle's period,
+    and the root travels on at the observed walking speed."""
+    obj, last = cmu_rig(165)
+    fps = api.scene_fps(bpy.context.scene)
+    s = api.extend_motion(obj, int(30 * fps), model=CMU_MODEL)
+    run = s["long_run"]
+    assert run["kind"] == "loop" and 0.9 <= run["period_seconds"] <= 1.3, run
+    assert "eases into a loop of its last" in s["report"] and "then loops" in s["status"], (s["report"], s["status"])
+    period = run["period_seconds"] * fps  # scene frames (the scene runs at the model's rate here)
+    first = last + (run["from_seconds"] + run["ease_seconds"]) * fps + 1
+    frames = np.arange(first, first + 2 * period, 7.0)
+    root = list(obj.pose.bones).index(obj.pose.bones["root"])
+    body = [np.linalg.inv(p[:, root:root + 1]) @ p for p in (evaluated_pose(obj, frames),
+                                                            evaluated_pose(obj, frames + period))]
+    assert pose_change(*body)[0] < 0.5 and pose_change(*body)[1] < 1e-3, pose_change(*body)
+    path = _root_path(obj, [last - fps, last, last + 20 * fps, last + 30 * fps])
+    observed = np.linalg.norm((path[1] - path[0])[:2])  # metres in the last observed second
+    walked = np.linalg.norm((path[3] - path[2])[:2]) / 10.0  # per second, 20 to 30 s on
+    assert abs(walked / observed - 1.0) < 0.1, (walked, observed)
+
+
 def pose_change_of_curves(a, b):
     """Whether any curve's keys differ between two all_curves() snapshots."""
     return a.keys() != b.keys() or any(a[k].shape != b[k].shape or not np.array_equal(a[k], b[k]) for k in a)
