@@ -37,7 +37,7 @@ def test_the_walk_s_gait_cycle_is_found(walk):
 
 
 def test_a_short_extension_is_left_as_the_network_made_it(walk):
-    n = int(longrun.NETWORK_SECONDS * FPS) + 1  # a 1 s extension: one model frame past its last key
+    n = int(1.1 * FPS) + 1  # 1.1 s: the fallback would weigh under 5% at its last key
     network = _drifting(walk, n)
     joints, fallback, speed = longrun.settle(CMU, walk.joint_expmaps, network, FPS)
     assert fallback is None and np.array_equal(joints, network) and np.all(speed == 1.0)

@@ -14,7 +14,8 @@ NETWORK_SECONDS: the longest horizon the benchmarks measure the networks at (BEN
   keeps curving, a straight one stays straight);
 - else holding the pose the network reached at NETWORK_SECONDS, the root slowing to a stop.
 The root's ground speed is the observed one (rootmotion.continue_root) along the eased headings.
-Extensions no longer than NETWORK_SECONDS are not changed.
+Extensions no longer than NETWORK_SECONDS, or so little longer that the fallback would weigh less
+than MIN_WEIGHT at their last key (up to about 1.13 s), are not changed.
 """
 from dataclasses import dataclass
 
@@ -27,6 +28,7 @@ EASE_SECONDS = 1.0
 MIN_PERIOD, MAX_PERIOD = 0.4, 1.6   # seconds: the gait cycles of walks and runs
 CYCLE_MATCH = 0.5                    # a cycle's mismatch to the one before, over the half cycle's
 HISTORY_SECONDS = 2 * MAX_PERIOD + 0.2  # observed motion read for a long extension (two cycles)
+MIN_WEIGHT = 0.05  # the fallback's least weight at an extension's last key for it to be used
 
 
 @dataclass
@@ -48,8 +50,10 @@ class Fallback:
 
 def needs_fallback(n_model, fps):
     """Whether an extension of n_model model frames (planning.model_frames_needed's, one past the
-    last key) reaches past NETWORK_SECONDS."""
-    return n_model > int(round(NETWORK_SECONDS * fps)) + 1
+    last key) reaches far enough past NETWORK_SECONDS for the fallback to weigh MIN_WEIGHT at its
+    last key (a shorter one is left as the network made it, and reads no extra history)."""
+    start, ease = int(round(NETWORK_SECONDS * fps)), int(round(EASE_SECONDS * fps))
+    return float(_smoothstep(n_model - 1, start, ease)) >= MIN_WEIGHT
 
 
 def _body_frame(expmaps):
