@@ -84,24 +84,12 @@ def frame_views():
         bpy.ops.action.view_all()
 
 
-def labels_cut(area):
+def print_labels_cut(area):
     """The sidebar's setting labels wider than their column at the sidebar's width (its default
-    here): with property split a label gets 40% of the panel's width, less the panel's margins
-    and padding. Printed for tests/test_blender.py."""
-    import blf
-
-    from pvred_blender import settings
+    here), printed for tests/test_blender.py."""
+    from tests.blender.blender_helpers import labels_cut
     region = next(r for r in area.regions if r.type == "UI")
-    scale = bpy.context.preferences.system.ui_scale
-    try:
-        blf.size(0, 11 * scale)
-    except TypeError:  # 3.4 still takes a dpi
-        blf.size(0, 11, int(72 * scale))
-    column = 0.4 * (region.width - 2 * 12 * scale) - 8 * scale
-    props = bpy.context.scene.pvred.bl_rna.properties
-    cut = [(name, round(blf.dimensions(0, props[name].name)[0]), round(column))
-           for name in settings.SETTINGS if props[name].type != "BOOLEAN"
-           and blf.dimensions(0, props[name].name)[0] > column]
+    cut = labels_cut(region.width, bpy.context.preferences.system.ui_scale)
     print(f"sidebar width {region.width} px; labels cut: {cut or 'none'}")
 
 
@@ -129,7 +117,7 @@ def step():
             STATE["viewport"].type = "DOPESHEET_EDITOR"
             STATE["viewport"].spaces[0].show_region_ui = True
         elif s == 3:
-            labels_cut(STATE["viewport"])
+            print_labels_cut(STATE["viewport"])
             shoot("panel.png", STATE["viewport"])
             STATE["viewport"].type = "VIEW_3D"
         elif s == 4:

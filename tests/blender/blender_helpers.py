@@ -335,6 +335,36 @@ class DrawnRows:
         self.log.append(("list", args[0], self._enabled()))
 
 
+DEFAULT_SIDEBAR_WIDTH = 220  # px at UI scale 1: a Sidebar's width as Blender opens it
+
+
+def default_sidebar_width():
+    """The Animation workspace's Dope Sheet Sidebar width in the factory startup file (5.0 keeps it
+    open there, 220 px), else DEFAULT_SIDEBAR_WIDTH (3.4 keeps it closed)."""
+    screen = bpy.data.workspaces["Animation"].screens[0] if "Animation" in bpy.data.workspaces else None
+    widths = [r.width for a in (screen.areas if screen else ()) if a.type == "DOPESHEET_EDITOR"
+              for r in a.regions if r.type == "UI" and r.width > 1]
+    return max(widths) if widths else DEFAULT_SIDEBAR_WIDTH
+
+
+def labels_cut(sidebar_width, scale=1.0):
+    """The PVRED settings whose label is wider than its column in a Sidebar of that width: with
+    property split a label gets 40% of the panel's width, less the panel's margins and padding
+    (Blender's widget font, 11 points). [(setting, label px, column px)]."""
+    import blf
+
+    from pvred_blender import settings
+    try:
+        blf.size(0, 11 * scale)
+    except TypeError:  # 3.4 still takes a dpi
+        blf.size(0, 11, int(72 * scale))
+    column = 0.4 * (sidebar_width - 2 * 12 * scale) - 8 * scale
+    props = bpy.types.Scene.bl_rna.properties["pvred"].fixed_type.properties
+    return [(name, round(blf.dimensions(0, props[name].name)[0]), round(column))
+            for name in settings.SETTINGS if props[name].type != "BOOLEAN"
+            and blf.dimensions(0, props[name].name)[0] > column]
+
+
 def drawn(draw, context, **holder):
     """The rows a draw(self, context) function draws (holder: other attributes of its `self`)."""
     import types

@@ -21,9 +21,11 @@ from tests.blender.blender_helpers import (
     checks_of,
     cmu_clip,
     cmu_rig,
+    default_sidebar_width,
     drawn,
     evaluated_pose,
     import_bvh,
+    labels_cut,
     pose_change,
     refused,
     run_as_script,
@@ -587,6 +589,20 @@ def check_a_30_s_walk_eases_into_a_loop_of_its_cycle_and_says_so():
     observed = np.linalg.norm((path[1] - path[0])[:2])  # metres in the last observed second
     walked = np.linalg.norm((path[3] - path[2])[:2]) / 10.0  # per second, 20 to 30 s on
     assert abs(walked / observed - 1.0) < 0.1, (walked, observed)
+
+
+def check_setting_labels_fit_the_default_sidebar_width():
+    """Every setting's label fits its column in a Sidebar as wide as Blender opens it (the factory
+    Animation workspace's, else 220 px), measured with Blender's own font (blf); the README's
+    screenshot test measures the same in 3.4's window."""
+    bpy.ops.wm.read_factory_settings()
+    from pvred_blender import settings
+    width = default_sidebar_width()
+    assert 200 <= width <= 260, width
+    cut = labels_cut(width)
+    assert cut == [], cut
+    assert labels_cut(120), "a narrow sidebar must cut some label: the measure measures nothing"
+    assert settings.SETTINGS
 
 
 def pose_change_of_curves(a, b):
