@@ -90,7 +90,9 @@ def measure(engine, window, n_model, trained):
         excess = np.maximum(joint_angles(joints) - limit, 0.0)
         positions = planning.predicted_root(seen, joints[:, 0], fps, factor)
         looping = name == "network" or (fallback is not None and fallback.kind == "loop")
+        past = int(round(longrun.NETWORK_SECONDS * fps))  # frames past the measured horizon
         out[name] = {"out_of_range": float((excess.max(axis=1) > 0.0).mean()),
+                     "out_of_range_past_horizon": float((excess[past:].max(axis=1) > 0.0).mean()),
                      "max_excess_deg": float(np.degrees(excess.max())),
                      "speed_ratio": float(ground_speed(positions, fps) * skel.units_to_meters / observed_speed)
                      if observed_speed > 0.05 and looping else None,
@@ -138,6 +140,7 @@ def summarise(rows, errs):
         values = [r[name] for r in rows]
         speeds = [v["speed_ratio"] for v in values if v["speed_ratio"] is not None]
         out[name] = {"out_of_range_frames": float(np.mean([v["out_of_range"] for v in values])),
+                     "out_of_range_past_horizon": float(np.mean([v["out_of_range_past_horizon"] for v in values])),
                      "max_excess_deg": float(np.max([v["max_excess_deg"] for v in values])),
                      "speed_ratio_range": [float(np.min(speeds)), float(np.max(speeds))] if speeds else None,
                      "turn_rate_excess_deg_s": float(np.max([v["turn_rate_excess"] for v in values]))}
@@ -161,7 +164,8 @@ def main():
         for name in ("network", "default"):
             m = r[name]
             speed = "-" if m["speed_ratio_range"] is None else "%.2f-%.2f" % tuple(m["speed_ratio_range"])
-            print(f"  {name:<8} frames out of the training range {m['out_of_range_frames']:6.1%}, largest excess "
+            print(f"  {name:<8} frames out of the training range {m['out_of_range_frames']:6.1%} (past 1 s "
+                  f"{m['out_of_range_past_horizon']:6.1%}), largest excess "
                   f"{m['max_excess_deg']:6.1f} deg; speed / observed {speed}; turn rate - observed at most "
                   f"{m['turn_rate_excess_deg_s']:6.1f} deg/s")
         for name, by in r["errors_m"].items():

@@ -83,3 +83,17 @@ def test_motion_that_does_not_repeat_eases_into_holding(walk):
     # the root slows to a stop over the ease
     assert speed[start - 1] == 1.0 and np.all(np.diff(speed) <= 0) and np.all(speed[start + ease - 1:] == 0)
     assert "holding the pose" in fallback.phrase(FPS) and "past 1.0 s" in fallback.phrase(FPS)
+
+
+def test_past_the_horizon_no_joint_turns_further_than_it_was_seen_to(walk):
+    """A network whose joints drift far (0.05 rad a frame) is cut back, past the horizon, to the
+    largest angle each joint had in the observed window, the loop, or the network's pose there."""
+    rng = np.random.default_rng(3)
+    n = int(10 * FPS)
+    network = walk.joint_expmaps[-1] + rng.normal(0, 0.05, (n,) + walk.joint_expmaps.shape[1:]).cumsum(axis=0)
+    joints, fallback, _ = longrun.settle(CMU, walk.joint_expmaps, network, FPS)
+    angle = lambda e: 2 * np.arccos(np.clip(np.abs(rotations.expmap_to_quat(e)[..., 0]), 0, 1))  # noqa: E731
+    start = fallback.start
+    seen = np.concatenate([angle(walk.joint_expmaps[:, 1:]), angle(network[start - 1:start, 1:])]).max(axis=0)
+    assert np.all(angle(joints[start:, 1:]) <= seen + 1e-6)
+    assert np.any(angle(network[start:, 1:]) > seen + 0.1)  # the network did go further

@@ -13,6 +13,8 @@ NETWORK_SECONDS: the longest horizon the benchmarks measure the networks at (BEN
   each pass of the loop turns on by the heading change the observed cycle made (a walk on a curve
   keeps curving, a straight one stays straight);
 - else holding the pose the network reached at NETWORK_SECONDS, the root slowing to a stop.
+Past NETWORK_SECONDS no joint turns further from its rest than it was seen to (in the observed
+window, the fallback, or the network's pose at NETWORK_SECONDS).
 The root's ground speed is the observed one (rootmotion.continue_root) along the eased headings.
 Extensions no longer than NETWORK_SECONDS, or so little longer that the fallback would weigh less
 than MIN_WEIGHT at their last key (up to about 1.13 s), are not changed.
@@ -140,4 +142,26 @@ def settle(skeleton, observed, network, fps):
     q_net, q_to = rotations.expmap_to_quat(network), rotations.expmap_to_quat(target)
     q_to = np.where(np.sum(q_net * q_to, axis=-1, keepdims=True) < 0, -q_to, q_to)
     blended = rotations.nlerp(q_net, q_to, w[:, None])
+    # past the horizon no joint turns further from its rest than it was seen to: in the observed
+    # window, in the fallback, or in the network's pose at the horizon (the network's drift
+    # during the ease could otherwise bend an elbow past anything observed)
+    seen = np.concatenate([np.asarray(observed)[:, 1:], target[:, 1:], network[start - 1:start, 1:]])
+    blended[start:, 1:] = _capped(blended[start:, 1:], _angles(seen).max(axis=0))
     return rotations.quat_to_expmap(rotations.quat_continuity(blended, axis=0)), fallback, speed
+
+
+def _angles(expmaps):
+    """The angle (0..pi) of each rotation given as exp maps (..., 3)."""
+    q = rotations.expmap_to_quat(expmaps)
+    return 2.0 * np.arccos(np.clip(np.abs(q[..., 0]), 0.0, 1.0))
+
+
+def _capped(q, limit):
+    """Unit quaternions (..., J, 4) whose angle exceeds limit (J,) turned back to it about their axis."""
+    q = np.where(q[..., :1] < 0, -q, q)
+    angle = 2.0 * np.arccos(np.clip(q[..., 0], -1.0, 1.0))
+    over = angle > limit
+    half = np.where(over, limit, angle) / 2.0
+    axis = q[..., 1:] / np.maximum(np.linalg.norm(q[..., 1:], axis=-1, keepdims=True), 1e-12)
+    capped = np.concatenate([np.cos(half)[..., None], np.sin(half)[..., None] * axis], axis=-1)
+    return np.where(over[..., None], capped, q)
