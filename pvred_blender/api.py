@@ -194,9 +194,14 @@ def extension_steps(obj, frames, *, context=None, options=None, **settings):
     notify(READ_DONE)
     yield READ_DONE
     clock.append(time.perf_counter())
+    action = obj.animation_data.action
     plan, written, fallback_keys = extension_call.plan(call, window, reader, _within(notify, READ_DONE, PLAN_DONE))
     notify(PLAN_DONE)
     yield PLAN_DONE
+    # a click runs in parts: another window may have changed the object in between
+    check_object(obj)
+    if obj.animation_data.action is not action:
+        raise PVREDError(f"{obj.name}'s action changed while Extend Motion ran: nothing was keyed, run it again")
     clock.append(time.perf_counter())
     extension_call.write(call, plan, written, fallback_keys, reader, (scene, view_layer),
                          _within(notify, PLAN_DONE, 1.0))

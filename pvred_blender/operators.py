@@ -102,6 +102,11 @@ class _Extending:
     def modal(self, context, event):
         return _next_step(self, context, event)
 
+    def cancel(self, context):  # Blender stops it (its window closed, a file loaded): as Esc does
+        if id(self) in _RUNNING:
+            _stop(self, context).close()
+            context.window_manager.progress_end()
+
     def draw(self, context):
         extend_settings.draw_settings(self.layout, self, context)
 
@@ -161,15 +166,17 @@ def _start_steps(op, context, steps_of):
     _settings_from_sidebar(op, context, SETTINGS)
     obj = context.active_object
     wm = context.window_manager
+    wm.progress_begin(0, 100)
     try:
         api.check_object(obj)
         steps = steps_of(obj, op.frames, context=context, options=_options(op, context, obj))
-        wm.progress_begin(0, 100)
         next(steps)
     except StopIteration as done:
         return _finish(op, context, done.value)
-    except PVREDError as err:
+    except Exception as err:  # a refusal, or a failure: the progress ends either way
         wm.progress_end()
+        if not isinstance(err, PVREDError):
+            raise
         op.report({"ERROR"}, str(err))
         return {"CANCELLED"}
     _RUNNING[id(op)] = (steps, wm.event_timer_add(0.01, window=context.window))
@@ -198,9 +205,11 @@ def _next_step(op, context, event):
     except StopIteration as done:
         _stop(op, context)
         return _finish(op, context, done.value)
-    except PVREDError as err:
-        _stop(op, context)
+    except Exception as err:  # a refusal, or a failure: the timer and the progress end either way
+        _stop(op, context).close()
         context.window_manager.progress_end()
+        if not isinstance(err, PVREDError):
+            raise
         op.report({"ERROR"}, str(err))
         return {"CANCELLED"}
     return {"RUNNING_MODAL"}

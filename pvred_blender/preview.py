@@ -2,8 +2,8 @@
 
 preview_motion keys the prediction into the armature's own action, so it plays in every editor
 and viewport as the real thing would, after keeping a copy of the action as it was (with a fake
-user, named in the object's PREVIEW_KEY property) and of each pose bone's rotation mode (a Rigify
-extension turns its controls to quaternions). apply_preview forgets the copy; discard_preview
+user, named in the object's PREVIEW_KEY property) and of each pose bone's rotation mode (Discard
+puts them back whatever changed them). apply_preview forgets the copy; discard_preview
 puts it back under the original name, restores the rotation modes, removes the marker the
 preview made and the bone list it stored (when the armature had none). Each is one operator call, so one undo step.
 """

@@ -157,29 +157,32 @@ def _scratch_action(obj):
         bpy.data.actions.remove(scratch)
 
 
-SOLVE_TOLERANCE = 1e-4  # radians: the deform bones' largest miss a frame's controls may leave
+SOLVE_TOLERANCE = 2e-4  # radians: the deform bones' largest miss a frame's controls may leave
 SOLVE_PASSES = 8        # evaluations per frame at most
-
-
-def _power(q, t):
-    """q^t: the turn about q's axis by t times its angle (the shorter way round)."""
-    if q.w < 0.0:
-        q = -q
-    axis, angle = q.to_axis_angle()
-    return mathutils.Quaternion(axis, angle * t)
+MAX_TURN = math.pi / 4  # radians: the most one try turns a control (a bone that ignores it is not spun)
+# Angles come from a rotation's vector part (atan2), not from acos of its scalar part: mathutils
+# works in single precision, where acos cannot tell turns under about 7e-4 rad from none.
 
 
 def _turn_vector(q):
     """The turn q as axis times angle (the shorter way round)."""
-    if q.w < 0.0:
-        q = -q
-    axis, angle = q.to_axis_angle()
-    return axis * angle
+    v = mathutils.Vector((q.x, q.y, q.z))
+    size = v.length
+    if size < 1e-12:
+        return mathutils.Vector((0.0, 0.0, 0.0))
+    return v * (2.0 * math.atan2(size, abs(q.w)) / size * (1.0 if q.w >= 0.0 else -1.0))
+
+
+def _power(q, t):
+    """q^t: the turn about q's axis by t times its angle (the shorter way round)."""
+    turn = _turn_vector(q) * t
+    angle = turn.length
+    return mathutils.Quaternion(turn / angle, angle) if angle > 1e-12 else mathutils.Quaternion()
 
 
 def _between(a, b):
     """The angle (radians) between two rotations, the shorter way round."""
-    return 2.0 * math.acos(min(1.0, abs(a.dot(b))))
+    return _turn_vector(a.conjugated() @ b).length
 
 
 def _frame(measured):
@@ -213,7 +216,7 @@ class _Solver:
         solved = set(self.controls)
         self.anchor = {c: next((p.name for p in obj.data.bones[c].parent_recursive if p.name in solved), None)
                        for c in self.controls}
-        self.gain, self.follow, self.last_turn, self.last_state = {}, {}, {}, None
+        self.gain, self.follow, self.last_turn, self.last_state, self.last_wanted = {}, {}, {}, None, None
         reader = anim.ChannelReader(obj)
         self.channel, self.at_end = {}, {}
         for c in self.controls + [rigify_layout.ROOT_CONTROL]:
@@ -288,9 +291,11 @@ class _Solver:
         control was given (the next turn is that much longer), and how far each control's parent
         frame turned with its anchor control's turn."""
         before = self.last_state
-        for c, (turned, deform_before) in self.last_turn.items():
+        for c, (turned, deform_before, missed) in self.last_turn.items():
             angle = _turn_vector(turned).length
-            if angle > 1e-3:  # smaller turns measure rounding
+            if _between(state[c][2], self.last_wanted[c]) >= missed:
+                self.gain.pop(c, None)  # the try did not help: back to a plain turn
+            elif angle > 1e-3:  # smaller turns measure rounding
                 moved = _between(deform_before, state[c][2])
                 self.gain[c] = min(1.5, max(0.25, moved / angle))
             a = self.anchor[c]
@@ -307,13 +312,16 @@ class _Solver:
         deform bone keeps its measured offset to it (the turn lengthened by its learnt gain), and
         its parent frame turns with its anchor control (as far as it was seen to follow)."""
         self._learn(state)
-        self.last_state = state
+        self.last_state, self.last_wanted = state, wanted
         placed, out = {}, {}
         self.last_turn = {}
         for c in self.controls:
             arm, own, deform = state[c]
             turn = _power(wanted[c] @ deform.inverted(), 1.0 / self.gain.get(c, 1.0))  # armature space
-            self.last_turn[c] = (turn, deform)
+            size = _turn_vector(turn).length
+            if size > MAX_TURN:
+                turn = _power(turn, MAX_TURN / size)
+            self.last_turn[c] = (turn, deform, _between(deform, wanted[c]))
             placed[c] = turn @ arm  # the control's wanted armature rotation
             frame = _frame(state[c])
             a = self.anchor[c]

@@ -7,8 +7,9 @@ NETWORK_SECONDS: the longest horizon the benchmarks measure the networks at (BEN
 - a loop of the observed motion's last cycle, where the observed motion repeats (a walk, a run):
   the mismatch m(P) of the body-frame joint positions of the last P frames to those P frames
   earlier rises with the lag P from nothing to a peak (half a cycle) and falls again at the
-  period: P is the lag of least mismatch after the first peak, in MIN_PERIOD..MAX_PERIOD
-  seconds, accepted where m(P) is at most CYCLE_MATCH of the peak's. The loop's phase is the one whose pose is
+  period: P is the lag of least mismatch after the first peak (of at least half the largest
+  mismatch), in MIN_PERIOD..MAX_PERIOD seconds and short of the longest lag looked at, accepted
+  where m(P) is at most CYCLE_MATCH of the peak's. The loop's phase is the one whose pose is
   closest to the network's at NETWORK_SECONDS, and its heading is turned to the network's there;
   each pass of the loop turns on by the heading change the observed cycle made (a walk on a curve
   keeps curving, a straight one stays straight);
@@ -76,7 +77,9 @@ def find_period(skeleton, expmaps, fps):
     if hi < int(round(MIN_PERIOD * fps)):
         return None
     mismatch = np.array([np.linalg.norm(positions[T - p:] - positions[T - 2 * p:T - p], axis=-1).mean() for p in lags])
-    rising = np.flatnonzero((mismatch[1:-1] >= mismatch[:-2]) & (mismatch[1:-1] > mismatch[2:]))
+    # the first peak that is a real one (at least half the largest mismatch: not a bump of noise)
+    rising = np.flatnonzero((mismatch[1:-1] >= mismatch[:-2]) & (mismatch[1:-1] > mismatch[2:])
+                            & (mismatch[1:-1] >= 0.5 * mismatch.max()))
     if len(rising) == 0 or mismatch[rising[0] + 1] < 1e-9:
         return None  # no peak: still, or no lag long enough to come round again
     peak = rising[0] + 1
@@ -84,6 +87,8 @@ def find_period(skeleton, expmaps, fps):
     if len(after) == 0:
         return None
     best = after[int(np.argmin(mismatch[after]))]
+    if best == len(lags) - 1:
+        return None  # still falling at the longest lag looked at: no trough, no cycle seen
     return int(lags[best]) if mismatch[best] <= CYCLE_MATCH * mismatch[peak] else None
 
 

@@ -286,7 +286,10 @@ def plan_extension(engine, target, window, n_scene_frames, key_every=1, unmapped
     skeleton = target.skeleton
     n_model = model_frames_needed(n_scene_frames, window.step)
     n_context = len(window.times) if n_context is None else n_context
-    prediction = predict(engine, window, n_context, n_model, check_min_context, progress=progress)
+    notify = progress or (lambda fraction: None)
+    # the network's frames are most of the work; what follows them is a tenth or so of it
+    prediction = predict(engine, window, n_context, n_model, check_min_context, progress=lambda f: notify(0.8 * f))
+    notify(0.8)
     expmaps, check, seen = prediction.joints, prediction.check, prediction.context
     times = source_times(seen.end, seen.step, n_model)
     mapped = target.mapped
@@ -298,10 +301,13 @@ def plan_extension(engine, target, window, n_scene_frames, key_every=1, unmapped
     else:
         # past the measured horizon: a loop of the observed cycle, or holding (core/longrun.py)
         expmaps, settled, speed = longrun.settle(skeleton, window.joint_expmaps, expmaps, fps)
+        notify(0.85)
         positions = predicted_root(seen, expmaps[:, 0], fps, speed)
         between = between_bones_future(target, seen, times, unmapped)
+        notify(0.9)
         all_expmaps = np.concatenate([seen.joint_expmaps[-1:], expmaps])
         all_quaternions = target.from_model(all_expmaps, between)[:, mapped]
+    notify(0.95)
     if root_motion == "in_place":
         positions = root_in_place(positions, seen.root_positions[-1], skeleton.up_axis)
     all_positions = np.concatenate([seen.root_positions[-1:], positions])
