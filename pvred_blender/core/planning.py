@@ -124,7 +124,7 @@ class Backtests:
     context: int
 
 
-def backtests(engine, window, n_context, min_context):
+def backtests(engine, window, n_context, min_context, progress=None):
     """Step 1 of the self-check (core/selfcheck.py) of `engine` on the observed window: backtests
     from earlier frames of it, one second ahead where the window allows, with the real call's
     context length where it allows (at least min_context frames). None where the window is too
@@ -140,7 +140,10 @@ def backtests(engine, window, n_context, min_context):
     if len(ends) == 0:
         return None
     with np.errstate(all="ignore"):
-        predictions = engine.predict_clip(np.stack([window.clip[e - context + 1:e + 1] for e in ends]), horizon)
+        predictions = engine.predict_clip(np.stack([window.clip[e - context + 1:e + 1] for e in ends]), horizon,
+                                          progress)
+    if progress is not None:
+        progress(1.0)
     if not np.all(np.isfinite(predictions)):
         return None
     observed = rotations.expmap_to_quat(window.joint_expmaps)
@@ -155,18 +158,22 @@ def backtests(engine, window, n_context, min_context):
                      selfcheck.relative_positions(skeleton, np.array(truth)), context)
 
 
-def self_check(engine, window, n_context, min_context):
-    """The self-check (core/selfcheck.py) of `engine` on the observed window."""
-    return check_of(engine, backtests(engine, window, n_context, min_context))
+def self_check(engine, window, n_context, min_context, progress=None):
+    """The self-check (core/selfcheck.py) of `engine` on the observed window (progress:
+    callable(fraction of its backtests' frames predicted))."""
+    notify = progress or (lambda fraction: None)
+    tests = backtests(engine, window, n_context, min_context, lambda f: notify(0.4 * f))
+    notify(0.7)  # the backtests' frames predicted and turned into positions; the weights' fit follows
+    return check_of(engine, tests, lambda f: notify(0.7 + 0.3 * f))
 
 
-def check_of(engine, tests):
+def check_of(engine, tests, progress=None):
     """The selfcheck.Check of `engine`'s Backtests (step 2: the least-squares weights); no tests
     (None): no check, the network alone."""
     fps, shrink = float(engine.model.meta["fps"]), engine.self_check_shrink
     if tests is None:
         return selfcheck.Check(np.zeros((0, 3)), 0, 0, fps, shrink)
-    return selfcheck.Check(selfcheck.fit_weights(tests.positions, tests.truth), tests.positions.shape[1],
+    return selfcheck.Check(selfcheck.fit_weights(tests.positions, tests.truth, progress), tests.positions.shape[1],
                            tests.context, fps, shrink)
 
 
@@ -259,8 +266,11 @@ def predict(engine, window, n_context, n_model, check_min_context=None, hold_sti
     if not 2 <= n_context <= len(window.times):
         raise PVREDError(f"n_context must be from 2 to the window's {len(window.times)} frames, got {n_context}")
     context = window.frames(len(window.times) - n_context, len(window.times))
+    notify = progress or (lambda fraction: None)
+    checked = check_min_context is not None and selfcheck.trusted(engine.self_check_shrink)
+    share = 0.7 if checked else 1.0  # of the progress: the prediction, then the self-check's backtests
     with np.errstate(all="ignore"):  # a broken model's overflow is reported below, in one line
-        prediction = engine.predict_clip(context.clip, n_model, progress)
+        prediction = engine.predict_clip(context.clip, n_model, lambda f: notify(share * f))
     if not np.all(np.isfinite(prediction)):
         raise PVREDError(f"the model {engine.model.path or engine.model.name} predicted NaN or infinite values: "
                          f"its file is broken (weights or metadata), nothing was keyed")
@@ -271,7 +281,7 @@ def predict(engine, window, n_context, n_model, check_min_context=None, hold_sti
         return Prediction(np.repeat(context.joint_expmaps[-1:], n_model, axis=0), plain, None, context, still=True)
     if not selfcheck.trusted(engine.self_check_shrink):  # its weights would be the network's alone
         return Prediction(plain, plain, None, context)
-    check = self_check(engine, window, n_context, check_min_context)
+    check = self_check(engine, window, n_context, check_min_context, lambda f: notify(share + (1 - share) * f))
     return Prediction(checked_joints(plain, context, check), plain, check, context)
 
 

@@ -171,9 +171,9 @@ def simplex_least_squares(G, c):
     return best
 
 
-def fit_weights(predicted, truth):
+def fit_weights(predicted, truth, progress=None):
     """predicted (3, K, H, J, 3) candidate positions, truth (K, H, J, 3) -> weights (H, 3) (module
-    docstring, step 2)."""
+    docstring, step 2). progress: callable(fraction of the horizons fitted)."""
     predicted, truth = np.asarray(predicted, dtype=np.float64), np.asarray(truth, dtype=np.float64)
     H = truth.shape[1]
     A = np.moveaxis(predicted, 0, -1)  # (K, H, J, 3, 3 candidates)
@@ -181,6 +181,8 @@ def fit_weights(predicted, truth):
     c = np.einsum("khjxa,khjx->ha", A, truth)
     weights = np.empty((H, 3))
     for t in range(1, H + 1):
+        if progress is not None:
+            progress((t - 1) / H)
         lo, hi = int(np.floor(t / POOL)), int(np.ceil(t * POOL))
         rows = slice(max(lo, 1) - 1, min(hi, H))
         Gt, ct = G[rows].sum(axis=0), c[rows].sum(axis=0)
