@@ -37,6 +37,9 @@ def get_model(model="h36m"):
     path = os.path.join(MODELS_DIR, model + ".npz") if model in BUNDLED else bpy.path.abspath(str(model))
     if model in BUNDLED and not os.path.isfile(path):
         raise PVREDError(f"the bundled {model} model is not installed ({path})")
+    if not os.path.exists(path) and os.sep not in str(model) and not str(model).endswith(".npz"):
+        # a name, not a path: most likely a bundled one mistyped
+        raise PVREDError(f"{model}: no such model (bundled: {AUTO}, {', '.join(BUNDLED)}; or a .npz file's path)")
     key = (path, os.path.getmtime(path) if os.path.isfile(path) else None)
     if key not in _cache:
         _cache[key] = load_model(path)

@@ -95,7 +95,8 @@ def status_line(call, plan, written):
     if plan.still:
         extras.append("pose held")
     if plan.fallback is not None:
-        extras.append("then loops" if plan.fallback.kind == "loop" else "then holds")
+        extras.append(f"{'loops' if plan.fallback.kind == 'loop' else 'holds'} after "
+                      f"{plan.fallback.start / call.model_file.meta['fps']:.0f} s")
     while extras and len(line) + len(", ".join(extras)) + 3 > limit:
         extras.pop()
     line += f" ({', '.join(extras)})" if extras else ""
@@ -109,7 +110,8 @@ def _report_parts(call, plan, written, summary, missing):
     what = f"{n_mapped} bones" if target.is_rigify or n_keyed == n_mapped else \
         f"{n_keyed} of the {n_mapped} mapped bones"
     parts = [f"Extended {what} by {call.frames} frames ({summary['seconds']:.1f} s) with {model_label(mf)} "
-             f"(bones found by {_readable_source(target.source)}) from {summary['observed_seconds']:.1f} s observed"]
+             f"(bones found by {_readable_source(target.source)}) from {summary['observed_seconds']:.1f} s observed "
+             f"(the network's context)"]
     if target.is_rigify:
         parts.append(f"keyed {len(written.converted)} controls")
     if written.switched:

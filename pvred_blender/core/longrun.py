@@ -47,7 +47,7 @@ class Fallback:
         """The report's words for it."""
         after = f"past {self.start / fps:.1f} s"
         if self.kind == "loop":
-            return f"{after} the motion eases into a loop of its last {self.period / fps:.2f} s observed (it repeats)"
+            return f"{after} the motion eases into a loop of the action's last {self.period / fps:.2f} s (it repeats)"
         return f"{after} the motion eases into holding the pose (the observed motion does not repeat)"
 
 

@@ -577,7 +577,8 @@ def check_a_30_s_walk_eases_into_a_loop_of_its_cycle_and_says_so():
     s = api.extend_motion(obj, int(30 * fps), model=CMU_MODEL)
     run = s["long_run"]
     assert run["kind"] == "loop" and 0.9 <= run["period_seconds"] <= 1.3, run
-    assert "eases into a loop of its last" in s["report"] and "then loops" in s["status"], (s["report"], s["status"])
+    assert "eases into a loop of the action's last" in s["report"] and "loops after 1 s" in s["status"], \
+        (s["report"], s["status"])
     period = run["period_seconds"] * fps  # scene frames (the scene runs at the model's rate here)
     first = last + (run["from_seconds"] + run["ease_seconds"]) * fps + 1
     frames = np.arange(first, first + 2 * period, 7.0)
