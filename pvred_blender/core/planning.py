@@ -177,13 +177,16 @@ def check_of(engine, tests, progress=None):
                            tests.context, fps, shrink)
 
 
-def checked_joints(expmaps, window, check, shrink=None):
+def checked_joints(expmaps, window, check, shrink=None, progress=None):
     """Predicted joint exp maps (n, J, 3) blended with the floors by the check's weights (shrink:
-    another trust table than the check's own)."""
+    another trust table than the check's own; progress: callable(fraction done))."""
+    notify = progress or (lambda fraction: None)
     n = len(expmaps)
     observed = rotations.expmap_to_quat(window.joint_expmaps[-2:])
     linear, hold = selfcheck.continuations(observed[0], observed[1], n)
+    notify(0.3)
     q = selfcheck.combine([rotations.expmap_to_quat(expmaps), linear, hold], check.weights_for(n, shrink))
+    notify(0.8)
     return rotations.quat_to_expmap(q)
 
 
@@ -268,7 +271,7 @@ def predict(engine, window, n_context, n_model, check_min_context=None, hold_sti
     context = window.frames(len(window.times) - n_context, len(window.times))
     notify = progress or (lambda fraction: None)
     checked = check_min_context is not None and selfcheck.trusted(engine.self_check_shrink)
-    share = 0.7 if checked else 1.0  # of the progress: the prediction, then the self-check's backtests
+    share = 0.7 if checked else 1.0  # of the progress: the prediction, the self-check, its blend
     with np.errstate(all="ignore"):  # a broken model's overflow is reported below, in one line
         prediction = engine.predict_clip(context.clip, n_model, lambda f: notify(share * f))
     if not np.all(np.isfinite(prediction)):
@@ -281,8 +284,10 @@ def predict(engine, window, n_context, n_model, check_min_context=None, hold_sti
         return Prediction(np.repeat(context.joint_expmaps[-1:], n_model, axis=0), plain, None, context, still=True)
     if not selfcheck.trusted(engine.self_check_shrink):  # its weights would be the network's alone
         return Prediction(plain, plain, None, context)
-    check = self_check(engine, window, n_context, check_min_context, lambda f: notify(share + (1 - share) * f))
-    return Prediction(checked_joints(plain, context, check), plain, check, context)
+    check = self_check(engine, window, n_context, check_min_context, lambda f: notify(share + 0.2 * f))
+    notify(share + 0.2)  # the blend of the prediction by the check's weights follows
+    joints = checked_joints(plain, context, check, progress=lambda f: notify(share + 0.2 + 0.1 * f))
+    return Prediction(joints, plain, check, context)
 
 
 def plan_extension(engine, target, window, n_scene_frames, key_every=1, unmapped="keep", root_motion="continue",
