@@ -529,8 +529,9 @@ def check_the_redo_panel_lists_the_sidebar_settings_in_its_order():
 def check_progress_is_reported_at_least_every_tenth_of_the_work():
     """A long call (a minute at 60 fps with Reduce Keys) calls its progress callback in order, from
     near 0 to 1, with no gap longer than a tenth of the call's time (the operator passes
-    window_manager.progress_update). Python's garbage collector is held off while it runs: its
-    pauses (a tenth of a second in a Blender process) are not the call's work."""
+    window_manager.progress_update). The work is measured as this process's CPU time, so that
+    other processes on the machine do not count, and Python's garbage collector is held off
+    while it runs: its pauses (a tenth of a second in a Blender process) are not the call's work."""
     import gc
     import time
     obj, _ = cmu_rig(120)
@@ -538,10 +539,10 @@ def check_progress_is_reported_at_least_every_tenth_of_the_work():
     gc.collect()
     gc.disable()
     try:
-        start = time.perf_counter()
+        start = time.process_time()
         api.extend_motion(obj, 3600, model=CMU_MODEL, reduce=1.0,
-                          progress=lambda f: seen.append((time.perf_counter(), f)))
-        end = time.perf_counter()
+                          progress=lambda f: seen.append((time.process_time(), f)))
+        end = time.process_time()
     finally:
         gc.enable()
     fractions = [f for _, f in seen]
