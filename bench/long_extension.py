@@ -14,7 +14,8 @@ network's own long run (no fallback). Per method:
 - turn rate: the heading's mean turn over the extension (deg/s, unwrapped), less the observed
   one over the last second;
 - error: root-relative joint positions against the real motion (m) at 2, 4 and 8 s, where the
-  sequence goes on that long, with holding the last observed pose beside.
+  sequence goes on that long, with holding the last observed pose and Linear continuation (every
+  joint at its last angular velocity, as Blender's Linear extrapolation) beside.
 """
 import argparse
 import json
@@ -40,8 +41,7 @@ MARGIN_DEG = 5.0
 
 def joint_angles(expmaps):
     """The angle (rad, 0..pi) of each non-root joint's rotation: (..., J - 1)."""
-    q = rotations.expmap_to_quat(np.asarray(expmaps)[..., 1:, :])
-    return 2.0 * np.arccos(np.clip(np.abs(q[..., 0]), 0.0, 1.0))
+    return longrun.rotation_angles(np.asarray(expmaps)[..., 1:, :])
 
 
 def training_range(model, folder):
@@ -115,7 +115,7 @@ def run_set(name, folder, n_windows, seconds):
     trained = training_range(model, folder)
     n_model = int(round(seconds * fps))
     frames_at = {s: int(round(s * fps)) for s in ERROR_SECONDS}
-    rows, errs = [], {m: {s: [] for s in ERROR_SECONDS} for m in ("network", "default", "hold")}
+    rows, errs = [], {m: {s: [] for s in ERROR_SECONDS} for m in ("network", "default", "hold", "linear")}
     for seq in sequences(name, folder):
         rng = np.random.RandomState(SEED)
         # the history an extension reads, or as much of it as the sequence has (CMU's validation
@@ -128,7 +128,9 @@ def run_set(name, folder, n_windows, seconds):
             rows.append(row)
             truth = both.joint_expmaps[n_history:]
             held = np.repeat(window.joint_expmaps[-1:], n_model, axis=0)
-            for name, joints in (("network", plain), ("default", settled), ("hold", held)):
+            last_two = rotations.expmap_to_quat(window.joint_expmaps[-2:])
+            linear = rotations.quat_to_expmap(selfcheck.continuations(last_two[0], last_two[1], n_model)[0])
+            for name, joints in (("network", plain), ("default", settled), ("hold", held), ("linear", linear)):
                 for s, e in errors(skel, joints, truth, frames_at).items():
                     errs[name][s].append(e)
     return summarise(rows, errs)

@@ -24,7 +24,7 @@ import numpy as np
 
 from bench.common import SEED, data_dir
 from experiments.self_check import MODELS, sequences
-from pvred_blender.core import planning, rootmotion, rotations, selfcheck
+from pvred_blender.core import planning, rootmotion, rotations, selfcheck, timing
 from pvred_blender.core.engine import Engine
 
 GAPS_30FPS = (5, 15, 30)
@@ -45,16 +45,11 @@ def played_backwards(skel, window):
                                    rev["root_orientations"][1:])
 
 
-def smoothstep(x):
-    x = np.clip(x, 0.0, 1.0)
-    return x * x * (3.0 - 2.0 * x)
-
-
 def corrected(q_pred, q_target, n):
     """q_pred (n + 1, J, 4) for gap frames 1..n and the key after it: its miss at the key turned
     away along the gap, weight smoothstep(k / (n + 1))."""
     miss = rotations.quat_multiply(q_target, rotations.quat_conjugate(q_pred[-1]))
-    w = smoothstep(np.arange(1, n + 2) / (n + 1))[:, None]
+    w = timing.smoothstep(np.arange(1, n + 2) / (n + 1))[:, None]
     return rotations.quat_multiply(rotations.quat_power(miss[None], w), q_pred)[:n]
 
 

@@ -126,6 +126,18 @@ def assign_slot(obj, action, identifier=None):
         ad.action_slot = chosen
 
 
+def play_instead(obj, action):
+    """Make the object play `action` in the slot of the same name as the one playing now (4.4+:
+    a copy keeps its original's slots); returns the action that played before."""
+    ad = obj.animation_data
+    slot = getattr(ad, "action_slot", None)
+    identifier = slot.identifier if slot is not None else None
+    before = ad.action
+    ad.action = action
+    assign_slot(obj, action, identifier)
+    return before
+
+
 def is_editable(action):
     """False for an action linked from another file (not made local or overridden)."""
     return action.library is None and not getattr(action, "is_missing", False)

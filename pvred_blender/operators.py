@@ -32,16 +32,13 @@ def _settings_from_sidebar(op, context, names):
 
 
 def _reported(op, call, message):
-    """Run an API call for an operator: its one-line error, or message(result) (a line, or lines
-    with the status bar's last), goes to the report."""
+    """Run an API call for an operator: its one-line error, or message(result), goes to the report."""
     try:
         result = call()
     except PVREDError as err:
         op.report({"ERROR"}, str(err))
         return {"CANCELLED"}
-    lines = message(result)
-    for line in (lines,) if isinstance(lines, str) else lines:
-        op.report({"INFO"}, line)
+    op.report({"INFO"}, message(result))
     return {"FINISHED"}
 
 
@@ -86,18 +83,21 @@ def tag_redraw(context):
 
 class _Extending:
     """What Extend Motion and its preview share: a script's call (execute, the redo panel's too)
-    runs at once; a click (invoke) runs in parts (_start_steps); the redo panel draws the
-    sidebar's rows in its order. `calls`: (the API call, its steps generator)."""
+    runs its parts at once; a click (invoke) runs them one per timer tick (_start_steps); the
+    redo panel draws the sidebar's rows in its order. `steps`: the API's steps generator."""
     bl_options = {"REGISTER", "UNDO"}
-    calls = None
+    steps = None
 
     # no poll: execute checks the context itself, so a wrong selection gets a clear message
 
     def execute(self, context):
-        return _run_extension(self, context, self.calls()[0])
+        try:
+            return _finish(self, context, api.run_steps(_begin(self, context, self.steps())))
+        except Exception as err:
+            return _failed(self, context, err)
 
     def invoke(self, context, event):
-        return _start_steps(self, context, self.calls()[1])
+        return _start_steps(self, context, self.steps())
 
     def modal(self, context, event):
         return _next_step(self, context, event)
@@ -118,8 +118,8 @@ class PVRED_OT_extend_motion(_Extending, bpy.types.Operator):
     __annotations__ = settings_properties(OPERATOR_OPTIONS)
 
     @staticmethod
-    def calls():
-        return api.extend_motion, api.extension_steps
+    def steps():
+        return api.extension_steps
 
 
 def _options(op, context, obj):
@@ -133,25 +133,35 @@ def _options(op, context, obj):
     return ExtendOptions(**values)
 
 
-def _run_extension(op, context, call):
-    """Extend Motion or its preview with the operator's settings (the sidebar's where not given):
-    the API's report line, and every editor redrawn after a success."""
+def _begin(op, context, steps_of):
+    """The call's steps with the operator's settings (the sidebar's where not given), its progress
+    begun (_finish and _failed end it)."""
     _settings_from_sidebar(op, context, SETTINGS)
     obj = context.active_object
-    wm = context.window_manager
+    context.window_manager.progress_begin(0, 100)
+    api.check_object(obj)  # before the settings' own checks: a mesh is named as such first
+    return steps_of(obj, op.frames, context=context, options=_options(op, context, obj))
 
-    def run():
-        api.check_object(obj)  # before the settings' own checks: a mesh is named as such first
-        return call(obj, op.frames, context=context, options=_options(op, context, obj))
-    wm.progress_begin(0, 100)
-    try:
-        result = _reported(op, run, report_lines)
-    finally:
-        wm.progress_end()
-    if result == {"FINISHED"}:
-        _settings_to_sidebar(op, context)
-        tag_redraw(context)
-    return result
+
+def _finish(op, context, summary):
+    """A call done: its full report then its status line, the sidebar showing its settings, every
+    editor redrawn."""
+    context.window_manager.progress_end()
+    for line in report_lines(summary):
+        op.report({"INFO"}, line)
+    _settings_to_sidebar(op, context)
+    tag_redraw(context)
+    return {"FINISHED"}
+
+
+def _failed(op, context, err):
+    """A refusal (PVREDError) reported in its one line, or a failure raised on, the progress ended
+    either way."""
+    context.window_manager.progress_end()
+    if not isinstance(err, PVREDError):
+        raise err
+    op.report({"ERROR"}, str(err))
+    return {"CANCELLED"}
 
 
 # A click runs the call as a modal operator, one part per timer tick (api.extension_steps), so
@@ -163,22 +173,14 @@ def _start_steps(op, context, steps_of):
     """invoke: the first part at once (a refusal is reported now), the rest from timer ticks."""
     if context.window is None:  # no window to tick in (a script's INVOKE_DEFAULT in background)
         return op.execute(context)
-    _settings_from_sidebar(op, context, SETTINGS)
-    obj = context.active_object
-    wm = context.window_manager
-    wm.progress_begin(0, 100)
     try:
-        api.check_object(obj)
-        steps = steps_of(obj, op.frames, context=context, options=_options(op, context, obj))
+        steps = _begin(op, context, steps_of)
         next(steps)
     except StopIteration as done:
         return _finish(op, context, done.value)
-    except Exception as err:  # a refusal, or a failure: the progress ends either way
-        wm.progress_end()
-        if not isinstance(err, PVREDError):
-            raise
-        op.report({"ERROR"}, str(err))
-        return {"CANCELLED"}
+    except Exception as err:
+        return _failed(op, context, err)
+    wm = context.window_manager
     _RUNNING[id(op)] = (steps, wm.event_timer_add(0.01, window=context.window))
     wm.modal_handler_add(op)
     return {"RUNNING_MODAL"}
@@ -205,23 +207,10 @@ def _next_step(op, context, event):
     except StopIteration as done:
         _stop(op, context)
         return _finish(op, context, done.value)
-    except Exception as err:  # a refusal, or a failure: the timer and the progress end either way
+    except Exception as err:  # the timer ends too
         _stop(op, context).close()
-        context.window_manager.progress_end()
-        if not isinstance(err, PVREDError):
-            raise
-        op.report({"ERROR"}, str(err))
-        return {"CANCELLED"}
+        return _failed(op, context, err)
     return {"RUNNING_MODAL"}
-
-
-def _finish(op, context, summary):
-    context.window_manager.progress_end()
-    for line in report_lines(summary):
-        op.report({"INFO"}, line)
-    _settings_to_sidebar(op, context)
-    tag_redraw(context)
-    return {"FINISHED"}
 
 
 def _settings_to_sidebar(op, context):
@@ -241,8 +230,8 @@ class PVRED_OT_preview_motion(_Extending, bpy.types.Operator):
     __annotations__ = settings_properties(OPERATOR_OPTIONS)
 
     @staticmethod
-    def calls():
-        return preview.preview_motion, preview.preview_steps
+    def steps():
+        return preview.preview_steps
 
 
 def _preview_step(op, context, call):

@@ -89,10 +89,7 @@ def discard_preview(obj, *, context=None):
     if extended is None or extended.name != state["action"]:
         raise PVREDError(f"{obj.name} plays another action now ({extended.name if extended else 'none'}): assign "
                          f"{state['action']} back to discard its preview, or apply it")
-    slot = getattr(obj.animation_data, "action_slot", None)
-    identifier = slot.identifier if slot is not None else None
-    obj.animation_data.action = backup
-    compat.assign_slot(obj, backup, identifier)
+    compat.play_instead(obj, backup)
     if extended is not None:
         extended.use_fake_user = False  # an animator's protected action: its copy takes the flag back below
         if extended.users == 0:

@@ -78,6 +78,13 @@ def foreign_model():
     return next((n for n in LICENCE_CLEAN if n in installed), LICENCE_CLEAN[-1])
 
 
+# Model Auto's reasons (the report's words), and each in a few words for the status bar
+GIVEN_MAPPING, H36M_NAMES = "a bone mapping was given", "the armature has its joint names"
+CMU_NAMES, OTHER_NAMES = "the armature has the CMU data's bone names", "the armature is named like neither data set"
+AUTO_SHORT = {GIVEN_MAPPING: "your mapping", H36M_NAMES: "Human3.6M names", CMU_NAMES: "CMU names",
+              OTHER_NAMES: "other names"}
+
+
 def auto_choice(obj, mapping=None):
     """(bundled model name, why) that Model: Auto tries first on the armature: the Human3.6M model
     on an armature with every Human3.6M joint name (end joints too), and on every other rig the
@@ -85,12 +92,12 @@ def auto_choice(obj, mapping=None):
     looked at."""
     foreign = foreign_model()
     if mapping is not None:
-        return foreign, "a bone mapping was given"
+        return foreign, GIVEN_MAPPING
     if is_h36m_armature(obj):
-        return "h36m", "the armature has its joint names"
+        return "h36m", H36M_NAMES
     if is_cmu_armature(obj):
-        return foreign, "the armature has the CMU data's bone names"
-    return foreign, "the armature is named like neither data set"
+        return foreign, CMU_NAMES
+    return foreign, OTHER_NAMES
 
 
 def choose_model(obj, mapping=None, allow_partial=False):

@@ -4,7 +4,7 @@ import math
 import os
 
 from .core.modelfile import research_only
-from .registry import MODELS_DIR
+from .registry import AUTO_SHORT, MODELS_DIR
 
 
 def _shown(names, limit=4):
@@ -61,10 +61,6 @@ def summary_of(call, plan, written, timings):
 STATUS_LIMIT = 100  # characters: what Blender's status bar shows of a report without cutting it
 PREFIX_ROOM = len("Preview: ")  # left free for preview.preview_motion's prefix
 MODEL_NAMES = {"cmu": "CMU", "h36m": "Human3.6M", "humanoid": "Humanoid"}
-# Model Auto's reasons (registry.auto_choice) in a few words
-AUTO_SHORT = {"the armature has its joint names": "Human3.6M names",
-              "the armature has the CMU data's bone names": "CMU names",
-              "the armature is named like neither data set": "other names", "a bone mapping was given": "your mapping"}
 
 
 def model_label(mf):

@@ -32,7 +32,8 @@ def _evaluate(scene, time):
 
 
 def _rotation(matrix):
-    return np.array(tuple(matrix.to_3x3().normalized().to_quaternion()))
+    """A matrix's rotation as a numpy quaternion (w, x, y, z)."""
+    return np.array(tuple(_quaternion(matrix)))
 
 
 def _rest(obj, names):
@@ -142,18 +143,12 @@ def _scratch_action(obj):
     """A copy of the object's action plays while the block runs, then the action itself again
     (the copy removed): the solver keys its tries into the copy, so the real curves are written
     once, by write()."""
-    ad = obj.animation_data
-    action = ad.action
-    slot = getattr(ad, "action_slot", None)
-    identifier = slot.identifier if slot is not None else None
-    scratch = action.copy()
-    ad.action = scratch
-    compat.assign_slot(obj, scratch, identifier)
+    scratch = obj.animation_data.action.copy()
+    action = compat.play_instead(obj, scratch)
     try:
         yield scratch
     finally:
-        ad.action = action
-        compat.assign_slot(obj, action, identifier)
+        compat.play_instead(obj, action)
         bpy.data.actions.remove(scratch)
 
 

@@ -92,7 +92,7 @@ def test_past_the_horizon_no_joint_turns_further_than_it_was_seen_to(walk):
     n = int(10 * FPS)
     network = walk.joint_expmaps[-1] + rng.normal(0, 0.05, (n,) + walk.joint_expmaps.shape[1:]).cumsum(axis=0)
     joints, fallback, _ = longrun.settle(CMU, walk.joint_expmaps, network, FPS)
-    angle = lambda e: 2 * np.arccos(np.clip(np.abs(rotations.expmap_to_quat(e)[..., 0]), 0, 1))  # noqa: E731
+    angle = longrun.rotation_angles
     start = fallback.start
     seen = np.concatenate([angle(walk.joint_expmaps[:, 1:]), angle(network[start - 1:start, 1:])]).max(axis=0)
     assert np.all(angle(joints[start:, 1:]) <= seen + 1e-6)

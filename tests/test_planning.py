@@ -100,7 +100,7 @@ def test_blend_starts_at_the_old_motion_and_ends_at_the_new(rng):
     def angle(a, b):
         return 2 * np.arccos(np.clip(np.abs(np.sum(a * b, -1)), 0, 1))
     # one frame in: smoothstep(0.1) = 0.028 of the way, along the arc from the old rotation to the new
-    np.testing.assert_allclose(angle(q[0], old[0]), planning.smoothstep(0.1) * angle(new[0], old[0]), atol=1e-9)
+    np.testing.assert_allclose(angle(q[0], old[0]), timing.smoothstep(0.1) * angle(new[0], old[0]), atol=1e-9)
     assert angle(q[9:], new[9:]).max() < 1e-6 and np.allclose(loc[9:], new_loc[9:])
     assert np.all(np.sum(q * -new, axis=-1) >= 0)  # in the new keys' hemisphere
-    np.testing.assert_allclose(loc[4], old_loc[4] + (new_loc[4] - old_loc[4]) * planning.smoothstep(0.5))
+    np.testing.assert_allclose(loc[4], old_loc[4] + (new_loc[4] - old_loc[4]) * timing.smoothstep(0.5))

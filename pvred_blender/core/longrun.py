@@ -24,7 +24,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from . import rootmotion, rotations, skeletons
+from . import rootmotion, rotations, skeletons, timing
 
 NETWORK_SECONDS = 1.0
 EASE_SECONDS = 1.0
@@ -56,7 +56,7 @@ def needs_fallback(n_model, fps):
     last key) reaches far enough past NETWORK_SECONDS for the fallback to weigh MIN_WEIGHT at its
     last key (a shorter one is left as the network made it, and reads no extra history)."""
     start, ease = int(round(NETWORK_SECONDS * fps)), int(round(EASE_SECONDS * fps))
-    return float(_smoothstep(n_model - 1, start, ease)) >= MIN_WEIGHT
+    return float(_ease(n_model - 1, start, ease)) >= MIN_WEIGHT
 
 
 def _body_frame(expmaps):
@@ -97,9 +97,9 @@ def _wrapped(angle):
     return float(np.angle(np.exp(1j * angle)))
 
 
-def _smoothstep(k, start, ease):
-    x = np.clip((np.asarray(k, dtype=np.float64) - start) / max(ease, 1), 0.0, 1.0)
-    return x * x * (3.0 - 2.0 * x)
+def _ease(k, start, ease):
+    """The fallback's weight at model frame k: eased in over `ease` frames from `start`."""
+    return timing.smoothstep((np.asarray(k, dtype=np.float64) - start) / max(ease, 1))
 
 
 def _loop(skeleton, observed, network, start, period):
@@ -137,7 +137,7 @@ def settle(skeleton, observed, network, fps):
         return network, None, np.ones(n)
     ease = int(round(EASE_SECONDS * fps))
     period = find_period(skeleton, observed, fps)
-    w = _smoothstep(np.arange(1, n + 1), start, ease)
+    w = _ease(np.arange(1, n + 1), start, ease)
     if period is not None:
         target, speed = _loop(skeleton, np.asarray(observed, dtype=np.float64), network, start, period), np.ones(n)
         fallback = Fallback("loop", start, ease, period)
@@ -151,22 +151,16 @@ def settle(skeleton, observed, network, fps):
     # window, in the fallback, or in the network's pose at the horizon (the network's drift
     # during the ease could otherwise bend an elbow past anything observed)
     seen = np.concatenate([np.asarray(observed)[:, 1:], target[:, 1:], network[start - 1:start, 1:]])
-    blended[start:, 1:] = _capped(blended[start:, 1:], _angles(seen).max(axis=0))
+    blended[start:, 1:] = _capped(blended[start:, 1:], rotation_angles(seen).max(axis=0))
     return rotations.quat_to_expmap(rotations.quat_continuity(blended, axis=0)), fallback, speed
 
 
-def _angles(expmaps):
-    """The angle (0..pi) of each rotation given as exp maps (..., 3)."""
-    q = rotations.expmap_to_quat(expmaps)
-    return 2.0 * np.arccos(np.clip(np.abs(q[..., 0]), 0.0, 1.0))
+def rotation_angles(expmaps):
+    """The angle (0..pi) of each rotation given as exp maps (..., 3): how far it turns from rest."""
+    return np.linalg.norm(rotations.quat_to_expmap(rotations.expmap_to_quat(expmaps)), axis=-1)
 
 
 def _capped(q, limit):
     """Unit quaternions (..., J, 4) whose angle exceeds limit (J,) turned back to it about their axis."""
-    q = np.where(q[..., :1] < 0, -q, q)
-    angle = 2.0 * np.arccos(np.clip(q[..., 0], -1.0, 1.0))
-    over = angle > limit
-    half = np.where(over, limit, angle) / 2.0
-    axis = q[..., 1:] / np.maximum(np.linalg.norm(q[..., 1:], axis=-1, keepdims=True), 1e-12)
-    capped = np.concatenate([np.cos(half)[..., None], np.sin(half)[..., None] * axis], axis=-1)
-    return np.where(over[..., None], capped, q)
+    angle = np.linalg.norm(rotations.quat_to_expmap(q), axis=-1)
+    return rotations.quat_power(q, np.minimum(1.0, limit / np.maximum(angle, 1e-12)))

@@ -185,7 +185,8 @@ def checked_joints(expmaps, window, check, shrink=None, progress=None):
     observed = rotations.expmap_to_quat(window.joint_expmaps[-2:])
     linear, hold = selfcheck.continuations(observed[0], observed[1], n)
     notify(0.3)
-    q = selfcheck.combine([rotations.expmap_to_quat(expmaps), linear, hold], check.weights_for(n, shrink))
+    q = selfcheck.combine([rotations.expmap_to_quat(expmaps), linear, hold], check.weights_for(n, shrink),
+                          lambda f: notify(0.3 + 0.5 * f))
     notify(0.8)
     return rotations.quat_to_expmap(q)
 
@@ -216,17 +217,11 @@ def root_in_place(positions, last, up_axis):
     return out
 
 
-def smoothstep(x):
-    """0 at x <= 0, 1 at x >= 1, with zero slope at both ends."""
-    x = np.clip(x, 0.0, 1.0)
-    return x * x * (3.0 - 2.0 * x)
-
-
 def blend_from_old(times, end, blend_frames, old_quaternions, new_quaternions, old_location, new_location):
     """Keys that start as the old motion (what the curves play at `times` now: the held pose after
     the last key, or the later keys being replaced) and reach the prediction blend_frames after
     `end` (smoothstep weights; quaternions by slerp per bone, the location linearly)."""
-    w = smoothstep((np.asarray(times, dtype=np.float64) - end) / float(blend_frames))
+    w = timing.smoothstep((np.asarray(times, dtype=np.float64) - end) / float(blend_frames))
     # rotations.slerp takes the shorter arc whatever the signs
     q = rotations.slerp(old_quaternions, new_quaternions, np.broadcast_to(w[:, None], new_quaternions.shape[:-1]))
     q = np.where(np.sum(q * new_quaternions, axis=-1, keepdims=True) < 0, -q, q)  # the new keys' hemisphere

@@ -126,13 +126,16 @@ def continuations(previous, last, n):
     return rotations.keep_turning(previous, last, n), np.repeat(np.asarray(last)[None], n, axis=0)
 
 
-def combine(candidates, weights):
+def combine(candidates, weights, progress=None):
     """candidates (3, n, J, 4) quaternions, weights (n, 3) -> (n, J, 4): the normalised weighted sum.
     Each candidate is made continuous in time and its first frame put in the network's first
     frame's hemisphere (aligning frame by frame would flip a candidate that drifts more than half
     a turn from the network, a jump in the motion: a turning root against a held one). Where the
-    sum vanishes (candidates half a turn apart with the network weighted 0) the network is kept."""
+    sum vanishes (candidates half a turn apart with the network weighted 0) the network is kept.
+    progress: callable(fraction), called half-way (a long extension's blend is a tenth of its work)."""
     q = rotations.quat_continuity(np.array(candidates, dtype=np.float64), axis=1)
+    if progress is not None:
+        progress(0.5)
     first = np.sum(q[:, :1] * q[:1, :1], axis=-1, keepdims=True)
     q = np.where(first < 0, -q, q)
     mixed = np.einsum("cnjk,nc->njk", q, weights)

@@ -5,6 +5,12 @@ import numpy as np
 from . import rotations
 
 
+def smoothstep(x):
+    """An ease over time: 0 at x <= 0, 1 at x >= 1, with zero slope at both ends."""
+    x = np.clip(x, 0.0, 1.0)
+    return x * x * (3.0 - 2.0 * x)
+
+
 def model_step(scene_fps, model_fps=25.0):
     """Scene frames per model frame (24 fps scene: 0.96)."""
     return float(scene_fps) / float(model_fps)
