@@ -299,12 +299,14 @@ def _rotation_angles(pose_bone, a, b):
     return np.degrees(2.0 * np.arccos(np.clip(dot, 0.0, 1.0)))
 
 
-def reduce_keys(obj, pose_bone, prop, frames, values, tolerance, curves=None, key_type=None):
+def reduce_keys(obj, pose_bone, prop, frames, values, tolerance, curves=None, key_type=None, within=None):
     """Keep only the keys at `frames` (just written with `values`, (F, size)) that Blender's Bezier
     curves need to play them within `tolerance` (degrees for a rotation, Blender units for a
     location): the first and the last, then in each pass the frame the curves miss most between
     every two kept keys, until none is missed by more (the curves evaluated by Blender itself,
-    auto-clamped handles). Returns the number of keys kept."""
+    auto-clamped handles). within: (first, last) when the keys fill a gap between old keys (only
+    keys strictly between them are taken out), None when they follow the old keys. Returns the
+    number of keys kept."""
     frames = np.asarray(frames, dtype=np.float64)
     values = np.asarray(values, dtype=np.float64)
     path = pose_bone.path_from_id(prop)
@@ -315,9 +317,11 @@ def reduce_keys(obj, pose_bone, prop, frames, values, tolerance, curves=None, ke
         for i, fc in enumerate(fcs):
             kp = fc.keyframe_points
             for k in range(len(kp) - 1, -1, -1):  # the new keys out (sorted: stop at the old ones), the kept back in
-                if kp[k].co[0] < frames[0] - 1e-6:
+                t = kp[k].co[0]
+                if within is None and t < frames[0] - 1e-6:
                     break
-                kp.remove(kp[k], fast=True)
+                if within is None or within[0] + SAME_FRAME < t < within[1] - SAME_FRAME:
+                    kp.remove(kp[k], fast=True)
             _append_keys(kp, frames[keep], values[keep, i], key_type)
             fc.update()
         played = np.array([[fc.evaluate(f) for fc in fcs] for f in frames])

@@ -16,11 +16,19 @@ import time
 import bpy
 import numpy as np
 
-from . import anim, compat, extension_call, preview, reading, rig, rigify, scene_checks, writing
+from . import anim, compat, extension_call, fill_call, preview, reading, rig, rigify, scene_checks, writing
 from .core import mapping as mapping_core
 from .core import planning, rootmotion, rotations, timing
 from .core.errors import PVREDError
-from .core.options import MAX_SECONDS, ExtendOptions, check_extension, options_from
+from .core.options import (
+    MAX_GAP_SECONDS,
+    MAX_SECONDS,
+    ExtendOptions,
+    FillOptions,
+    check_extension,
+    check_fill,
+    options_from,
+)
 from .registry import (
     AUTO,
     BUNDLED,
@@ -40,8 +48,9 @@ from .report import summary_of
 from .scene_checks import check_object
 
 scene_fps = reading.scene_fps
-__all__ = ["extend_motion", "read_clip", "keyframe_clip", "create_armature", "detect_mapping", "check_object",
-           "ExtendOptions", "PVREDError", "MAX_SECONDS", "AUTO", "BUNDLED", "MIN_OBSERVED", "MODELS_DIR",
+__all__ = ["extend_motion", "fill_gap", "gap_in_view", "FillOptions", "MAX_GAP_SECONDS", "read_clip", "keyframe_clip",
+           "create_armature", "detect_mapping", "check_object", "ExtendOptions", "PVREDError", "MAX_SECONDS", "AUTO",
+           "BUNDLED", "MIN_OBSERVED", "MODELS_DIR",
            "auto_choice", "bundled_models", "choose_model", "clear_cache", "foreign_model", "get_engine", "get_model",
            "is_cmu_armature", "is_h36m_armature", "scene_fps"]
 
@@ -213,3 +222,59 @@ def extension_steps(obj, frames, *, context=None, options=None, **settings):
 def _within(notify, start, end):
     """progress(fraction of one part) as the call's progress between `start` and `end`."""
     return lambda fraction: notify(start + (end - start) * min(max(float(fraction), 0.0), 1.0))
+
+
+def fill_gap(obj, first, last, *, context=None, options=None, **settings):
+    """Key the scene frames strictly between `first` and `last` with motion that joins the
+    armature's motion up to `first` and from `last` on, which never changes (every frame outside
+    the gap plays as before). The fill: a cubic Hermite curve through both ends with the motion's
+    own slopes, corrected by the bundled in-between network of the model's skeleton
+    (core/inbetween.py); gaps up to MAX_GAP_SECONDS.
+
+    Settings, by keyword (or one FillOptions as `options`): model, mapping, allow_partial, bones,
+    key_every, mark and reduce as in extend_motion; method: "auto" (the network where the
+    skeleton has one) or "hermite" (the curve alone); gap_model: an in-between model file
+    (model/train_gap.py) instead of the bundled one; progress: callable(fraction). Returns a
+    summary dict; summary["report"] is the line the operator shows.
+    """
+    return run_steps(fill_steps(obj, first, last, context=context, options=options, **settings))
+
+
+def gap_in_view(obj, frame):
+    """(first, last) of the gap the Fill Gap button fills: the selected keys' range, or the keys on
+    either side of `frame` (fill_call.gap_in_view)."""
+    return fill_call.gap_in_view(obj, frame)
+
+
+def fill_steps(obj, first, last, *, context=None, options=None, **settings):
+    """fill_gap as a generator (as extension_steps): nothing changes before its last part."""
+    scene, _ = _where(context)
+    if options is not None and settings:
+        raise PVREDError("give the settings either as a FillOptions or as keywords, not both")
+    options = options if options is not None else options_from(settings, FillOptions)
+    check_object(obj)
+    if preview.pending(obj) is not None:
+        raise PVREDError(f"{obj.name} shows a preview: apply or discard it first (PVRED panel)")
+    scene_checks.check_scene(scene)
+    (first, last), options = check_fill(first, last, scene_fps(scene), options)
+    notify = options.progress or (lambda fraction: None)
+    call = fill_call.prepare(obj, first, last, options, scene)
+    notify(0.05)
+    yield 0.05
+    clock = [time.perf_counter()]
+    ends, reader = fill_call.read(call, scene, progress=_within(notify, 0.05, READ_DONE))
+    notify(READ_DONE)
+    yield READ_DONE
+    clock.append(time.perf_counter())
+    action = obj.animation_data.action
+    bones, location = fill_call.plan(call, ends, reader)
+    notify(PLAN_DONE)
+    yield PLAN_DONE
+    check_object(obj)
+    if obj.animation_data.action is not action:
+        raise PVREDError(f"{obj.name}'s action changed while Fill Gap ran: nothing was keyed, run it again")
+    clock.append(time.perf_counter())
+    removed = fill_call.write(call, bones, location, reader, _within(notify, PLAN_DONE, 1.0))
+    notify(1.0)
+    clock.append(time.perf_counter())
+    return fill_call.summary_of(call, removed, dict(zip(("read", "fill", "write"), np.diff(clock).tolist())))

@@ -2,7 +2,7 @@
 import dataclasses
 
 import bpy
-from bpy.props import EnumProperty, StringProperty
+from bpy.props import EnumProperty, IntProperty, StringProperty
 
 # By the absolute name, not `from . import api`: batch mode imports `pvred_blender.api`, and
 # register() makes that name find this package unless another copy (a repository on PYTHONPATH)
@@ -13,7 +13,7 @@ import pvred_blender.compat as compat
 import pvred_blender.preview as preview
 import pvred_blender.settings as extend_settings
 from pvred_blender.core.errors import PVREDError
-from pvred_blender.core.options import ExtendOptions
+from pvred_blender.core.options import ExtendOptions, FillOptions
 from pvred_blender.settings import MODEL_ITEMS, PRESET_ITEMS, SETTINGS, settings_properties
 
 SAME_NAMED = tuple(f.name for f in dataclasses.fields(ExtendOptions) if f.name in SETTINGS and f.name != "model")
@@ -90,14 +90,17 @@ class _Extending:
 
     # no poll: execute checks the context itself, so a wrong selection gets a clear message
 
+    def begin(self, context):
+        return _begin(self, context, self.steps())
+
     def execute(self, context):
         try:
-            return _finish(self, context, api.run_steps(_begin(self, context, self.steps())))
+            return _finish(self, context, api.run_steps(self.begin(context)))
         except Exception as err:
             return _failed(self, context, err)
 
     def invoke(self, context, event):
-        return _start_steps(self, context, self.steps())
+        return _start_steps(self, context)
 
     def modal(self, context, event):
         return _next_step(self, context, event)
@@ -149,7 +152,7 @@ def _finish(op, context, summary):
     context.window_manager.progress_end()
     for line in report_lines(summary):
         op.report({"INFO"}, line)
-    _settings_to_sidebar(op, context)
+    _settings_to_sidebar(op, context, getattr(op, "shared_settings", SETTINGS))
     tag_redraw(context)
     return {"FINISHED"}
 
@@ -169,12 +172,12 @@ def _failed(op, context, err):
 _RUNNING = {}  # operator instance id -> (steps generator, timer)
 
 
-def _start_steps(op, context, steps_of):
+def _start_steps(op, context):
     """invoke: the first part at once (a refusal is reported now), the rest from timer ticks."""
     if context.window is None:  # no window to tick in (a script's INVOKE_DEFAULT in background)
         return op.execute(context)
     try:
-        steps = _begin(op, context, steps_of)
+        steps = op.begin(context)
         next(steps)
     except StopIteration as done:
         return _finish(op, context, done.value)
@@ -198,7 +201,7 @@ def _next_step(op, context, event):
     if event.type == "ESC":
         _stop(op, context).close()  # the parts not run yet write nothing (a preview's copy goes too)
         context.window_manager.progress_end()
-        op.report({"WARNING"}, "Extend Motion cancelled: nothing was changed")
+        op.report({"WARNING"}, f"{op.bl_label} cancelled: nothing was changed")
         return {"CANCELLED"}
     if event.type != "TIMER" or id(op) not in _RUNNING:
         return {"RUNNING_MODAL"}
@@ -213,11 +216,11 @@ def _next_step(op, context, event):
     return {"RUNNING_MODAL"}
 
 
-def _settings_to_sidebar(op, context):
+def _settings_to_sidebar(op, context, names=SETTINGS):
     """After a run (a redo too) the sidebar shows the settings that made the keys."""
     settings = getattr(context.scene, "pvred", None)
     if settings is not None:
-        for name in SETTINGS:
+        for name in names:
             if getattr(settings, name) != getattr(op, name):
                 setattr(settings, name, getattr(op, name))
 
@@ -310,5 +313,80 @@ class PVRED_OT_clear_mapping(bpy.types.Operator):
         return {"FINISHED"}
 
 
-classes = (PVRED_OT_extend_motion, PVRED_OT_preview_motion, PVRED_OT_apply_preview, PVRED_OT_discard_preview,
-           PVRED_OT_create_armature, PVRED_OT_detect_mapping, PVRED_OT_clear_mapping)
+# Fill Gap: the sidebar's settings it shares with Extend Motion (the rest are Extend Motion's own)
+FILL_SETTINGS = ("model", "model_path", "selected_only", "key_every", "reduce_keys", "tolerance", "mark")
+FILL_METHOD_ITEMS = (
+    ("auto", "Auto", "A Hermite curve through the gap's ends with the motion's own slopes, corrected by the "
+     "skeleton's in-between network where one is bundled"),
+    ("hermite", "Hermite", "The Hermite curve alone"),
+)
+
+
+def _fill_properties():
+    shared = settings_properties(OPERATOR_OPTIONS)
+    props = {name: shared[name] for name in FILL_SETTINGS}
+    props.update(
+        first_frame=IntProperty(name="First", default=0, options=OPERATOR_OPTIONS,
+                                description="The key before the gap (with Last 0 as well: the selected keys' range, "
+                                "or the keys on either side of the current frame)"),
+        last_frame=IntProperty(name="Last", default=0, options=OPERATOR_OPTIONS, description="The key after the gap"),
+        method=EnumProperty(name="Method", items=FILL_METHOD_ITEMS, default="auto", options=OPERATOR_OPTIONS,
+                            description="How the gap is filled"))
+    return props
+
+
+class _Filling(_Extending):
+    """Fill Gap and its preview: the keys strictly between two frames (api.fill_steps)."""
+    shared_settings = FILL_SETTINGS
+
+    def begin(self, context):
+        _settings_from_sidebar(self, context, FILL_SETTINGS)
+        obj = context.active_object
+        wm = context.window_manager
+        wm.progress_begin(0, 100)
+        api.check_object(obj)
+        if not (self.first_frame or self.last_frame):
+            gap = api.gap_in_view(obj, context.scene.frame_current)
+            self.first_frame, self.last_frame = (int(round(f)) for f in gap)
+        options = FillOptions(model=_model_arg(self.model, self.model_path), bones=_selected_bones(self, obj),
+                              key_every=self.key_every, mark=self.mark, method=self.method,
+                              reduce=self.tolerance if self.reduce_keys else None,
+                              progress=lambda f: wm.progress_update(int(100 * f)))
+        return self.steps()(obj, self.first_frame, self.last_frame, context=context, options=options)
+
+    def draw(self, context):
+        layout = self.layout
+        layout.use_property_split = True
+        layout.use_property_decorate = False
+        for name in ("first_frame", "last_frame", "method", "model", "model_path", "selected_only", "key_every",
+                     "reduce_keys", "tolerance", "mark"):
+            if (name != "model_path" or self.model == "FILE") and (name != "tolerance" or self.reduce_keys):
+                layout.prop(self, name)
+
+
+class PVRED_OT_fill_gap(_Filling, bpy.types.Operator):
+    """Key the frames between two keys with motion that joins both sides: the selected keys' range,
+    or the keys on either side of the current frame"""
+    bl_idname = "pvred.fill_gap"
+    bl_label = "Fill Gap"
+    __annotations__ = _fill_properties()
+
+    @staticmethod
+    def steps():
+        return api.fill_steps
+
+
+class PVRED_OT_preview_fill(_Filling, bpy.types.Operator):
+    """Fill Gap so that it can be taken back: Apply keeps it, Discard puts the action back as it was"""
+    bl_idname = "pvred.preview_fill"
+    bl_label = "Preview Fill Gap"
+    __annotations__ = _fill_properties()
+
+    @staticmethod
+    def steps():
+        return preview.preview_fill_steps
+
+
+classes = (PVRED_OT_extend_motion, PVRED_OT_preview_motion, PVRED_OT_fill_gap, PVRED_OT_preview_fill,
+           PVRED_OT_apply_preview, PVRED_OT_discard_preview, PVRED_OT_create_armature, PVRED_OT_detect_mapping,
+           PVRED_OT_clear_mapping)

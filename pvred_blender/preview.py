@@ -1,11 +1,13 @@
-"""Preview: Extend Motion that can be taken back (the batch API; the operators are thin wrappers).
+"""Preview: Extend Motion and Fill Gap that can be taken back (the batch API; the operators are
+thin wrappers).
 
-preview_motion keys the prediction into the armature's own action, so it plays in every editor
-and viewport as the real thing would, after keeping a copy of the action as it was (with a fake
-user, named in the object's PREVIEW_KEY property) and of each pose bone's rotation mode (Discard
-puts them back whatever changed them). apply_preview forgets the copy; discard_preview
-puts it back under the original name, restores the rotation modes, removes the marker the
-preview made and the bone list it stored (when the armature had none). Each is one operator call, so one undo step.
+preview_motion (preview_fill for Fill Gap) keys into the armature's own action, so it plays in
+every editor and viewport as the real thing would, after keeping a copy of the action as it was
+(with a fake user, named in the object's PREVIEW_KEY property) and of each pose bone's rotation
+mode (Discard puts them back whatever changed them). apply_preview forgets the copy;
+discard_preview puts it back under the original name, restores the rotation modes, removes the
+marker the preview made and the bone list it stored (when the armature had none). Each is one
+operator call, so one undo step.
 """
 import json
 
@@ -33,6 +35,27 @@ def preview_steps(obj, frames, *, context=None, options=None, **settings):
     """preview_motion as api.extension_steps' generator: stopped early, it leaves nothing behind
     (the action's copy is removed)."""
     import pvred_blender.api as api
+    return previewed(obj, lambda: api.extension_steps(obj, frames, context=context, options=options, **settings),
+                     context)
+
+
+def preview_fill(obj, first, last, *, context=None, options=None, **settings):
+    """Fill Gap (api.fill_gap's arguments) with a way back; returns its summary."""
+    import pvred_blender.api as api
+    return api.run_steps(preview_fill_steps(obj, first, last, context=context, options=options, **settings))
+
+
+def preview_fill_steps(obj, first, last, *, context=None, options=None, **settings):
+    """preview_fill as api.fill_steps' generator."""
+    import pvred_blender.api as api
+    return previewed(obj, lambda: api.fill_steps(obj, first, last, context=context, options=options, **settings),
+                     context)
+
+
+def previewed(obj, make_steps, context=None):
+    """The steps of a call that keys the armature's action (make_steps() makes them), run after
+    keeping a copy of the action to go back to."""
+    import pvred_blender.api as api
     if pending(obj) is not None:
         raise PVREDError(f"{obj.name} already shows a preview: apply or discard it first")
     api.check_object(obj)
@@ -45,7 +68,7 @@ def preview_steps(obj, frames, *, context=None, options=None, **settings):
     had_list = stored is not None and len(stored.pairs) > 0
     frame_end = (context or bpy.context).scene.frame_end  # the call may move it: Discard puts it back
     try:
-        summary = yield from api.extension_steps(obj, frames, context=context, options=options, **settings)
+        summary = yield from make_steps()
     except (PVREDError, GeneratorExit):
         bpy.data.actions.remove(backup)  # refused or stopped before writing: nothing to take back
         raise
@@ -54,7 +77,7 @@ def preview_steps(obj, frames, *, context=None, options=None, **settings):
                                        "fake_user": action.use_fake_user})
         discard_preview(obj, context=context)
         raise
-    marker = int(summary["first_frame"]) if summary["marked"] else None
+    marker = int(summary["first_frame"]) if summary.get("marked") else None
     obj[PREVIEW_KEY] = json.dumps({"backup": backup.name, "action": action.name, "modes": modes, "marker": marker,
                                    "fake_user": action.use_fake_user, "had_list": had_list, "frame_end": frame_end})
     summary["report"] = "Preview: " + summary["report"] + "; apply or discard it in the PVRED panel"

@@ -4,6 +4,7 @@ import os
 import bpy
 
 from . import rig
+from .core import inbetween
 from .core import mapping as mapping_core
 from .core.engine import Engine
 from .core.errors import PVREDError
@@ -128,6 +129,26 @@ def get_engine(model):
     if key not in _cache:
         _cache[key] = Engine(mf)
     return _cache[key]
+
+
+# The bundled in-between networks (Fill Gap), one per skeleton: gap_<skeleton name>.npz
+GAP_PREFIX = "gap_"
+
+
+def gap_model_for(model_file):
+    """The bundled in-between network (core/inbetween.GapModel) for a model's skeleton: the one
+    whose skeleton has the same joints; None where no bundled one has (Fill Gap then fills with
+    the Hermite curve alone)."""
+    skel = get_model(model_file).skeleton
+    path = os.path.join(MODELS_DIR, GAP_PREFIX + skel.name + ".npz")
+    if not os.path.isfile(path):
+        return None
+    key = ("gap", path, os.path.getmtime(path))
+    if key not in _cache:
+        _cache[key] = inbetween.load_gap_model(path)
+    gap = _cache[key]
+    same = gap.skeleton.joint_names == skel.joint_names and list(gap.skeleton.parents) == list(skel.parents)
+    return gap if same else None
 
 
 def clear_cache():

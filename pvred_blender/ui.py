@@ -12,6 +12,8 @@ from .operators import (
     PVRED_OT_detect_mapping,
     PVRED_OT_discard_preview,
     PVRED_OT_extend_motion,
+    PVRED_OT_fill_gap,
+    PVRED_OT_preview_fill,
     PVRED_OT_preview_motion,
     settings_properties,
 )
@@ -52,15 +54,22 @@ class PVRED_UL_mapping(bpy.types.UIList):
 
 def draw_actions(layout, obj):
     """The panel's first two rows: Extend Motion and Preview, or while a preview plays, Apply and
-    Discard in their places, so a second click never lands on another button."""
+    Discard in their places, so a second click never lands on another button; then Fill Gap and
+    its preview."""
     col = layout.column(align=True)
     col.scale_y = 1.3
-    if preview.pending(obj) is not None:
+    previewing = preview.pending(obj) is not None
+    if previewing:
         col.operator(PVRED_OT_apply_preview.bl_idname, icon="CHECKMARK")
         col.operator(PVRED_OT_discard_preview.bl_idname, icon="CANCEL")
     else:
         col.operator(PVRED_OT_extend_motion.bl_idname, icon="ANIM")
         col.operator(PVRED_OT_preview_motion.bl_idname, text="Preview", icon="HIDE_OFF")
+    # Fill Gap below them, greyed while a preview plays (it would be refused), never moved
+    row = layout.row(align=True)
+    row.enabled = not previewing
+    row.operator(PVRED_OT_fill_gap.bl_idname, icon="IPO_BEZIER")
+    row.operator(PVRED_OT_preview_fill.bl_idname, text="Preview Fill", icon="HIDE_OFF")
 
 
 def _draw_panel(self, context):
@@ -99,6 +108,7 @@ PVRED_PT_view3d = _panel("VIEW_3D", "PVRED_PT_view3d")  # animators mostly work 
 def menu_entry(self, context):
     self.layout.separator()
     self.layout.operator(PVRED_OT_extend_motion.bl_idname, icon="ANIM")
+    self.layout.operator(PVRED_OT_fill_gap.bl_idname, icon="IPO_BEZIER")
 
 
 # Key menus of the Dope Sheet and Graph Editor; the 3D viewport's Pose menu and its right-click menu

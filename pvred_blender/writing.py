@@ -21,9 +21,7 @@ def write_plan(obj, target, reader, plan, fallback_keys, end, replace_after=None
         if b not in keyed:
             continue
         pb = obj.pose.bones[target.rig.names[b]]
-        prop, size = anim.rotation_property(pb)
-        previous = [reader.channel(pb, prop, k, [end])[0] for k in range(size)]
-        prop, values = anim.rotation_values(pb, plan.bone_quaternions[:, i], previous)
+        prop, values = rotation_keys(pb, plan.bone_quaternions[:, i], reader, end)
         replaced += anim.write_keys(obj, pb, prop, plan.key_times, values, replace_after, None, curves, hold_at=end,
                                     key_type=key_type)
         if reduce:
@@ -39,6 +37,14 @@ def write_plan(obj, target, reader, plan, fallback_keys, end, replace_after=None
         replaced += anim.write_keys(obj, pose_bone, prop, plan.key_times, values, replace_after, None, curves,
                                     hold_at=end, key_type=key_type)
     return (kept, written), replaced
+
+
+def rotation_keys(pose_bone, q, reader, frame):
+    """(the bone's rotation property, its values (F, size)) for quaternions q (F, 4), each frame in
+    the bone's own mode, continuing from what the channel shows at `frame`."""
+    prop, size = anim.rotation_property(pose_bone)
+    previous = [reader.channel(pose_bone, prop, k, [frame])[0] for k in range(size)]
+    return anim.rotation_values(pose_bone, q, previous)
 
 
 def write_quaternions(obj, target, frames, q, root_location, replace_after=None, replace_range=None):

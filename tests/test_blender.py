@@ -1,7 +1,8 @@
-"""Runs tests/blender/suite.py, rig_suite.py and ux_suite.py inside real Blender: Debian's 3.4 executable and the
-PyPI bpy 4.5 and 5.0 modules (installed by scripts/setup_blender.sh), one process per build, and reports
-each check as its own test. User configuration is isolated in a temporary folder. Every test here
-runs Blender (marker `blender`: bash scripts/test.sh --fast leaves them out)."""
+"""Runs tests/blender/suite.py, rig_suite.py, ux_suite.py and fill_suite.py inside real Blender:
+Debian's 3.4 executable and the PyPI bpy 4.5 and 5.0 modules (installed by
+scripts/setup_blender.sh), one process per build, and reports each check as its own test. User
+configuration is isolated in a temporary folder. Every test here runs Blender (marker `blender`:
+bash scripts/test.sh --fast leaves them out)."""
 import ast
 import json
 import os
@@ -13,7 +14,8 @@ from pvred_blender.core import clips, skeletons
 from tests.helpers import random_model_file
 from tests.paths import ROOT, SHARED_DATA, skip_without_data
 
-SUITES = [os.path.join(ROOT, "tests", "blender", name) for name in ("suite.py", "rig_suite.py", "ux_suite.py")]
+SUITES = [os.path.join(ROOT, "tests", "blender", name)
+          for name in ("suite.py", "rig_suite.py", "ux_suite.py", "fill_suite.py")]
 BUILDS = {
     "blender-3.4": ["blender", "-b", "--factory-startup", "--python", "{suite}", "--"],
     "bpy-4.5": [os.path.join(ROOT, ".venv-bpy45", "bin", "python"), "{suite}"],
@@ -198,7 +200,7 @@ def test_main_job_scene_and_batch_mode(build, tmp_path):
 
 def test_undo_restores_the_scene_in_one_step(blender_inputs, tmp_path):
     """Blender 3.4 with a window (Xvfb): the only build here that has an undo stack; the click
-    also redraws the window's editors, the Dope Sheet among them."""
+    also redraws the window's editors, the Dope Sheet among them. Fill Gap is one step too."""
     out = tmp_path / "undo.json"
     cmd = ["xvfb-run", "-a", "blender", "--factory-startup", "--python",
            os.path.join(ROOT, "tests", "blender", "undo_check.py"), "--",
@@ -208,7 +210,7 @@ def test_undo_restores_the_scene_in_one_step(blender_inputs, tmp_path):
     assert out.is_file(), r.stdout[-2000:] + r.stderr[-2000:]
     res = json.loads(out.read_text())
     assert "DOPESHEET_EDITOR" in res.pop("redrawn", []), res
-    assert res == {"finished": True, "changed": True, "restored": True, "preview_steps": True}, res
+    assert res == {"finished": True, "changed": True, "restored": True, "preview_steps": True, "fill_step": True}, res
 
 
 def test_a_click_runs_in_parts_and_esc_stops_it_with_nothing_changed(blender_inputs, tmp_path):

@@ -18,6 +18,7 @@ ENTRY_MODULES = {"pvred_blender/api.py", "pvred_blender/operators.py", "pvred_bl
                  "pvred_blender/preview.py", "pvred_blender/__init__.py"}
 # scripts Blender runs with --python (they must find the checkout themselves)
 BLENDER_SCRIPTS = {"tests/blender/suite.py", "tests/blender/rig_suite.py", "tests/blender/ux_suite.py",
+                   "tests/blender/fill_suite.py",
                    "tests/blender/undo_check.py", "tests/blender/modal_check.py", "tests/blender/install_check.py",
                    "bench/blender_bench.py",
                    "demo/sample_scene.py", "docs/screenshots.py"}

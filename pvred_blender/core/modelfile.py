@@ -294,9 +294,15 @@ def _limited_int(text):
 
 def load_model(path):
     """The ModelFile at path, validated; PVREDError with one line naming the file otherwise."""
+    return load_checked(path, _model_of)
+
+
+def load_checked(path, make):
+    """make(meta, arrays, path) of the archive at path (read_archive), or PVREDError with one line
+    naming the file: the one reader of model files and in-between model files."""
     path = os.fspath(path)
     try:
-        return _load(path)
+        return make(*read_archive(path), path)
     except PVREDError as err:  # each message names the file: at most its short form, in one line
         text = str(err)
         if text.startswith(path):
@@ -304,7 +310,15 @@ def load_model(path):
         raise PVREDError(_quote(text, 200)) from None
 
 
-def _load(path):
+def _model_of(meta, arrays, path):
+    _validate(meta, arrays, path)
+    weights = {k: v.astype(np.float32) for k, v in arrays.items()}
+    return ModelFile(meta, weights, path)
+
+
+def read_archive(path):
+    """(metadata dict, arrays) of an .npz model archive, its directory checked before anything is
+    decompressed and nothing unpickled; the metadata is not validated here."""
     if not os.path.exists(path):
         raise PVREDError(f"{path}: no such model file")
     if not os.path.isfile(path):
@@ -335,6 +349,4 @@ def _load(path):
         raise PVREDError(f"{path}: metadata is not valid JSON ({_quote(err, 80)})") from None
     if not isinstance(meta, dict):
         raise PVREDError(f"{path}: its metadata is not a JSON object")
-    _validate(meta, arrays, path)
-    weights = {k: v.astype(np.float32) for k, v in arrays.items()}
-    return ModelFile(meta, weights, path)
+    return meta, arrays

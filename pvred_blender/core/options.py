@@ -43,13 +43,15 @@ class ExtendOptions:
     self_check: bool = True          # test the network on the action's own earlier frames
 
 
-def options_from(settings):
-    """ExtendOptions from keyword settings; PVREDError with one line naming an unknown one."""
-    names = [f.name for f in dataclasses.fields(ExtendOptions)]
+def options_from(settings, kind=None):
+    """ExtendOptions (or `kind`, FillOptions) from keyword settings; PVREDError with one line
+    naming an unknown one."""
+    kind = kind or ExtendOptions
+    names = [f.name for f in dataclasses.fields(kind)]
     unknown = [k for k in settings if k not in names]
     if unknown:
         raise PVREDError(f"unknown setting {unknown[0]!r}: the settings are {', '.join(names)}")
-    return ExtendOptions(**settings)
+    return kind(**settings)
 
 
 def whole_number(value, what, lowest, highest=None, why=""):
@@ -142,3 +144,49 @@ def check_extension(frames, scene_fps, options):
         o, key_every=key_every, observed=observed, allow_partial=allow_partial, start=start, unmapped=unmapped,
         reduce=reduce, root_motion=root_motion, mark=mark, self_check=self_check, blend=blend,
         observe_range=observe_range, bones=bones)
+
+
+# Fill Gap (api.fill_gap): the longest gap it fills, and its settings
+MAX_GAP_SECONDS = 4.0
+FILL_METHODS = ("auto", "hermite")  # auto: the in-between network where the skeleton has one
+
+
+@dataclasses.dataclass(frozen=True)
+class FillOptions:
+    """Every setting of Fill Gap but the armature and the gap's frames (api.fill_gap documents each)."""
+    model: object = "auto"
+    mapping: object = None
+    allow_partial: bool = False
+    bones: Optional[tuple] = None
+    key_every: int = 1
+    mark: bool = True
+    reduce: Optional[float] = None
+    method: str = "auto"
+    gap_model: object = None         # an in-between model file (path or GapModel); None: the bundled one
+    progress: Optional[Callable] = None
+
+
+def check_fill(first, last, scene_fps, options):
+    """((first, last) as floats, the options checked); PVREDError with one line for the first bad one."""
+    o = options
+    for name, value in (("first", first), ("last", last)):
+        if isinstance(value, bool) or not isinstance(value, _NUMBER) or not math.isfinite(value):
+            raise PVREDError(f"the gap's {name} frame must be a frame number, got {value!r}")
+    first, last = float(first), float(last)
+    if first >= last:
+        raise PVREDError(f"the gap's first frame ({first:g}) must come before its last ({last:g})")
+    if math.ceil(last - 1e-6) - math.floor(first + 1e-6) < 2:
+        raise PVREDError(f"no whole frame lies between frames {first:g} and {last:g}: there is no gap to fill")
+    if (last - first) / scene_fps > MAX_GAP_SECONDS + 1e-9:
+        raise PVREDError(f"the gap from frame {first:g} to {last:g} is {(last - first) / scene_fps:.1f} s long: "
+                         f"Fill Gap fills at most {MAX_GAP_SECONDS:g} s ({MAX_GAP_SECONDS * scene_fps:g} frames "
+                         f"at this scene's rate)")
+    if o.progress is not None and not callable(o.progress):
+        raise PVREDError(f"progress must be a callable taking a fraction, got {o.progress!r}")
+    reduce = None if o.reduce is None else real_number(
+        o.reduce, f"reduce must be a tolerance in degrees above 0 and at most 180, or None, got {o.reduce!r}",
+        0.0, 180.0, lowest_allowed=False)
+    return (first, last), dataclasses.replace(
+        o, allow_partial=switch(o.allow_partial, "allow_partial"), key_every=whole_number(o.key_every, "key every", 1),
+        mark=switch(o.mark, "mark"), reduce=reduce, method=one_of(o.method, "method", FILL_METHODS),
+        bones=None if o.bones is None else bone_names(o.bones))

@@ -188,10 +188,11 @@ def refused(call, message):
     same_curves(before, all_curves())
 
 
-def old_frames_stay(obj, extend, first, end, takes=()):
-    """extend() must leave every bone's evaluated pose at every quarter frame from first to end as it
-    was (0.01 degrees, 0.1 mm), and every other action in `takes` playing as it did."""
-    quarter = np.arange(first, end + 1e-9, 0.25)
+def old_frames_stay(obj, extend, first, end, takes=(), frames=None):
+    """extend() must leave every bone's evaluated pose at every quarter frame from first to end
+    (or at `frames`) as it was (0.01 degrees, 0.1 mm), and every other action in `takes` playing
+    as it did."""
+    quarter = np.arange(first, end + 1e-9, 0.25) if frames is None else frames
     before = evaluated_pose(obj, quarter)
     own = obj.animation_data.action
     takes_before = []

@@ -1,4 +1,4 @@
-"""Undo in a real Blender window (3.4 under Xvfb): one Extend Motion is one undo step.
+"""Undo in a real Blender window (3.4 under Xvfb): one Extend Motion (or Fill Gap) is one undo step.
 
 xvfb-run -a blender --factory-startup --python undo_check.py -- MODEL OUT.json
 Background Blender has no undo stack, so this runs with a window; the work is done from a timer
@@ -24,7 +24,7 @@ def run():
         import numpy as np
 
         import pvred_blender
-        from pvred_blender import api
+        from pvred_blender import api, compat, preview
         from pvred_blender.core import clips
         from tests.blender.blender_helpers import snapshot
         pvred_blender.register()
@@ -69,6 +69,23 @@ def run():
             back = snapshot(bpy.data.objects["Rig"])
         same = lambda a, b: a.keys() == b.keys() and all(np.array_equal(a[k], b[k]) for k in a)  # noqa: E731
         result["preview_steps"] = (not same(previewed, before) and same(discarded, before) and same(back, previewed))
+        # Fill Gap: keys cut out of the walk (one step), the gap filled (one more), undone
+        rig = bpy.data.objects["Rig"]
+        preview.apply_preview(rig)  # the undo above brought the preview back
+        for fc in compat.action_fcurves(rig):
+            for k in range(len(fc.keyframe_points) - 1, -1, -1):
+                if 8 < fc.keyframe_points[k].co[0] < 16:
+                    fc.keyframe_points.remove(fc.keyframe_points[k], fast=True)
+            fc.update()
+        bpy.ops.ed.undo_push(message="cut")
+        cut = snapshot(rig)
+        with bpy.context.temp_override(window=win):
+            r = bpy.ops.pvred.fill_gap("EXEC_DEFAULT", True, model="FILE", model_path=model, first_frame=8,
+                                       last_frame=16)
+            filled = snapshot(bpy.data.objects["Rig"])
+            bpy.ops.ed.undo()
+        undone = snapshot(bpy.data.objects["Rig"])
+        result["fill_step"] = r == {"FINISHED"} and not same(filled, cut) and same(undone, cut)
     except Exception:
         result["error"] = traceback.format_exc()
     with open(out, "w") as f:

@@ -477,7 +477,11 @@ def check_the_panel_opens_with_extend_motion_and_preview_moves_no_button():
     # every row above the bone list is where it was (the run stores the bones it found: the list
     # opens below them, and Add Model Armature stays last)
     settings_rows = next(i for i, r in enumerate(before) if r[1].startswith("Bones:"))
-    assert during[2:settings_rows] == before[2:settings_rows], (before, during)
+    assert [r[:2] for r in during[2:settings_rows]] == [r[:2] for r in before[2:settings_rows]], (before, during)
+    # Fill Gap and its preview come next, greyed while the preview plays (they would be refused)
+    assert [r[1] for r in before[2:4]] == ["pvred.fill_gap", "pvred.preview_fill"], before[:5]
+    assert [r[2] for r in before[2:4]] == [True, True] and [r[2] for r in during[2:4]] == [False, False], during[:5]
+    assert during[4:settings_rows] == before[4:settings_rows], (before, during)
     assert before[-1][:2] == during[-1][:2] == ("operator", "pvred.create_armature"), (before[-3:], during[-3:])
     preview.discard_preview(obj)
     assert drawn(ui._draw_panel, bpy.context) == before

@@ -1,0 +1,191 @@
+"""One Fill Gap call (api.fill_gap), part by part as Extend Motion's: what it works with, found and
+checked before anything is read (FillCall, prepare); the motion on both sides of the gap read at
+the in-between model's rate (read); the fill (core/inbetween.py) as the rig's keys (plan); the
+keys written strictly inside the gap (write, the only part that changes the file)."""
+import dataclasses
+import math
+
+import bpy
+import numpy as np
+
+from . import anim, compat, gapkeys, reading, registry, rig, scene_checks, writing
+from .core import inbetween, rotations, timing
+from .core.errors import PVREDError
+from .registry import AUTO, choose_model, get_model
+from .writing import REDUCE_LOCATION
+
+HERMITE_CONTEXT = 2  # frames each side a fill without a network reads (its slopes)
+
+
+@dataclasses.dataclass
+class FillCall:
+    obj: object
+    first: float
+    last: float
+    options: object
+    fps: float
+    model_file: object
+    gap_model: object         # the in-between network, or None (the Hermite fill)
+    target: object
+    auto_reason: object
+    keyed: list               # mapped rig bones (indices) that get keys
+    root_keyed: bool          # the root bone's location is animated: it gets keys too
+    step: float               # scene frames per in-between model frame
+    context: int
+    key_times: np.ndarray
+
+
+def prepare(obj, first, last, o, scene):
+    auto_reason = target = None
+    model = o.model
+    if isinstance(model, str) and model == AUTO:
+        model, auto_reason, target = choose_model(obj, o.mapping, o.allow_partial)
+    mf = get_model(model)
+    target = target or rig.retarget_for(obj, mf.skeleton, o.mapping, o.allow_partial)
+    if target.is_rigify:
+        raise PVREDError(f"{obj.name} is a Rigify rig: Fill Gap does not key Rigify controls yet (Extend Motion does)")
+    gap_model = None if o.method == "hermite" else _gap_model(o.gap_model, mf)
+    keyed, _ = scene_checks.bones_to_key(obj, target, o.bones, 0.0, o.reduce)
+    never = scene_checks.never_keyed(obj, target, keyed)
+    keyed = [b for b in keyed if b not in never]
+    if not keyed:
+        raise PVREDError(f"{obj.name}: none of the mapped bones is animated: there is no motion to fill between")
+    first_key, last_key = reading.keyed_range(obj, target)
+    if first_key > first + 1e-6:
+        raise PVREDError(f"{obj.name}: no keys at or before frame {first:g} (the mapped bones' keys start at "
+                         f"{first_key:g}): a gap needs motion on both sides")
+    if last_key < last - 1e-6:
+        raise PVREDError(f"{obj.name}: no keys at or after frame {last:g} (the mapped bones' keys end at "
+                         f"{last_key:g}): use Extend Motion to continue past the last key")
+    fps = reading.scene_fps(scene)
+    gap_fps = gap_model.fps if gap_model is not None else float(mf.meta["fps"])
+    step = timing.model_step(fps, gap_fps)
+    context = gap_model.context if gap_model is not None else HERMITE_CONTEXT
+    inside = np.arange(math.floor(first + 1e-6) + 1, math.ceil(last - 1e-6), dtype=np.float64)
+    key_times = inside[::o.key_every]
+    root_keyed = target.root_bone in keyed and anim.ChannelReader(obj).is_animated(
+        reading.root_bone(obj, target), "location", 3)
+    return FillCall(obj, first, last, o, fps, mf, gap_model, target, auto_reason, keyed, root_keyed, step, context,
+                    key_times)
+
+
+def _gap_model(given, model_file):
+    """The in-between network: the one given (a path or a GapModel), checked against the model's
+    skeleton, else the bundled one of that skeleton (None where there is none)."""
+    if given is None:
+        return registry.gap_model_for(model_file)
+    gap = given if isinstance(given, inbetween.GapModel) else inbetween.load_gap_model(bpy.path.abspath(str(given)))
+    skel = model_file.skeleton
+    if gap.skeleton.joint_names != skel.joint_names:
+        raise PVREDError(f"the in-between model {gap.name} is for the {gap.skeleton.name} skeleton, the model "
+                         f"{model_file.name} for {skel.name}: give one of the same skeleton")
+    return gap
+
+
+def read(call, scene, progress=None):
+    """(the GapEnds, the channel reader)."""
+    c, s = call.context, call.step
+    before_times = call.first - s * np.arange(c - 1, -1, -1, dtype=np.float64)
+    after_times = call.last + s * np.arange(c, dtype=np.float64)
+    both = np.concatenate([before_times, after_times])
+    # one window, one world frame for both sides (increment skeletons rebuild the root from its steps)
+    window, reader = reading.read_window(call.obj, call.target, both, s, scene, progress=progress)
+    q = rotations.quat_continuity(rotations.expmap_to_quat(window.joint_expmaps), axis=0)
+    p = window.root_positions
+    span = (call.last - call.first) / s
+    return inbetween.GapEnds(q[:c], p[:c], q[c:], p[c:], span, call.fps / s), reader
+
+
+def plan(call, ends, reader):
+    """(the mapped bones' quaternions (F, mapped, 4), the root bone's location (F, 3)) at key_times."""
+    obj, target = call.obj, call.target
+    s = (call.key_times - call.first) / (call.last - call.first)
+    q, p = inbetween.fill(ends, target.skeleton, s, call.gap_model)
+    between = reading.sample_bones(reader, obj, target, target.between, call.key_times)
+    bones = target.from_model(rotations.quat_to_expmap(q), between)[:, target.mapped]
+    # each bone in the hemisphere of its own channel at the gap's start
+    start = reading.sample_bones(reader, obj, target, target.mapped, [call.first])[0][target.mapped]
+    bones = rotations.quat_continuity(np.concatenate([start[None], bones]), axis=0)[1:]
+    return bones, target.root_location(p)
+
+
+def write(call, bones, location, reader, progress=None):
+    obj, target, o = call.obj, call.target, call.options
+    key_type = compat.PREDICTED_KEY_TYPE if o.mark else None
+    curves = anim.curve_index(obj)
+    removed = 0
+    keyed = set(call.keyed)
+    for i, b in enumerate(target.mapped):
+        if progress is not None:
+            progress(i / len(target.mapped))
+        if b not in keyed:
+            continue
+        pb = obj.pose.bones[target.rig.names[b]]
+        prop, values = writing.rotation_keys(pb, bones[:, i], reader, call.first)
+        removed += gapkeys.write_gap_keys(obj, pb, prop, call.first, call.last, call.key_times, values, curves,
+                                          key_type)
+        if o.reduce:
+            anim.reduce_keys(obj, pb, prop, call.key_times, values, o.reduce, curves, key_type,
+                             within=(call.first, call.last))
+    if call.root_keyed:
+        root = reading.root_bone(obj, target)
+        removed += gapkeys.write_gap_keys(obj, root, "location", call.first, call.last, call.key_times, location,
+                                          curves, key_type)
+        if o.reduce:
+            anim.reduce_keys(obj, root, "location", call.key_times, location, REDUCE_LOCATION, curves, key_type,
+                             within=(call.first, call.last))
+    return removed
+
+
+def summary_of(call, removed, timings):
+    """The dict fill_gap returns; "report" is the operator's line, "status" its short form."""
+    how = f"the {call.gap_model.name} in-between network" if call.gap_model is not None else \
+        "a Hermite curve through the gap's ends"
+    n = len(call.keyed)
+    seconds = (call.last - call.first) / call.fps
+    model = call.model_file.name
+    report = (f"Filled frames {call.first:g}-{call.last:g} ({seconds:.2f} s) of {n} bones of {call.obj.name} with "
+              f"{how} ({model} skeleton)")
+    if removed:
+        report += f"; replaced {removed} keys inside the gap"
+    if call.gap_model is not None and call.gap_model.meta.get("licence", "").startswith("research"):
+        report += "; research use only (trained on Human3.6M)"
+    status = f"Filled {call.first:g}-{call.last:g} on {n} bones" + (" (network)" if call.gap_model else " (Hermite)")
+    return {"report": report, "status": status, "first": call.first, "last": call.last, "bones": n,
+            "keys": len(call.key_times), "model": model,
+            "method": "network" if call.gap_model is not None else "hermite",
+            "gap_model": call.gap_model.name if call.gap_model is not None else None,
+            "replaced": removed, "timings": timings}
+
+
+def gap_in_view(obj, frame):
+    """The gap the Fill Gap button fills: (first, last) frames. The selected keys' range, where
+    some of the armature's bone keys are selected and not all (a fresh import selects them all);
+    else the keys on either side of `frame` (the current frame), of all its bone channels."""
+    from .scene_checks import check_object
+    check_object(obj)
+    times, selected = [], []
+    for fc in compat.action_fcurves(obj):
+        if not fc.data_path.startswith("pose.bones["):
+            continue
+        kp = fc.keyframe_points
+        co = np.empty(2 * len(kp), dtype=np.float64)
+        kp.foreach_get("co", co)
+        chosen = np.empty(len(kp), dtype=bool)
+        kp.foreach_get("select_control_point", chosen)
+        times.append(co[0::2])
+        selected.append(co[0::2][chosen])
+    if not times or not sum(len(t) for t in times):
+        raise PVREDError(f"{obj.name} has no bone keys: there is no gap to fill")
+    every = np.unique(np.concatenate(times))
+    chosen = np.unique(np.concatenate(selected))
+    if len(chosen) >= 2 and len(chosen) < len(every):
+        return float(chosen[0]), float(chosen[-1])
+    if np.any(np.abs(every - frame) < 1e-6):
+        raise PVREDError(f"frame {frame:g} has a key: put the current frame inside the gap, or select the keys at "
+                         f"both of its ends")
+    before, after = every[every < frame - 1e-6], every[every > frame + 1e-6]
+    if not len(before) or not len(after):
+        raise PVREDError(f"frame {frame:g} is not between two keys of {obj.name}: put the current frame inside the "
+                         f"gap, or select the keys at both of its ends")
+    return float(before[-1]), float(after[0])
