@@ -21,9 +21,9 @@ Sets, each by itself:
   in-between network of the skeleton where there is one), from the motion read at its rate.
 - cc_base: the external CC_Base files (evaluation only; bench/external_motion.py's import, 60 fps
   scene, so each gap is twice as many frames), `--windows` per file; the real calls on the
-  imported rig: a copy of its action with the gap's keys deleted, then Blender's keys as they are
-  (Bezier), all keys Linear, and api.fill_gap(obj, first, last) as a user calls it (Auto,
-  automatic mapping; method "hermite" too). Positions and rotations of the 22 EVAL_BONES'
+  imported rig: a copy of its action with the gap's keys deleted, then all keys Linear, all keys
+  Bezier with auto-clamped handles (the importer keys Linear), and api.fill_gap(obj, first, last)
+  as a user calls it (Auto, automatic mapping; method "hermite" too). Positions and rotations of the 22 EVAL_BONES'
   heads and world matrices, every frame of the gap (every third for gaps over 60 frames).
 """
 import argparse
@@ -45,7 +45,7 @@ from pvred_blender.core import inbetween, planning, rotations, skeletons, timing
 GAPS_30FPS = (5, 15, 30, 45)
 KEYS_EACH_SIDE = 10  # keys left on each side of a gap for Blender's curves (its handles see two)
 FPS = 30.0
-METHODS = ("Blender Linear", "Blender Bezier", "SLERP", "Hermite", "Fill Gap")
+METHODS = ("Real motion", "Blender Linear", "Blender Bezier", "SLERP", "Hermite", "Fill Gap")
 
 
 def resampled(skel, frames, fps):
@@ -66,11 +66,29 @@ def global_rotations(skel, q):
     return rotations.rotmat_to_quat(G)
 
 
-def errors(skel, q, p, q_true, p_true, units):
+def errors(skel, q, p, q_true, p_true, units, ends):
+    """(L2P, L2Q, foot slide) of a fill; ends: the world joint positions at the gap's two keys."""
     P, P_true = (skeletons.forward_kinematics(skel, rotations.quat_to_expmap(a), b) for a, b in
                  ((q, p), (q_true, p_true)))
     l2p = np.linalg.norm(P - P_true, axis=-1).mean() * units
-    return l2p, quaternion_distance(global_rotations(skel, q), global_rotations(skel, q_true))
+    toes = [skel.joint_names.index(n) for n in TOES[skel.name]]
+    slide = foot_slide(np.concatenate([ends[:1], P, ends[1:]])[:, toes] * units, 1)
+    return l2p, quaternion_distance(global_rotations(skel, q), global_rotations(skel, q_true)), slide
+
+
+# Foot slide: the toes' mean speed along the ground (cm/s) on the frames (from the gap's first key
+# to its last) where they are within FOOT_DOWN of their lowest height there: how far the feet
+# skate where they should stand. The real motion's own is the reference (mocap feet roll a little).
+TOES = {"cmu": ("ltoes", "rtoes"), "h36m": ("LeftToeBase", "RightToeBase")}
+FOOT_DOWN = 0.02
+
+
+def foot_slide(toes, up):
+    """toes: (n, 2, 3) world positions (m) at 30 fps; up: the index of the up axis."""
+    ground = [k for k in range(3) if k != up]
+    speed = np.linalg.norm(np.diff(toes[..., ground], axis=0), axis=-1) * FPS * 100
+    down = toes[1:, :, up] < toes[:, :, up].min(axis=0) + FOOT_DOWN
+    return float((speed * down).sum() / max(down.sum(), 1))
 
 
 def quaternion_distance(q, q_true):
@@ -139,6 +157,10 @@ def dataset_fills(name, n_windows, gap_model=None):
             for first in rng.randint(lo, hi, size=n_windows):
                 last = first + span
                 truth_q, truth_p = q[first + 1:last], p[first + 1:last]
+                keyed = [first, last]
+                at_keys = skeletons.forward_kinematics(skel, rotations.quat_to_expmap(q[keyed]), p[keyed])
+                rows["Real motion"].append(errors(skel, truth_q, truth_p, truth_q, truth_p, skel.units_to_meters,
+                                                  at_keys))
                 s = np.arange(1, span) / span
                 keys = np.r_[first - KEYS_EACH_SIDE + 1:first + 1, last:last + KEYS_EACH_SIDE]
                 values = np.concatenate([q[keys].reshape(len(keys), -1), p[keys]], axis=1)
@@ -148,14 +170,14 @@ def dataset_fills(name, n_windows, gap_model=None):
                     qb = played[:, :4 * skel.n_joints].reshape(len(at), skel.n_joints, 4)
                     qb = qb / np.maximum(np.linalg.norm(qb, axis=-1, keepdims=True), 1e-12)
                     rows[method].append(errors(skel, qb, played[:, 4 * skel.n_joints:], truth_q, truth_p,
-                                               skel.units_to_meters))
+                                               skel.units_to_meters, at_keys))
                 rows["SLERP"].append(errors(skel, rotations.slerp(q[first][None], q[last][None], s[:, None]),
                                             p[first] + s[:, None] * (p[last] - p[first]), truth_q, truth_p,
-                                            skel.units_to_meters))
+                                            skel.units_to_meters, at_keys))
                 for method, gm in (("Hermite", None), ("Fill Gap", network)):
                     ends = ends_at_rate(q, p, first, last, gm, float(model.meta["fps"]))
                     fq, fp = inbetween.fill(ends, skel, s, gm)
-                    rows[method].append(errors(skel, fq, fp, truth_q, truth_p, skel.units_to_meters))
+                    rows[method].append(errors(skel, fq, fp, truth_q, truth_p, skel.units_to_meters, at_keys))
         out[gap] = {m: tuple(np.mean(v, axis=0).tolist()) for m, v in rows.items()}
         counts[gap] = len(rows["SLERP"])
     bpy.data.objects.remove(curves.obj)
@@ -176,7 +198,8 @@ def ends_at_rate(q, p, first, last, gap_model, model_fps):
 def cc_base_fills(n_windows, files=None):
     """{gap: {method: (L2P, L2Q)}}, window counts: the real calls on the CC_Base rig."""
     paths = sorted(glob.glob(os.path.join(ext.default_data_dir(), "*.bvh")))
-    rows = {g: {m: [] for m in ("Blender Linear", "Blender Bezier", "Hermite", "Fill Gap")} for g in GAPS_30FPS}
+    rows = {g: {m: [] for m in ("Real motion", "Blender Linear", "Blender Bezier", "Hermite", "Fill Gap")}
+            for g in GAPS_30FPS}
     for path in paths:
         stem = os.path.basename(path)[:3 + 1 + 2]
         obj = ext.import_bvh(path)
@@ -194,21 +217,24 @@ def cc_base_fills(n_windows, files=None):
             stride = 3 if span > 61 else 1
             for first in np.random.RandomState(SEED).randint(lo, hi, size=n_windows):
                 first, last = int(first), int(first) + span
-                at = list(range(first + 1, last, stride))
+                at = [first] + list(range(first + 1, last, stride)) + [last]  # with the keys, for the slide
                 truth = bone_states(obj, at)
+                rows[gap]["Real motion"].append(state_errors(truth, truth, stride))
                 cut = ext.assign_copy(obj, original)
                 delete_keys_inside(obj, first, last)
-                for method in rows[gap]:
+                for method in list(rows[gap])[1:]:
                     ext.assign_copy(obj, cut)
-                    if method == "Blender Linear":
+                    if method in ("Blender Linear", "Blender Bezier"):
                         for fc in compat.action_fcurves(obj):
                             for kp in fc.keyframe_points:
-                                kp.interpolation = "LINEAR"
+                                kp.interpolation = "LINEAR" if method == "Blender Linear" else "BEZIER"
+                                kp.handle_left_type = kp.handle_right_type = "AUTO_CLAMPED"
+                            fc.update()
                     elif method == "Hermite":
                         api.fill_gap(obj, first, last, method="hermite")
                     elif method == "Fill Gap":
                         api.fill_gap(obj, first, last)
-                    rows[gap][method].append(state_errors(bone_states(obj, at), truth))
+                    rows[gap][method].append(state_errors(bone_states(obj, at), truth, stride))
                 ext.restore(obj, original, modes)
     out = {g: {m: tuple(np.mean(v, axis=0).tolist()) for m, v in r.items() if v} for g, r in rows.items()}
     return out, {g: len(r["Hermite"]) for g, r in rows.items()}
@@ -235,20 +261,58 @@ def bone_states(obj, frames):
     return np.array(heads) * ext.METRES_PER_UNIT, np.array(quats)
 
 
-def state_errors(a, b):
-    return float(np.linalg.norm(a[0] - b[0], axis=-1).mean()), quaternion_distance(a[1], b[1])
+def state_errors(a, b, stride):
+    """(L2P, L2Q, foot slide) of bone_states a against the real b, over the gap's inner frames."""
+    toes = [ext.EVAL_BONES.index(f"CC_Base_{s}_ToeBase") for s in "LR"]
+    slide = foot_slide(a[0][:, toes], 2) / stride if stride == 1 else float("nan")  # every frame only
+    return (float(np.linalg.norm(a[0][1:-1] - b[0][1:-1], axis=-1).mean()),
+            quaternion_distance(a[1][1:-1], b[1][1:-1]), slide)
 
 
 def table(title, results, counts):
-    lines = [f"{title}", "| gap at 30 fps | windows | " + " | ".join(f"{m} L2P" for m in results[GAPS_30FPS[0]])
-             + " | Fill Gap / better Blender | L2Q: " + " | ".join(results[GAPS_30FPS[0]]) + " |"]
+    """Three tables: L2P (with Fill Gap over the better of Blender's), L2Q, foot slide."""
+    methods = [m for m in results[GAPS_30FPS[0]] if m != "Real motion"]
+    lines = [title, "| gap at 30 fps | windows | " + " | ".join(f"{m} L2P" for m in methods)
+             + " | Fill Gap / better Blender |", "|---" * (len(methods) + 3) + "|"]
     for gap in GAPS_30FPS:
         row = results[gap]
         better = min(row["Blender Linear"][0], row["Blender Bezier"][0])
-        l2p = " | ".join(f"{v[0]:.4f}" for v in row.values())
-        l2q = " | ".join(f"{v[1]:.4f}" for v in row.values())
-        lines.append(f"| {gap} | {counts[gap]} | {l2p} | {row['Fill Gap'][0] / better:.3f} | {l2q} |")
+        lines.append(f"| {gap} | {counts[gap]} | " + " | ".join(f"{row[m][0]:.4f}" for m in methods)
+                     + f" | {row['Fill Gap'][0] / better:.3f} |")
+    for k, what in ((1, "L2Q"), (2, "foot slide, cm/s")):
+        shown = methods if k == 1 else list(results[GAPS_30FPS[0]])
+        lines += ["", f"| {what}: gap | " + " | ".join(shown) + " |", "|---" * (len(shown) + 1) + "|"]
+        lines += [f"| {gap} | " + " | ".join(f"{results[gap][m][k]:.{4 if k == 1 else 2}f}" for m in shown) + " |"
+                  for gap in GAPS_30FPS]
     return "\n".join(lines)
+
+
+def figure_clips(gap=30, around=6):
+    """The README's picture: the CMU validation walk with a `gap`-frame gap at 30 fps, as dataset
+    clips (frames `around` before the gap to `around` after) of the real motion, Blender's Bezier
+    curves through the keys left and Fill Gap's fill: {name: (T, columns)}."""
+    skel = skeletons.CMU
+    seq = next(s for s in data.load_cmu(data_dir(), "validation") if s.action == "walking")
+    q, p = resampled(skel, seq.frames, data.FPS["cmu"])
+    first = len(q) // 2
+    last = first + gap + 1
+    s = np.arange(1, gap + 1) / (gap + 1)
+    keys = np.r_[first - KEYS_EACH_SIDE + 1:first + 1, last:last + KEYS_EACH_SIDE]
+    curves = BlenderCurves(4 * skel.n_joints + 3)
+    played = curves.play(keys.astype(float), np.concatenate([q[keys].reshape(len(keys), -1), p[keys]], axis=1),
+                         np.arange(first + 1, last, dtype=float), "BEZIER")
+    bezier = played[:, :4 * skel.n_joints].reshape(gap, skel.n_joints, 4)
+    model = registry.get_model("cmu")
+    network = registry.gap_model_for(model)
+    fq, fp = inbetween.fill(ends_at_rate(q, p, first, last, network, float(model.meta["fps"])), skel, s, network)
+    out = {}
+    for name, inside in (("Real motion", q[first + 1:last]), ("Blender Bezier", bezier), ("Fill Gap", fq)):
+        qq = np.concatenate([q[first - around:first + 1], inside / np.linalg.norm(inside, axis=-1, keepdims=True),
+                             q[last:last + around + 1]])
+        clip = np.zeros((len(qq), skel.n_columns))
+        clip[:, 3:] = rotations.quat_to_expmap(qq).reshape(len(qq), -1)
+        out[name] = clip
+    return out
 
 
 def main():
@@ -257,7 +321,13 @@ def main():
     ap.add_argument("--windows", type=int, default=4)
     ap.add_argument("--gap-model", help="an in-between model file for the data set sets instead of the bundled one")
     ap.add_argument("--json")
+    ap.add_argument("--figure", help="write the README picture's clips (figure_clips) to this .npz instead")
     a = ap.parse_args()
+    if a.figure:
+        from pvred_blender.core.atomic import atomic_path
+        with atomic_path(a.figure, suffix=".tmp.npz") as temporary:
+            np.savez(temporary, **{k.replace(" ", "_"): v for k, v in figure_clips().items()})
+        return
     warnings.simplefilter("ignore", UserWarning)  # the data loaders' notes on missing files
     gm = inbetween.load_gap_model(a.gap_model) if a.gap_model else None
     report = {}

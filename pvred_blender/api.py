@@ -248,7 +248,7 @@ def gap_in_view(obj, frame):
 
 def fill_steps(obj, first, last, *, context=None, options=None, **settings):
     """fill_gap as a generator (as extension_steps): nothing changes before its last part."""
-    scene, _ = _where(context)
+    scene, view_layer = _where(context)
     if options is not None and settings:
         raise PVREDError("give the settings either as a FillOptions or as keywords, not both")
     options = options if options is not None else options_from(settings, FillOptions)
@@ -274,7 +274,7 @@ def fill_steps(obj, first, last, *, context=None, options=None, **settings):
     if obj.animation_data.action is not action:
         raise PVREDError(f"{obj.name}'s action changed while Fill Gap ran: nothing was keyed, run it again")
     clock.append(time.perf_counter())
-    removed = fill_call.write(call, bones, location, reader, _within(notify, PLAN_DONE, 1.0))
+    removed = fill_call.write(call, bones, location, reader, (scene, view_layer), _within(notify, PLAN_DONE, 1.0))
     notify(1.0)
     clock.append(time.perf_counter())
     return fill_call.summary_of(call, removed, dict(zip(("read", "fill", "write"), np.diff(clock).tolist())))

@@ -8,7 +8,7 @@ import math
 import bpy
 import numpy as np
 
-from . import anim, compat, gapkeys, reading, registry, rig, scene_checks, writing
+from . import anim, compat, gapkeys, reading, registry, rig, rigify, scene_checks, writing
 from .core import inbetween, rotations, timing
 from .core.errors import PVREDError
 from .registry import AUTO, choose_model, get_model
@@ -42,11 +42,9 @@ def prepare(obj, first, last, o, scene):
         model, auto_reason, target = choose_model(obj, o.mapping, o.allow_partial)
     mf = get_model(model)
     target = target or rig.retarget_for(obj, mf.skeleton, o.mapping, o.allow_partial)
-    if target.is_rigify:
-        raise PVREDError(f"{obj.name} is a Rigify rig: Fill Gap does not key Rigify controls yet (Extend Motion does)")
     gap_model = None if o.method == "hermite" else _gap_model(o.gap_model, mf)
     keyed, _ = scene_checks.bones_to_key(obj, target, o.bones, 0.0, o.reduce)
-    never = scene_checks.never_keyed(obj, target, keyed)
+    never = [] if target.is_rigify else scene_checks.never_keyed(obj, target, keyed)
     keyed = [b for b in keyed if b not in never]
     if not keyed:
         raise PVREDError(f"{obj.name}: none of the mapped bones is animated: there is no motion to fill between")
@@ -63,7 +61,7 @@ def prepare(obj, first, last, o, scene):
     context = gap_model.context if gap_model is not None else HERMITE_CONTEXT
     inside = np.arange(math.floor(first + 1e-6) + 1, math.ceil(last - 1e-6), dtype=np.float64)
     key_times = inside[::o.key_every]
-    root_keyed = target.root_bone in keyed and anim.ChannelReader(obj).is_animated(
+    root_keyed = target.is_rigify or target.root_bone in keyed and anim.ChannelReader(obj).is_animated(
         reading.root_bone(obj, target), "location", 3)
     return FillCall(obj, first, last, o, fps, mf, gap_model, target, auto_reason, keyed, root_keyed, step, context,
                     key_times)
@@ -103,15 +101,19 @@ def plan(call, ends, reader):
     q, p = inbetween.fill(ends, target.skeleton, s, call.gap_model)
     between = reading.sample_bones(reader, obj, target, target.between, call.key_times)
     bones = target.from_model(rotations.quat_to_expmap(q), between)[:, target.mapped]
-    # each bone in the hemisphere of its own channel at the gap's start
-    start = reading.sample_bones(reader, obj, target, target.mapped, [call.first])[0][target.mapped]
-    bones = rotations.quat_continuity(np.concatenate([start[None], bones]), axis=0)[1:]
+    if not target.is_rigify:  # each bone in the hemisphere of its own channel at the gap's start
+        start = reading.sample_bones(reader, obj, target, target.mapped, [call.first])[0][target.mapped]
+        bones = rotations.quat_continuity(np.concatenate([start[None], bones]), axis=0)[1:]
     return bones, target.root_location(p)
 
 
-def write(call, bones, location, reader, progress=None):
+def write(call, bones, location, reader, where, progress=None):
+    """Key the fill; returns the number of old keys removed from inside the gap."""
     obj, target, o = call.obj, call.target, call.options
     key_type = compat.PREDICTED_KEY_TYPE if o.mark else None
+    if target.is_rigify:
+        rigify.write_gap(obj, target, call.key_times, bones, location, call.first, call.last, where, key_type, progress)
+        return 0
     curves = anim.curve_index(obj)
     removed = 0
     keyed = set(call.keyed)
@@ -144,8 +146,11 @@ def summary_of(call, removed, timings):
     n = len(call.keyed)
     seconds = (call.last - call.first) / call.fps
     model = call.model_file.name
-    report = (f"Filled frames {call.first:g}-{call.last:g} ({seconds:.2f} s) of {n} bones of {call.obj.name} with "
-              f"{how} ({model} skeleton)")
+    skeleton = call.target.skeleton.name.upper() if call.target.skeleton.name in ("cmu", "h36m") else \
+        call.target.skeleton.name
+    auto = f", Auto: {registry.AUTO_SHORT.get(call.auto_reason, call.auto_reason)}" if call.auto_reason else ""
+    report = (f"Filled frames {call.first:g}-{call.last:g} ({seconds:.2f} s) on {n} bones of {call.obj.name} with "
+              f"{how} (the {skeleton} skeleton{auto})")
     if removed:
         report += f"; replaced {removed} keys inside the gap"
     if call.gap_model is not None and call.gap_model.meta.get("licence", "").startswith("research"):

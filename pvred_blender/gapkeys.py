@@ -110,7 +110,8 @@ def write_gap_keys(obj, pose_bone, prop, first, last, frames, values, curves=Non
     values = np.asarray(values, dtype=np.float64)
     path = pose_bone.path_from_id(prop)
     curves = anim.curve_index(obj) if curves is None else curves
-    static = list(pose_bone.path_resolve(prop))
+    shown = pose_bone.path_resolve(prop)
+    static = list(shown) if hasattr(shown, "__len__") else [shown]  # a custom property is one number
     removed = 0
     for i in range(values.shape[1]):
         fc = curves.get((path, i))

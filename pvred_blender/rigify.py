@@ -117,6 +117,32 @@ def write(obj, target, key_times, basis, root_location, end, where, hold=True, k
     return list(values) + [torso.name], list(switched), replaced
 
 
+def write_gap(obj, target, key_times, basis, root_location, first, last, where, key_type=None, progress=None):
+    """write() for Fill Gap: the controls keyed only strictly between first and last
+    (gapkeys.write_gap_keys; every frame outside plays as before), the limbs in IK at either end
+    in FK inside the gap. Returns (controls keyed, limbs switched)."""
+    from . import gapkeys
+    deform_of = {rigify_layout.CONTROL[n]: i for i, n in enumerate(target.rig.names) if n in rigify_layout.CONTROL}
+    curves = anim.curve_index(obj)
+    switched = dict(ik_limbs(obj, first, where[0]), **ik_limbs(obj, last, where[0]))
+    for limb in switched:
+        pb = obj.pose.bones[rigify_layout.LIMB_SWITCHES[limb]]
+        prop = f'["{rigify_layout.SWITCH}"]'
+        gapkeys.write_gap_keys(obj, pb, prop, first, last, key_times[:1], [[1.0]], curves)
+        for kp in curves[(pb.path_from_id(prop), 0)].keyframe_points:
+            if first - 1e-6 <= kp.co[0] < last - 1e-6:
+                kp.interpolation = "CONSTANT"
+    solver = _Solver(obj, target, deform_of, first)
+    values, locations = solver.solve(key_times, _armature_rotations(obj, target, basis),
+                                     _wanted_heads(obj, target, root_location), where[0], False, progress)
+    curves = anim.curve_index(obj)
+    for c, (prop, v) in values.items():
+        gapkeys.write_gap_keys(obj, obj.pose.bones[c], prop, first, last, key_times, v, curves, key_type)
+    torso = obj.pose.bones[rigify_layout.ROOT_CONTROL]
+    gapkeys.write_gap_keys(obj, torso, "location", first, last, key_times, locations, curves, key_type)
+    return list(values) + [torso.name], list(switched)
+
+
 def _switch_to_fk(obj, end, first_new, curves, scene):
     """The limbs in IK at `end` switched to FK from the first new key (their IK_FK switch keyed,
     constant); returns {limb: its value at end}."""

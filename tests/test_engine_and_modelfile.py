@@ -126,7 +126,9 @@ def test_mirror_average_refuses_a_skeleton_that_does_not_mirror(tmp_path):
 
 def test_bundled_models_load_and_match_torch(cmu_clip):
     folder = os.path.join(os.path.dirname(os.path.dirname(__file__)), "pvred_blender", "models")
-    files = sorted(f for f in os.listdir(folder) if f.endswith(".npz")) if os.path.isdir(folder) else []
+    # the in-between networks (gap_*.npz) are matched to torch in tests/test_inbetween.py
+    files = sorted(f for f in os.listdir(folder) if f.endswith(".npz") and not f.startswith("gap_")) \
+        if os.path.isdir(folder) else []
     if not files:
         pytest.skip("no bundled model yet")
     for f in files:

@@ -136,3 +136,22 @@ def test_a_broken_in_between_file_is_refused_in_one_line(tmp_path):
     assert "\n" not in str(err.value) and "cut.npz" in str(err.value)
     with pytest.raises(PVREDError, match="not an in-between model file"):
         inbetween.load_gap_model(f"{ROOT}/pvred_blender/models/cmu.npz")
+
+
+def test_the_bundled_in_between_networks_match_torch_to_1e_5():
+    import glob
+    paths = sorted(glob.glob(f"{ROOT}/pvred_blender/models/gap_*.npz"))
+    assert paths, "no bundled in-between network"
+    for path in paths:
+        gap = inbetween.load_gap_model(path)
+        sizes = [gap.layers[0][0].shape[1]] + [W.shape[0] for W, _ in gap.layers]
+        net = train_gap.GapNet(sizes, gap.in_mean, gap.in_scale, gap.out_scale)
+        with torch.no_grad():
+            for layer, (W, b) in zip(net.layers, gap.layers):
+                layer.weight.copy_(torch.as_tensor(W))
+                layer.bias.copy_(torch.as_tensor(b))
+        x = gap.in_mean + gap.in_scale * np.random.default_rng(0).normal(size=(4, len(gap.in_mean)))
+        with torch.no_grad():
+            want = net(torch.as_tensor(x, dtype=torch.float32)).numpy().reshape(4, gap.n_basis, -1)
+        assert np.abs(gap.coefficients(x) - want).max() < 1e-5 * max(1.0, np.abs(want).max()), path
+        assert gap.skeleton.name in path and 0 <= gap.network_seconds[0] <= gap.network_seconds[1]

@@ -17,7 +17,9 @@ BUNDLED = sorted(f[:-4] for f in os.listdir(MODELS) if f.endswith(".npz"))
 
 @pytest.mark.parametrize("name", BUNDLED)
 def test_every_bundled_model_states_its_data_and_licence(name):
-    meta = load_model(os.path.join(MODELS, name + ".npz")).meta
+    """Prediction models and in-between networks (gap_*) alike."""
+    from pvred_blender.core.inbetween import load_gap_model
+    meta = (load_gap_model if name.startswith("gap_") else load_model)(os.path.join(MODELS, name + ".npz")).meta
     assert meta["data"] and all(isinstance(d, str) for d in meta["data"]), meta.get("data")
     assert meta["licence"] == licence_for(meta["data"]), (name, meta["data"], meta["licence"])
 

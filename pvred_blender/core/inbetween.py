@@ -161,6 +161,14 @@ class GapModel:
         w = {k: v.astype(np.float64) for k, v in weights.items()}
         self.layers = [(w[f"layer{i}.weight"], w[f"layer{i}.bias"]) for i in range(int(meta["n_layers"]))]
         self.in_mean, self.in_scale, self.out_scale = w["input_mean"], w["input_scale"], w["output_scale"]
+        # gaps shorter than the first (seconds) get none of the network's correction, longer than the
+        # second all of it, linearly between: where it was measured worse than the Hermite curve alone
+        self.network_seconds = tuple(meta.get("network_seconds", (0.0, 0.0)))
+
+    def weight(self, seconds):
+        """How much of the network's correction a gap this long (first to last frame) gets."""
+        lo, hi = self.network_seconds
+        return 1.0 if seconds >= hi else 0.0 if seconds <= lo else (seconds - lo) / (hi - lo)
 
     @property
     def name(self):
@@ -182,8 +190,11 @@ def fill(ends, skeleton, s, gap_model=None):
     q_h, p_h = hermite_fill(ends, s)
     if gap_model is None:
         return q_h, p_h
+    weight = gap_model.weight(float(ends.span) / float(ends.fps))
+    if weight == 0.0:
+        return q_h, p_h
     coef = gap_model.coefficients(features(ends, skeleton))
-    q, p = corrected(ends, skeleton, q_h, p_h, basis(s, gap_model.n_basis) @ coef)
+    q, p = corrected(ends, skeleton, q_h, p_h, weight * (basis(s, gap_model.n_basis) @ coef))
     return _aligned(q, ends.before_q[-1]), p
 
 
@@ -215,8 +226,11 @@ def _validate(meta, weights, where):
           and len(meta["hidden"]) < MAX_LAYERS
           and all(modelfile._whole(h, 1, modelfile.MAX_HIDDEN) for h in meta["hidden"])
           and meta["n_layers"] == len(meta["hidden"]) + 1)
+    seconds = meta.get("network_seconds", [0.0, 0.0])
+    ok = ok and isinstance(seconds, list) and len(seconds) == 2 and seconds[0] <= seconds[1] \
+        and all(modelfile._number(x, 0.0, 60.0) for x in seconds)
     if not ok:
-        raise PVREDError(f"{where}: bad in-between settings (fps, context, n_basis, hidden, n_layers)")
+        raise PVREDError(f"{where}: bad in-between settings (fps, context, n_basis, hidden, n_layers, network_seconds)")
     try:
         skel = Skeleton.from_dict(meta["skeleton"])
     except (ValueError, KeyError, TypeError) as err:

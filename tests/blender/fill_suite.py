@@ -207,7 +207,7 @@ def _same(a, b):
 
 def check_fill_gap_with_its_defaults_on_every_rig():
     """The default call (Model Auto, automatic mapping) on the dataset armatures, a Mixamo-named
-    rig and a CC_Base-named one: keys inside the gap only; a Rigify rig is refused in one line."""
+    rig, a CC_Base-named one and a Rigify rig: keys inside the gap only."""
     set_fps(30)
     cmu = cmu_clip()[:150]
     cases = [("cmu", lambda: api.create_armature("cmu", "cmu_armature"), "cmu", cmu),
@@ -226,9 +226,11 @@ def check_fill_gap_with_its_defaults_on_every_rig():
         s = outside_stays(obj, lambda o=obj, a=first, b=last: api.fill_gap(o, a, b), first, last, end)
         assert s["keys"] == 11 and "Filled frames" in s["report"], (label, s["report"])
         bpy.data.objects.remove(obj)
-    rig = rigify_rig()
-    api.keyframe_clip(rig, cmu[:60], "cmu")
-    refused(lambda: api.fill_gap(rig, 10, 20), "Rigify")
+    rig = rigify_rig()  # its controls keyed inside the gap; every frame outside stays
+    end = api.keyframe_clip(rig, cmu[:60], "cmu")
+    cut(rig, 12, 20)
+    s = outside_stays(rig, lambda: api.fill_gap(rig, 12, 20), 12, 20, end)
+    assert s["keys"] == 7, s["report"]
 
 
 CHECKS = checks_of(globals())
