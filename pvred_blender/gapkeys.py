@@ -122,10 +122,18 @@ def write_gap_keys(obj, pose_bone, prop, first, last, frames, values, curves=Non
                 k = fc.keyframe_points.insert(f, float(static[i]), options={"FAST"})
                 _fix(k, left=(f - 1.0, static[i]), right=(f + 1.0, static[i]))
         kp = fc.keyframe_points
+        original = {round(float(k.co[0]), 3): h for k, h in zip(kp, _handles(kp))}
         _key_at(fc, first, "before")
         _key_at(fc, last, "after")
-        # the handles outside as the cuts left them (a cut moves the handles beside it on purpose)
-        outside_before = [(float(k.co[0]), h) for k, h in zip(kp, _handles(kp))]
+        # the handles outside as they must stay: as the cuts left them on the keys at and beside the
+        # gap's ends (a cut sets those on purpose), as they were on every other key (Blender 3.4's
+        # insert may recompute a run of automatic handles)
+        t = _keys(fc)[:, 0]
+        at_first, at_last = _index_at(fc, first), _index_at(fc, last)
+        beside = {round(float(t[k]), 3) for k in (at_first - 1, at_first, at_last, at_last + 1) if 0 <= k < len(t)}
+        outside_before = [(float(k.co[0]), h if round(float(k.co[0]), 3) in beside or
+                           round(float(k.co[0]), 3) not in original else original[round(float(k.co[0]), 3)])
+                          for k, h in zip(kp, _handles(kp))]
         t = _keys(fc)[:, 0]
         for k in np.flatnonzero((t > first + SAME_FRAME) & (t < last - SAME_FRAME))[::-1]:
             kp.remove(kp[int(k)], fast=True)

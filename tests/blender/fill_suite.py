@@ -201,13 +201,20 @@ def check_the_button_finds_the_gap_and_previews_it():
     assert bpy.ops.pvred.fill_gap() == {"FINISHED"}
 
 
+def _click_inside(frame):
+    """The button with no settings given, the current frame inside the gap."""
+    bpy.context.scene.frame_set(frame)
+    return bpy.ops.pvred.fill_gap()
+
+
 def _same(a, b):
     return a.keys() == b.keys() and all(np.array_equal(a[k], b[k]) for k in a)
 
 
 def check_fill_gap_with_its_defaults_on_every_rig():
-    """The default call (Model Auto, automatic mapping) on the dataset armatures, a Mixamo-named
-    rig, a CC_Base-named one and a Rigify rig: keys inside the gap only."""
+    """The button with its defaults (the gap around the current frame, Model Auto, automatic
+    mapping) on the dataset armatures, a Mixamo-named rig, a CC_Base-named one and a generated
+    Rigify rig: the gap's frames change, no frame outside it does."""
     set_fps(30)
     cmu = cmu_clip()[:150]
     cases = [("cmu", lambda: api.create_armature("cmu", "cmu_armature"), "cmu", cmu),
@@ -217,20 +224,20 @@ def check_fill_gap_with_its_defaults_on_every_rig():
         from pvred_blender.core import clips, skeletons
         h36m = clips.read_clip(H36M_CLIP, skeletons.H36M.n_columns)[::2][:80]
         cases.insert(0, ("h36m", lambda: api.create_armature("h36m", "h36m_armature"), "h36m", h36m))
+    cases.append(("rigify", rigify_rig, "cmu", cmu[:60]))  # its controls are keyed inside the gap
     for label, make, model, clip in cases:
         obj = make()
         bpy.context.view_layer.objects.active = obj
         end = api.keyframe_clip(obj, clip, model)
-        first, last = round(end * 0.3), round(end * 0.3) + 12
+        first, last = round(end * 0.3), round(end * 0.3) + 8
         cut(obj, first, last)
-        s = outside_stays(obj, lambda o=obj, a=first, b=last: api.fill_gap(o, a, b), first, last, end)
-        assert s["keys"] == 11 and "Filled frames" in s["report"], (label, s["report"])
+        inside = np.arange(first + 1, last, dtype=float)
+        names = [pb.name for pb in obj.pose.bones]
+        held = np.array([_heads_at(obj, names, f) for f in inside])
+        result = outside_stays(obj, lambda f=first: _click_inside(f + 4), first, last, end)
+        filled = np.array([_heads_at(obj, names, f) for f in inside])
+        assert result == {"FINISHED"} and np.abs(filled - held).max() > 1e-3, (label, result)
         bpy.data.objects.remove(obj)
-    rig = rigify_rig()  # its controls keyed inside the gap; every frame outside stays
-    end = api.keyframe_clip(rig, cmu[:60], "cmu")
-    cut(rig, 12, 20)
-    s = outside_stays(rig, lambda: api.fill_gap(rig, 12, 20), 12, 20, end)
-    assert s["keys"] == 7, s["report"]
 
 
 CHECKS = checks_of(globals())
