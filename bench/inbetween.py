@@ -72,7 +72,7 @@ def errors(skel, q, p, q_true, p_true, units, ends):
                  ((q, p), (q_true, p_true)))
     l2p = np.linalg.norm(P - P_true, axis=-1).mean() * units
     toes = [skel.joint_names.index(n) for n in TOES[skel.name]]
-    slide = foot_slide(np.concatenate([ends[:1], P, ends[1:]])[:, toes] * units, 1)
+    slide = foot_slide(np.concatenate([ends[:1], P, ends[1:]])[:, toes] * units, 1, FPS)
     return l2p, quaternion_distance(global_rotations(skel, q), global_rotations(skel, q_true)), slide
 
 
@@ -83,10 +83,10 @@ TOES = {"cmu": ("ltoes", "rtoes"), "h36m": ("LeftToeBase", "RightToeBase")}
 FOOT_DOWN = 0.02
 
 
-def foot_slide(toes, up):
-    """toes: (n, 2, 3) world positions (m) at 30 fps; up: the index of the up axis."""
+def foot_slide(toes, up, fps):
+    """toes: (n, 2, 3) world positions (m), `fps` frames a second; up: the index of the up axis."""
     ground = [k for k in range(3) if k != up]
-    speed = np.linalg.norm(np.diff(toes[..., ground], axis=0), axis=-1) * FPS * 100
+    speed = np.linalg.norm(np.diff(toes[..., ground], axis=0), axis=-1) * fps * 100
     down = toes[1:, :, up] < toes[:, :, up].min(axis=0) + FOOT_DOWN
     return float((speed * down).sum() / max(down.sum(), 1))
 
@@ -219,7 +219,7 @@ def cc_base_fills(n_windows, files=None):
                 first, last = int(first), int(first) + span
                 at = [first] + list(range(first + 1, last, stride)) + [last]  # with the keys, for the slide
                 truth = bone_states(obj, at)
-                rows[gap]["Real motion"].append(state_errors(truth, truth, stride))
+                rows[gap]["Real motion"].append(state_errors(truth, truth, fps / stride))
                 cut = ext.assign_copy(obj, original)
                 delete_keys_inside(obj, first, last)
                 for method in list(rows[gap])[1:]:
@@ -234,7 +234,7 @@ def cc_base_fills(n_windows, files=None):
                         api.fill_gap(obj, first, last, method="hermite")
                     elif method == "Fill Gap":
                         api.fill_gap(obj, first, last)
-                    rows[gap][method].append(state_errors(bone_states(obj, at), truth, stride))
+                    rows[gap][method].append(state_errors(bone_states(obj, at), truth, fps / stride))
                 ext.restore(obj, original, modes)
     out = {g: {m: tuple(np.mean(v, axis=0).tolist()) for m, v in r.items() if v} for g, r in rows.items()}
     return out, {g: len(r["Hermite"]) for g, r in rows.items()}
@@ -261,10 +261,11 @@ def bone_states(obj, frames):
     return np.array(heads) * ext.METRES_PER_UNIT, np.array(quats)
 
 
-def state_errors(a, b, stride):
-    """(L2P, L2Q, foot slide) of bone_states a against the real b, over the gap's inner frames."""
+def state_errors(a, b, rate):
+    """(L2P, L2Q, foot slide) of bone_states a (sampled `rate` times a second) against the real b,
+    over the gap's inner frames."""
     toes = [ext.EVAL_BONES.index(f"CC_Base_{s}_ToeBase") for s in "LR"]
-    slide = foot_slide(a[0][:, toes], 2) / stride if stride == 1 else float("nan")  # every frame only
+    slide = foot_slide(a[0][:, toes], 2, rate)
     return (float(np.linalg.norm(a[0][1:-1] - b[0][1:-1], axis=-1).mean()),
             quaternion_distance(a[1][1:-1], b[1][1:-1]), slide)
 

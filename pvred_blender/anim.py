@@ -97,7 +97,7 @@ def curve_index(obj):
     return {(fc.data_path, fc.array_index): fc for fc in compat.action_fcurves(obj)}
 
 
-def _append_keys(kp, frames, values, key_type=None, typed=None):
+def append_keys(kp, frames, values, key_type=None, typed=None):
     """Add keys after a curve's own (frames increasing past its last key), in bulk; the last
     `typed` of them (all by default) get keyframe type `key_type` (not insert(keyframe_type=):
     3.4 makes "JITTER" a Moving Hold there)."""
@@ -160,7 +160,7 @@ def write_keys(obj, pose_bone, prop, frames, values, replace_after=None, replace
                 # it played on to hold_at as its extrapolation: constant, or a straight line
                 last.interpolation = "LINEAR" if fc.extrapolation == "LINEAR" else "CONSTANT"
             _freeze_handles(last, channel_frames[0], channel_values[0])
-        _append_keys(kp, channel_frames, channel_values, key_type, typed=len(frames))
+        append_keys(kp, channel_frames, channel_values, key_type, typed=len(frames))
         hold = n_old + len(baked[0])  # the hold key's index, where there is one
         if len(baked[0]):  # the kept key and the baked frames play as straight lines between them
             for k in range(n_old - 1, hold):
@@ -171,7 +171,7 @@ def write_keys(obj, pose_bone, prop, frames, values, replace_after=None, replace
             last.handle_right = tuple(cut[0])
             key.handle_left_type = "FREE"
             key.handle_left = tuple(cut[1])
-            _aim_right_handle(key, frames[0], values[0, i])
+            aim_right_handle(key, frames[0], values[0, i])
         fc.update()  # recompute the new keys' auto handles (every version has it)
     return n_removed
 
@@ -230,10 +230,10 @@ def _freeze_handles(last, next_frame, next_value):
         last.handle_left_type = "FREE"
         last.handle_left = left
     if last.handle_right_type in ("AUTO", "AUTO_CLAMPED"):
-        _aim_right_handle(last, next_frame, next_value)
+        aim_right_handle(last, next_frame, next_value)
 
 
-def _aim_right_handle(key, next_frame, next_value):
+def aim_right_handle(key, next_frame, next_value):
     """A fixed right handle on the straight line to the next key, a third of the way."""
     x, y = float(key.co[0]), float(key.co[1])
     gap = float(next_frame) - x
@@ -322,7 +322,7 @@ def reduce_keys(obj, pose_bone, prop, frames, values, tolerance, curves=None, ke
                     break
                 if within is None or within[0] + SAME_FRAME < t < within[1] - SAME_FRAME:
                     kp.remove(kp[k], fast=True)
-            _append_keys(kp, frames[keep], values[keep, i], key_type)
+            append_keys(kp, frames[keep], values[keep, i], key_type)
             fc.update()
         played = np.array([[fc.evaluate(f) for fc in fcs] for f in frames])
         if prop == "location":

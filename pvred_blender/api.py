@@ -183,13 +183,7 @@ def extension_steps(obj, frames, *, context=None, options=None, **settings):
     caller that stops early (the operator, when Esc is pressed) leaves the scene as it was.
     options.progress is called at least every 10% of the work, within the parts too."""
     scene, view_layer = _where(context)
-    if options is not None and settings:
-        raise PVREDError("give the settings either as an ExtendOptions or as keywords, not both")
-    options = options if options is not None else options_from(settings)
-    check_object(obj)
-    if preview.pending(obj) is not None:  # its Discard would throw these keys away too
-        raise PVREDError(f"{obj.name} shows a preview: apply or discard it first (PVRED panel)")
-    scene_checks.check_scene(scene)
+    options = _call_options(obj, scene, options, settings, ExtendOptions, "extend")
     frames, options = check_extension(frames, scene_fps(scene), options)
     notify = options.progress or (lambda fraction: None)
     call = extension_call.prepare(obj, frames, options, scene)
@@ -207,16 +201,32 @@ def extension_steps(obj, frames, *, context=None, options=None, **settings):
     plan, written, fallback_keys = extension_call.plan(call, window, reader, _within(notify, READ_DONE, PLAN_DONE))
     notify(PLAN_DONE)
     yield PLAN_DONE
-    # a click runs in parts: another window may have changed the object in between
-    check_object(obj)
-    if obj.animation_data.action is not action:
-        raise PVREDError(f"{obj.name}'s action changed while Extend Motion ran: nothing was keyed, run it again")
+    _unchanged(obj, action, "Extend Motion")
     clock.append(time.perf_counter())
     extension_call.write(call, plan, written, fallback_keys, reader, (scene, view_layer),
                          _within(notify, PLAN_DONE, 1.0))
     notify(1.0)
     clock.append(time.perf_counter())
     return summary_of(call, plan, written, dict(zip(("read", "infer", "write"), np.diff(clock).tolist())))
+
+
+def _call_options(obj, scene, options, settings, kind, doing):
+    """The checks every keying call starts with, and its settings as one `kind` of options."""
+    if options is not None and settings:
+        raise PVREDError(f"give the settings either as an {kind.__name__} or as keywords, not both")
+    options = options if options is not None else options_from(settings, kind)
+    check_object(obj, doing=doing)
+    if preview.pending(obj) is not None:  # its Discard would throw these keys away too
+        raise PVREDError(f"{obj.name} shows a preview: apply or discard it first (PVRED panel)")
+    scene_checks.check_scene(scene)
+    return options
+
+
+def _unchanged(obj, action, name):
+    """Before the write: a click runs in parts, and another window may have changed the object."""
+    check_object(obj, doing="fill" if name == "Fill Gap" else "extend")
+    if obj.animation_data.action is not action:
+        raise PVREDError(f"{obj.name}'s action changed while {name} ran: nothing was keyed, run it again")
 
 
 def _within(notify, start, end):
@@ -240,22 +250,15 @@ def fill_gap(obj, first, last, *, context=None, options=None, **settings):
     return run_steps(fill_steps(obj, first, last, context=context, options=options, **settings))
 
 
-def gap_in_view(obj, frame):
-    """(first, last) of the gap the Fill Gap button fills: the selected keys' range, or the keys on
-    either side of `frame` (fill_call.gap_in_view)."""
-    return fill_call.gap_in_view(obj, frame)
+def gap_in_view(obj, frame, bones=None):
+    """(first, last) of the gap the Fill Gap button fills around `frame` (fill_call.gap_in_view)."""
+    return fill_call.gap_in_view(obj, frame, bones)
 
 
 def fill_steps(obj, first, last, *, context=None, options=None, **settings):
     """fill_gap as a generator (as extension_steps): nothing changes before its last part."""
     scene, view_layer = _where(context)
-    if options is not None and settings:
-        raise PVREDError("give the settings either as a FillOptions or as keywords, not both")
-    options = options if options is not None else options_from(settings, FillOptions)
-    check_object(obj)
-    if preview.pending(obj) is not None:
-        raise PVREDError(f"{obj.name} shows a preview: apply or discard it first (PVRED panel)")
-    scene_checks.check_scene(scene)
+    options = _call_options(obj, scene, options, settings, FillOptions, "fill")
     (first, last), options = check_fill(first, last, scene_fps(scene), options)
     notify = options.progress or (lambda fraction: None)
     call = fill_call.prepare(obj, first, last, options, scene)
@@ -270,9 +273,7 @@ def fill_steps(obj, first, last, *, context=None, options=None, **settings):
     bones, location = fill_call.plan(call, ends, reader)
     notify(PLAN_DONE)
     yield PLAN_DONE
-    check_object(obj)
-    if obj.animation_data.action is not action:
-        raise PVREDError(f"{obj.name}'s action changed while Fill Gap ran: nothing was keyed, run it again")
+    _unchanged(obj, action, "Fill Gap")
     clock.append(time.perf_counter())
     removed = fill_call.write(call, bones, location, reader, (scene, view_layer), _within(notify, PLAN_DONE, 1.0))
     notify(1.0)

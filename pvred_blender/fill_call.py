@@ -11,6 +11,7 @@ import numpy as np
 from . import anim, compat, gapkeys, reading, registry, rig, rigify, scene_checks, writing
 from .core import inbetween, rotations, timing
 from .core.errors import PVREDError
+from .core.modelfile import research_only
 from .registry import AUTO, choose_model, get_model
 from .writing import REDUCE_LOCATION
 
@@ -43,12 +44,12 @@ def prepare(obj, first, last, o, scene):
     mf = get_model(model)
     target = target or rig.retarget_for(obj, mf.skeleton, o.mapping, o.allow_partial)
     gap_model = None if o.method == "hermite" else _gap_model(o.gap_model, mf)
-    keyed, _ = scene_checks.bones_to_key(obj, target, o.bones, 0.0, o.reduce)
+    keyed, _ = scene_checks.bones_to_key(obj, target, o.bones, reduce=o.reduce)
     never = [] if target.is_rigify else scene_checks.never_keyed(obj, target, keyed)
     keyed = [b for b in keyed if b not in never]
     if not keyed:
         raise PVREDError(f"{obj.name}: none of the mapped bones is animated: there is no motion to fill between")
-    first_key, last_key = reading.keyed_range(obj, target)
+    first_key, last_key = reading.keyed_range(obj, target, doing="fill")
     if first_key > first + 1e-6:
         raise PVREDError(f"{obj.name}: no keys at or before frame {first:g} (the mapped bones' keys start at "
                          f"{first_key:g}): a gap needs motion on both sides")
@@ -61,8 +62,8 @@ def prepare(obj, first, last, o, scene):
     context = gap_model.context if gap_model is not None else HERMITE_CONTEXT
     inside = np.arange(math.floor(first + 1e-6) + 1, math.ceil(last - 1e-6), dtype=np.float64)
     key_times = inside[::o.key_every]
-    root_keyed = target.is_rigify or target.root_bone in keyed and anim.ChannelReader(obj).is_animated(
-        reading.root_bone(obj, target), "location", 3)
+    root_keyed = target.is_rigify or (target.root_bone in keyed and anim.ChannelReader(obj).is_animated(
+        reading.root_bone(obj, target), "location", 3))
     return FillCall(obj, first, last, o, fps, mf, gap_model, target, auto_reason, keyed, root_keyed, step, context,
                     key_times)
 
@@ -74,7 +75,7 @@ def _gap_model(given, model_file):
         return registry.gap_model_for(model_file)
     gap = given if isinstance(given, inbetween.GapModel) else inbetween.load_gap_model(bpy.path.abspath(str(given)))
     skel = model_file.skeleton
-    if gap.skeleton.joint_names != skel.joint_names:
+    if not registry.same_joints(gap.skeleton, skel):
         raise PVREDError(f"the in-between model {gap.name} is for the {gap.skeleton.name} skeleton, the model "
                          f"{model_file.name} for {skel.name}: give one of the same skeleton")
     return gap
@@ -108,14 +109,14 @@ def plan(call, ends, reader):
 
 
 def write(call, bones, location, reader, where, progress=None):
-    """Key the fill; returns the number of old keys removed from inside the gap."""
+    """Key the fill; returns the number of frames inside the gap whose old keys were removed."""
     obj, target, o = call.obj, call.target, call.options
     key_type = compat.PREDICTED_KEY_TYPE if o.mark else None
     if target.is_rigify:
-        rigify.write_gap(obj, target, call.key_times, bones, location, call.first, call.last, where, key_type, progress)
-        return 0
+        return len(rigify.write_gap(obj, target, call.key_times, bones, location, call.first, call.last, where,
+                                    key_type, progress)[2])
     curves = anim.curve_index(obj)
-    removed = 0
+    removed = set()
     keyed = set(call.keyed)
     for i, b in enumerate(target.mapped):
         if progress is not None:
@@ -124,54 +125,60 @@ def write(call, bones, location, reader, where, progress=None):
             continue
         pb = obj.pose.bones[target.rig.names[b]]
         prop, values = writing.rotation_keys(pb, bones[:, i], reader, call.first)
-        removed += gapkeys.write_gap_keys(obj, pb, prop, call.first, call.last, call.key_times, values, curves,
+        removed |= gapkeys.write_gap_keys(obj, pb, prop, call.first, call.last, call.key_times, values, curves,
                                           key_type)
         if o.reduce:
             anim.reduce_keys(obj, pb, prop, call.key_times, values, o.reduce, curves, key_type,
                              within=(call.first, call.last))
     if call.root_keyed:
         root = reading.root_bone(obj, target)
-        removed += gapkeys.write_gap_keys(obj, root, "location", call.first, call.last, call.key_times, location,
+        removed |= gapkeys.write_gap_keys(obj, root, "location", call.first, call.last, call.key_times, location,
                                           curves, key_type)
         if o.reduce:
             anim.reduce_keys(obj, root, "location", call.key_times, location, REDUCE_LOCATION, curves, key_type,
                              within=(call.first, call.last))
-    return removed
+    return len(removed)
 
 
 def summary_of(call, removed, timings):
-    """The dict fill_gap returns; "report" is the operator's line, "status" its short form."""
-    how = f"the {call.gap_model.name} in-between network" if call.gap_model is not None else \
-        "a Hermite curve through the gap's ends"
+    """The dict fill_gap returns; "report" is the operator's line, "status" its short form.
+    removed: the frames inside the gap whose old keys were replaced."""
     n = len(call.keyed)
     seconds = (call.last - call.first) / call.fps
-    model = call.model_file.name
-    skeleton = call.target.skeleton.name.upper() if call.target.skeleton.name in ("cmu", "h36m") else \
-        call.target.skeleton.name
+    skeleton = {"cmu": "CMU", "h36m": "Human3.6M"}.get(call.target.skeleton.name, call.target.skeleton.name)
+    how = f"the {skeleton} in-between network" if call.gap_model is not None else \
+        "a curve through the gap's ends with the motion's own slopes"
     auto = f", Auto: {registry.AUTO_SHORT.get(call.auto_reason, call.auto_reason)}" if call.auto_reason else ""
-    report = (f"Filled frames {call.first:g}-{call.last:g} ({seconds:.2f} s) on {n} bones of {call.obj.name} with "
-              f"{how} (the {skeleton} skeleton{auto})")
+    inside = f"{call.key_times[0]:g}-{call.key_times[-1]:g}" if len(call.key_times) > 1 else f"{call.key_times[0]:g}"
+    report = (f"Filled frames {inside} ({seconds:.2f} s between the keys at {call.first:g} and {call.last:g}) on "
+              f"{n} bones of {call.obj.name} with {how} (the {skeleton} skeleton{auto})")
     if removed:
-        report += f"; replaced {removed} keys inside the gap"
-    if call.gap_model is not None and call.gap_model.meta.get("licence", "").startswith("research"):
+        report += f"; the old keys on {removed} frames inside the gap were replaced"
+    if call.gap_model is not None and research_only(call.gap_model):
         report += "; research use only (trained on Human3.6M)"
-    status = f"Filled {call.first:g}-{call.last:g} on {n} bones" + (" (network)" if call.gap_model else " (Hermite)")
+    status = f"Filled frames {inside} on {n} bones"
     return {"report": report, "status": status, "first": call.first, "last": call.last, "bones": n,
-            "keys": len(call.key_times), "model": model,
+            "keys": len(call.key_times), "model": call.model_file.name,
             "method": "network" if call.gap_model is not None else "hermite",
             "gap_model": call.gap_model.name if call.gap_model is not None else None,
             "replaced": removed, "timings": timings}
 
 
-def gap_in_view(obj, frame):
-    """The gap the Fill Gap button fills: (first, last) frames. The selected keys' range, where
-    some of the armature's bone keys are selected and not all (a fresh import selects them all);
-    else the keys on either side of `frame` (the current frame), of all its bone channels."""
-    from .scene_checks import check_object
-    check_object(obj)
+TRANSFORMS = ("rotation_quaternion", "rotation_euler", "rotation_axis_angle", "location")
+
+
+def gap_in_view(obj, frame, bones=None):
+    """The gap the Fill Gap button fills around `frame` (the current frame): (first, last). The
+    selected keys' range where it holds the frame; else the keys on either side of it. Only the
+    bones' transform curves count (of `bones`, names, where given: Selected Only); custom
+    properties, objects' keys and Fill Gap's own keys (left unselected) do not."""
+    scene_checks.check_object(obj, doing="fill")
     times, selected = [], []
     for fc in compat.action_fcurves(obj):
-        if not fc.data_path.startswith("pose.bones["):
+        path = fc.data_path
+        if not (path.startswith('pose.bones["') and path.rsplit(".", 1)[-1] in TRANSFORMS):
+            continue
+        if bones is not None and path.split('"')[1] not in bones:
             continue
         kp = fc.keyframe_points
         co = np.empty(2 * len(kp), dtype=np.float64)
@@ -181,14 +188,15 @@ def gap_in_view(obj, frame):
         times.append(co[0::2])
         selected.append(co[0::2][chosen])
     if not times or not sum(len(t) for t in times):
-        raise PVREDError(f"{obj.name} has no bone keys: there is no gap to fill")
+        raise PVREDError(f"{obj.name} has no bone keys{' on the selected bones' if bones else ''}: there is no gap "
+                         f"to fill")
     every = np.unique(np.concatenate(times))
     chosen = np.unique(np.concatenate(selected))
-    if len(chosen) >= 2 and len(chosen) < len(every):
+    if len(chosen) >= 2 and chosen[0] < frame < chosen[-1] and len(chosen) < len(every):
         return float(chosen[0]), float(chosen[-1])
     if np.any(np.abs(every - frame) < 1e-6):
-        raise PVREDError(f"frame {frame:g} has a key: put the current frame inside the gap, or select the keys at "
-                         f"both of its ends")
+        raise PVREDError(f"frame {frame:g} has a key: put the current frame inside a gap between keys, or select the "
+                         f"keys at both of its ends (after a fill, its redo panel changes it)")
     before, after = every[every < frame - 1e-6], every[every > frame + 1e-6]
     if not len(before) or not len(after):
         raise PVREDError(f"frame {frame:g} is not between two keys of {obj.name}: put the current frame inside the "

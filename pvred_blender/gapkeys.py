@@ -104,15 +104,15 @@ def _key_at(fc, frame, side):
 
 def write_gap_keys(obj, pose_bone, prop, first, last, frames, values, curves=None, key_type=None):
     """Keys of pose_bone.<prop> at `frames` (all strictly between first and last), values (F, size);
-    the curves play as before at every frame up to `first` and from `last` on. Returns the number
-    of old keys removed from inside the gap."""
+    the curves play as before at every frame up to `first` and from `last` on. The new keys are
+    left unselected. Returns the frames (rounded) of the old keys removed from inside the gap."""
     frames = np.asarray(frames, dtype=np.float64)
     values = np.asarray(values, dtype=np.float64)
     path = pose_bone.path_from_id(prop)
     curves = anim.curve_index(obj) if curves is None else curves
     shown = pose_bone.path_resolve(prop)
     static = list(shown) if hasattr(shown, "__len__") else [shown]  # a custom property is one number
-    removed = 0
+    removed = set()
     for i in range(values.shape[1]):
         fc = curves.get((path, i))
         if fc is None or not len(fc.keyframe_points):
@@ -125,42 +125,48 @@ def write_gap_keys(obj, pose_bone, prop, first, last, frames, values, curves=Non
         original = {round(float(k.co[0]), 3): h for k, h in zip(kp, _handles(kp))}
         _key_at(fc, first, "before")
         _key_at(fc, last, "after")
-        # the handles outside as they must stay: as the cuts left them on the keys at and beside the
-        # gap's ends (a cut sets those on purpose), as they were on every other key (Blender 3.4's
-        # insert may recompute a run of automatic handles)
-        t = _keys(fc)[:, 0]
-        at_first, at_last = _index_at(fc, first), _index_at(fc, last)
-        beside = {round(float(t[k]), 3) for k in (at_first - 1, at_first, at_last, at_last + 1) if 0 <= k < len(t)}
-        outside_before = [(float(k.co[0]), h if round(float(k.co[0]), 3) in beside or
-                           round(float(k.co[0]), 3) not in original else original[round(float(k.co[0]), 3)])
-                          for k, h in zip(kp, _handles(kp))]
+        outside = _handles_to_keep(fc, original, first, last)
         t = _keys(fc)[:, 0]
         for k in np.flatnonzero((t > first + SAME_FRAME) & (t < last - SAME_FRAME))[::-1]:
+            removed.add(round(float(t[k]), 3))
             kp.remove(kp[int(k)], fast=True)
-            removed += 1
-        a, b = _index_at(fc, first), _index_at(fc, last)
-        ka, kb = kp[a], kp[b]
+        ka, kb = kp[_index_at(fc, first)], kp[_index_at(fc, last)]
         _fix(ka)
         _fix(kb)
-        anim._aim_right_handle(ka, frames[0], values[0, i])
+        anim.aim_right_handle(ka, frames[0], values[0, i])
         x, y = float(kb.co[0]), float(kb.co[1])
         kb.handle_left = (x - (x - frames[-1]) / 3.0, y - (y - values[-1, i]) / 3.0)
         ka.interpolation = "BEZIER"
-        n_old = len(kp)
-        kp.add(len(frames))
-        co = np.empty(2 * len(kp), dtype=np.float32)
-        kp.foreach_get("co", co)
-        co[2 * n_old::2] = frames
-        co[2 * n_old + 1::2] = values[:, i]
-        kp.foreach_set("co", co)
-        for k in range(n_old, len(kp)):
-            kp[k].interpolation = "BEZIER"
-            kp[k].handle_left_type = kp[k].handle_right_type = "AUTO_CLAMPED"
-            if key_type is not None:
-                kp[k].type = key_type
+        _add_keys(kp, frames, values[:, i], key_type)
         fc.update()
-        _restore_outside(fc, outside_before, first, last)
+        _restore_outside(fc, outside, first, last)
     return removed
+
+
+def _handles_to_keep(fc, original, first, last):
+    """[(frame, handles)] every key outside the gap must have after the write: as the cuts left
+    them on the keys at and beside the gap's ends (a cut sets those on purpose), as they were
+    (`original`) on every other key (Blender 3.4's insert may recompute a run of automatic handles)."""
+    kp = fc.keyframe_points
+    t = _keys(fc)[:, 0]
+    at_first, at_last = _index_at(fc, first), _index_at(fc, last)
+    beside = {round(float(t[k]), 3) for k in (at_first - 1, at_first, at_last, at_last + 1) if 0 <= k < len(t)}
+    out = []
+    for k, h in zip(kp, _handles(kp)):
+        frame = round(float(k.co[0]), 3)
+        out.append((float(k.co[0]), original[frame] if frame in original and frame not in beside else h))
+    return out
+
+
+def _add_keys(kp, frames, values, key_type):
+    """Bezier keys with automatic handles at frames (sorted by the next update()), unselected: the
+    next click's gap is not this one (gap_in_view reads the selection)."""
+    n_old = len(kp)
+    anim.append_keys(kp, frames, values, key_type)
+    for k in range(n_old, len(kp)):
+        kp[k].interpolation = "BEZIER"
+        kp[k].handle_left_type = kp[k].handle_right_type = "AUTO_CLAMPED"
+        kp[k].select_control_point = kp[k].select_left_handle = kp[k].select_right_handle = False
 
 
 def _restore_outside(fc, before, first, last):

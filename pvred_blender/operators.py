@@ -2,7 +2,7 @@
 import dataclasses
 
 import bpy
-from bpy.props import EnumProperty, IntProperty, StringProperty
+from bpy.props import EnumProperty, FloatProperty, StringProperty
 
 # By the absolute name, not `from . import api`: batch mode imports `pvred_blender.api`, and
 # register() makes that name find this package unless another copy (a repository on PYTHONPATH)
@@ -326,10 +326,11 @@ def _fill_properties():
     shared = settings_properties(OPERATOR_OPTIONS)
     props = {name: shared[name] for name in FILL_SETTINGS}
     props.update(
-        first_frame=IntProperty(name="First", default=0, options=OPERATOR_OPTIONS,
+        first_frame=FloatProperty(name="First", default=0.0, options=OPERATOR_OPTIONS,
                                 description="The key before the gap (with Last 0 as well: the selected keys' range, "
                                 "or the keys on either side of the current frame)"),
-        last_frame=IntProperty(name="Last", default=0, options=OPERATOR_OPTIONS, description="The key after the gap"),
+        last_frame=FloatProperty(name="Last", default=0.0, options=OPERATOR_OPTIONS,
+                                 description="The key after the gap"),
         method=EnumProperty(name="Method", items=FILL_METHOD_ITEMS, default="auto", options=OPERATOR_OPTIONS,
                             description="How the gap is filled"))
     return props
@@ -344,10 +345,10 @@ class _Filling(_Extending):
         obj = context.active_object
         wm = context.window_manager
         wm.progress_begin(0, 100)
-        api.check_object(obj)
-        if not (self.first_frame or self.last_frame):
-            gap = api.gap_in_view(obj, context.scene.frame_current)
-            self.first_frame, self.last_frame = (int(round(f)) for f in gap)
+        api.check_object(obj, doing="fill")
+        if not (self.first_frame or self.last_frame):  # the gap around the current frame, as keyed
+            self.first_frame, self.last_frame = api.gap_in_view(obj, context.scene.frame_current,
+                                                                _selected_bones(self, obj))
         options = FillOptions(model=_model_arg(self.model, self.model_path), bones=_selected_bones(self, obj),
                               key_every=self.key_every, mark=self.mark, method=self.method,
                               reduce=self.tolerance if self.reduce_keys else None,

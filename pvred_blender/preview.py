@@ -49,16 +49,16 @@ def preview_fill_steps(obj, first, last, *, context=None, options=None, **settin
     """preview_fill as api.fill_steps' generator."""
     import pvred_blender.api as api
     return previewed(obj, lambda: api.fill_steps(obj, first, last, context=context, options=options, **settings),
-                     context)
+                     context, "fill")
 
 
-def previewed(obj, make_steps, context=None):
+def previewed(obj, make_steps, context=None, doing="extend"):
     """The steps of a call that keys the armature's action (make_steps() makes them), run after
     keeping a copy of the action to go back to."""
     import pvred_blender.api as api
     if pending(obj) is not None:
         raise PVREDError(f"{obj.name} already shows a preview: apply or discard it first")
-    api.check_object(obj)
+    api.check_object(obj, doing=doing)
     action = obj.animation_data.action
     backup = action.copy()
     backup.use_fake_user = True

@@ -83,7 +83,7 @@ def sample_bones(reader, obj, target, bones, times):
     return q
 
 
-def keyed_range(obj, target):
+def keyed_range(obj, target, doing="extend"):
     """(first, last) key frame of the mapped bones' own rotation and location curves (a Rigify
     rig: of the whole action): a stale curve, an object key or another bone's late key neither
     starts the prediction late nor makes it observe a frozen pose."""
@@ -94,7 +94,7 @@ def keyed_range(obj, target):
     ranges = [reader.keyed_range(pb, [anim.rotation_property(pb), ("location", 3)]) for pb in bones]
     ranges = [r for r in ranges if r is not None]
     if not ranges:
-        raise PVREDError(f"{obj.name}: none of the {len(target.mapped)} mapped bones has keys to extend")
+        raise PVREDError(f"{obj.name}: none of the {len(target.mapped)} mapped bones has keys to {doing}")
     first, last = min(r[0] for r in ranges), max(r[1] for r in ranges)
     if not (math.isfinite(first) and math.isfinite(last)):
         raise PVREDError(f"{obj.name}: a mapped bone has a key at a frame that is not a finite number")

@@ -147,8 +147,12 @@ def gap_model_for(model_file):
     if key not in _cache:
         _cache[key] = inbetween.load_gap_model(path)
     gap = _cache[key]
-    same = gap.skeleton.joint_names == skel.joint_names and list(gap.skeleton.parents) == list(skel.parents)
-    return gap if same else None
+    return gap if same_joints(gap.skeleton, skel) else None
+
+
+def same_joints(a, b):
+    """Whether two skeletons have the same joints in the same tree."""
+    return a.joint_names == b.joint_names and list(a.parents) == list(b.parents)
 
 
 def clear_cache():

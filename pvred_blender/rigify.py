@@ -120,7 +120,8 @@ def write(obj, target, key_times, basis, root_location, end, where, hold=True, k
 def write_gap(obj, target, key_times, basis, root_location, first, last, where, key_type=None, progress=None):
     """write() for Fill Gap: the controls keyed only strictly between first and last
     (gapkeys.write_gap_keys; every frame outside plays as before), the limbs in IK at either end
-    in FK inside the gap. Returns (controls keyed, limbs switched)."""
+    in FK inside the gap. Returns (controls keyed, limbs switched, the frames whose old keys were
+    replaced)."""
     from . import gapkeys
     deform_of = {rigify_layout.CONTROL[n]: i for i, n in enumerate(target.rig.names) if n in rigify_layout.CONTROL}
     curves = anim.curve_index(obj)
@@ -136,11 +137,12 @@ def write_gap(obj, target, key_times, basis, root_location, first, last, where, 
     values, locations = solver.solve(key_times, _armature_rotations(obj, target, basis),
                                      _wanted_heads(obj, target, root_location), where[0], False, progress)
     curves = anim.curve_index(obj)
+    replaced = set()
     for c, (prop, v) in values.items():
-        gapkeys.write_gap_keys(obj, obj.pose.bones[c], prop, first, last, key_times, v, curves, key_type)
+        replaced |= gapkeys.write_gap_keys(obj, obj.pose.bones[c], prop, first, last, key_times, v, curves, key_type)
     torso = obj.pose.bones[rigify_layout.ROOT_CONTROL]
-    gapkeys.write_gap_keys(obj, torso, "location", first, last, key_times, locations, curves, key_type)
-    return list(values) + [torso.name], list(switched)
+    replaced |= gapkeys.write_gap_keys(obj, torso, "location", first, last, key_times, locations, curves, key_type)
+    return list(values) + [torso.name], list(switched), replaced
 
 
 def _switch_to_fk(obj, end, first_new, curves, scene):

@@ -7,10 +7,13 @@ from . import anim, compat
 from .core.errors import PVREDError
 from .reading import root_bone
 
+GERUND = {"extend": "extending", "fill": "filling"}
 
-def check_object(obj, need_action=True):
-    """PVREDError with one line unless obj is an armature with an action Extend Motion can extend
-    (need_action=False: an armature). The first check of every call, the operators' too."""
+
+def check_object(obj, need_action=True, doing="extend"):
+    """PVREDError with one line unless obj is an armature with an action the call can key
+    (need_action=False: an armature); doing: "extend" or "fill", the call's verb in the refusals.
+    The first check of every call, the operators' too."""
     if obj is None:
         raise PVREDError("no active object: select an armature")
     if not isinstance(obj, bpy.types.Object):
@@ -24,25 +27,26 @@ def check_object(obj, need_action=True):
     if need_action:
         ad = obj.animation_data
         if ad is None or ad.action is None:
-            raise PVREDError(f"{obj.name} has no action to extend")
+            raise PVREDError(f"{obj.name} has no action to {doing}")
         if not compat.is_editable(ad.action):
             where = ad.action.library.filepath if ad.action.library is not None else "a missing library"
             raise PVREDError(f"action {ad.action.name} is linked from {where}: make it local first")
-        _check_what_plays(obj)
+        _check_what_plays(obj, doing)
 
 
-def _check_what_plays(obj):
+def _check_what_plays(obj, doing):
     """Refuse where new keys in the object's action would change frames before the prediction:
     NLA strips under it (the action's new curves override them on every frame), an action
     shared with other objects (they would move too), an action without a slot for this object."""
     ad = obj.animation_data
     if ad.use_tweak_mode or any(not t.mute and len(t.strips) for t in ad.nla_tracks):
-        raise PVREDError(f"{obj.name} plays NLA strips: keys added to its action would override them on earlier "
-                         f"frames too; bake the NLA (or push the action down and extend a strip's action on its own)")
+        raise PVREDError(f"{obj.name} plays NLA strips: keys added to its action would override them on "
+                         f"{'earlier' if doing == 'extend' else 'other'} frames too; bake the NLA (or push the action "
+                         f"down and {doing} a strip's action on its own)")
     shared = compat.objects_sharing_curves(obj)
     if shared:
-        raise PVREDError(f"action {ad.action.name} also animates {', '.join(shared[:3])}: extending it would move "
-                         f"them too; make the action single-user first (the number beside its name)")
+        raise PVREDError(f"action {ad.action.name} also animates {', '.join(shared[:3])}: {GERUND[doing]} it would "
+                         f"move them too; make the action single-user first (the number beside its name)")
     if not compat.has_slot(obj):
         raise PVREDError(f"action {ad.action.name} has no slot for {obj.name} (it was made for another object): "
                          f"pick {obj.name}'s slot or give it an action of its own")
@@ -96,13 +100,13 @@ def check_curves(obj, target, unmapped):
                              f"without fcurve.update()): move one key in the Graph Editor, or call update(), first")
 
 
-def bones_to_key(obj, target, bones, blend_frames, reduce=None):
+def bones_to_key(obj, target, bones, blend_frames=0.0, reduce=None):
     """(the mapped rig bones (indices) that get keys, the named bones that follow no joint):
     all mapped bones, or the named ones. Named bones outside the mapping (a selection that
     includes fingers or IK targets) get keys only from the unmapped-bones fallback, if any."""
     if target.is_rigify and (bones is not None or blend_frames or reduce):
-        raise PVREDError(f"{obj.name} is a Rigify rig: its controls are keyed together, so keying only some bones, "
-                         f"blending and key reduction are not available on it")
+        raise PVREDError(f"{obj.name} is a Rigify rig: its controls are keyed together, so keying only some bones"
+                         f"{', blending' if blend_frames else ''} and key reduction are not available on it")
     if bones is None:
         return list(target.mapped), []
     missing = [b for b in bones if b not in obj.pose.bones]

@@ -197,8 +197,46 @@ def check_the_button_finds_the_gap_and_previews_it():
     for fc in compat.action_fcurves(obj):  # select the keys at 60 and 70 only: that range is the gap
         for kp in fc.keyframe_points:
             kp.select_control_point = kp.co[0] in (60.0, 70.0)
-    assert api.gap_in_view(obj, 40) == (60.0, 70.0)
+    assert api.gap_in_view(obj, 65) == (60.0, 70.0)
+    bpy.context.scene.frame_set(65)
     assert bpy.ops.pvred.fill_gap() == {"FINISHED"}
+
+
+def check_the_button_keeps_fractional_end_keys_and_a_second_click_finds_its_own_gap():
+    """The walk keyed every half frame (a 60 fps model in a 30 fps scene): the button fills between
+    the keys at 30.5 and 49.5 and keeps them; a second click in another gap fills that one, not the
+    keys the first left; with Selected Only only the selected bones' keys make the gap."""
+    obj, end = cmu_rig(150, 30)
+    bpy.context.view_layer.objects.active = obj
+    for fc in compat.action_fcurves(obj):
+        for kp in fc.keyframe_points:
+            kp.select_control_point = False
+    cut(obj, 30.5, 49.5)
+    cut(obj, 60.5, 70.5)
+    outside_stays(obj, lambda: _click_inside(40), 30.5, 49.5, 55)
+    path = obj.pose.bones["lfemur"].path_from_id("rotation_quaternion")
+    frames = [kp.co[0] for kp in compat.find_fcurve(obj, path, 0).keyframe_points]
+    assert 30.5 in frames and 49.5 in frames and 31.0 in frames and 30.0 in frames, frames[55:70]
+    assert api.gap_in_view(obj, 65) == (60.5, 70.5)
+    outside_stays(obj, lambda: _click_inside(65), 60.5, 70.5, end)
+    # Selected Only: a gap in the legs' keys alone, the rest keyed through it
+    for name in ("lfemur", "ltibia"):
+        compat.set_selected(obj.pose.bones[name], True)
+    for fc in compat.action_fcurves(obj):
+        if '"lfemur"' in fc.data_path or '"ltibia"' in fc.data_path:
+            delete_keys_inside_curve(fc, 5, 15)
+    bpy.context.scene.frame_set(10)
+    refused(lambda: bpy.ops.pvred.fill_gap(), "frame 10 has a key")
+    assert api.gap_in_view(obj, 10, ["lfemur", "ltibia"]) == (5.0, 15.0)
+    assert bpy.ops.pvred.fill_gap(selected_only=True) == {"FINISHED"}
+
+
+def delete_keys_inside_curve(fc, first, last):
+    kp = fc.keyframe_points
+    for k in range(len(kp) - 1, -1, -1):
+        if first < kp[k].co[0] < last:
+            kp.remove(kp[k], fast=True)
+    fc.update()
 
 
 def _click_inside(frame):
@@ -229,12 +267,13 @@ def check_fill_gap_with_its_defaults_on_every_rig():
         obj = make()
         bpy.context.view_layer.objects.active = obj
         end = api.keyframe_clip(obj, clip, model)
-        first, last = round(end * 0.3), round(end * 0.3) + 8
-        cut(obj, first, last)
+        middle = round(end * 0.3) + 4
+        cut(obj, middle - 4, middle + 4)
+        first, last = api.gap_in_view(obj, middle)  # the keys left on either side (fractional at 25 fps)
         inside = np.arange(first + 1, last, dtype=float)
         names = [pb.name for pb in obj.pose.bones]
         held = np.array([_heads_at(obj, names, f) for f in inside])
-        result = outside_stays(obj, lambda f=first: _click_inside(f + 4), first, last, end)
+        result = outside_stays(obj, lambda m=middle: _click_inside(m), first, last, end)
         filled = np.array([_heads_at(obj, names, f) for f in inside])
         assert result == {"FINISHED"} and np.abs(filled - held).max() > 1e-3, (label, result)
         bpy.data.objects.remove(obj)
