@@ -287,3 +287,25 @@ def test_readme_screenshots_are_made_under_xvfb(tmp_path):
     assert "Traceback" not in log and "Error" not in log.replace("Errors", ""), log[-2000:]
     assert "kept" in log and "rotation keys" in log, log[-2000:]  # the click reduced the keys
     assert "labels cut: none" in log, log[-2000:]  # every setting's label fits its column
+
+
+def test_inbetween_benchmark_runs_fast(tmp_path):
+    """python -m bench.inbetween in bpy 5.0 on S11 and CMU validation, one window per sequence:
+    every method's numbers finite, Fill Gap closer than Blender's Bezier and Linear curves at 5
+    and 15 frames (measured 27-40% closer with 8 windows), the real motion's own error zero."""
+    import math
+    if not os.path.isdir(os.path.join(SHARED_DATA, "h3.6m")):
+        skip_without_data(f"no Human3.6M data at {SHARED_DATA}")
+    out = tmp_path / "inbetween.json"
+    r = subprocess.run([os.path.join(ROOT, ".venv-bpy50", "bin", "python"), "-m", "bench.inbetween", "--sets", "s11",
+                        "cmu", "--windows", "1", "--json", str(out)], cwd=str(tmp_path), env=module_env(str(tmp_path)),
+                       capture_output=True, text=True, timeout=600)
+    assert r.returncode == 0 and out.is_file(), r.stdout[-2000:] + r.stderr[-2000:]
+    res = json.loads(out.read_text())
+    for name in ("s11", "cmu"):
+        for gap, row in res[name].items():
+            assert all(math.isfinite(x) for v in row.values() for x in v), (name, gap, row)
+            assert row["Real motion"][0] == 0.0, row
+        for gap in ("5", "15"):
+            row = res[name][gap]
+            assert row["Fill Gap"][0] < min(row["Blender Bezier"][0], row["Blender Linear"][0]), (name, gap, row)
