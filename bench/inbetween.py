@@ -187,9 +187,9 @@ def dataset_fills(name, n_windows, gap_model=None):
 def ends_at_rate(q, p, first, last, gap_model, model_fps):
     """GapEnds read from the 30 fps frames at the in-between model's rate (fill_call.read's times)."""
     rate = gap_model.fps if gap_model is not None else model_fps
-    context = gap_model.context if gap_model is not None else 2
+    context = gap_model.context if gap_model is not None else inbetween.HERMITE_CONTEXT
     step = FPS / rate
-    t = np.concatenate([first - step * np.arange(context - 1, -1, -1), last + step * np.arange(context)])
+    t = np.concatenate(inbetween.end_times(first, last, step, context))
     src = np.arange(len(q), dtype=float)
     qq, pp = timing.resample_quaternions(src, q, t), timing.resample_linear(src, p, t)
     return inbetween.GapEnds(qq[:context], pp[:context], qq[context:], pp[context:], (last - first) / step, rate)

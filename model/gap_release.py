@@ -2,7 +2,7 @@
 
 Copies a trained in-between model file (model/train_gap.py) with the gap lengths its correction
 applies to, as the selection rule found them (docs/benchmarks/fill_gap.md): none of it for gaps
-up to LO seconds, all of it from HI on. The weights are not touched.
+up to LO seconds, all of it from HI on. The weights are stored as float16 (as the bundled files).
 """
 import argparse
 

@@ -98,7 +98,8 @@ def curve_index(obj):
 
 
 def append_keys(kp, frames, values, key_type=None, typed=None):
-    """Add keys after a curve's own (frames increasing past its last key), in bulk; the last
+    """Add keys to a curve in bulk, at the end of its points (the next fc.update() sorts them, so
+    they may fall between its keys: Fill Gap's do); the last
     `typed` of them (all by default) get keyframe type `key_type` (not insert(keyframe_type=):
     3.4 makes "JITTER" a Moving Hold there)."""
     n_old = len(kp)
@@ -171,7 +172,7 @@ def write_keys(obj, pose_bone, prop, frames, values, replace_after=None, replace
             last.handle_right = tuple(cut[0])
             key.handle_left_type = "FREE"
             key.handle_left = tuple(cut[1])
-            aim_right_handle(key, frames[0], values[0, i])
+            _aim_right_handle(key, frames[0], values[0, i])
         fc.update()  # recompute the new keys' auto handles (every version has it)
     return n_removed
 
@@ -230,10 +231,10 @@ def _freeze_handles(last, next_frame, next_value):
         last.handle_left_type = "FREE"
         last.handle_left = left
     if last.handle_right_type in ("AUTO", "AUTO_CLAMPED"):
-        aim_right_handle(last, next_frame, next_value)
+        _aim_right_handle(last, next_frame, next_value)
 
 
-def aim_right_handle(key, next_frame, next_value):
+def _aim_right_handle(key, next_frame, next_value):
     """A fixed right handle on the straight line to the next key, a third of the way."""
     x, y = float(key.co[0]), float(key.co[1])
     gap = float(next_frame) - x

@@ -201,7 +201,7 @@ def extension_steps(obj, frames, *, context=None, options=None, **settings):
     plan, written, fallback_keys = extension_call.plan(call, window, reader, _within(notify, READ_DONE, PLAN_DONE))
     notify(PLAN_DONE)
     yield PLAN_DONE
-    _unchanged(obj, action, "Extend Motion")
+    _unchanged(obj, action, "Extend Motion", "extend")
     clock.append(time.perf_counter())
     extension_call.write(call, plan, written, fallback_keys, reader, (scene, view_layer),
                          _within(notify, PLAN_DONE, 1.0))
@@ -222,9 +222,9 @@ def _call_options(obj, scene, options, settings, kind, doing):
     return options
 
 
-def _unchanged(obj, action, name):
+def _unchanged(obj, action, name, doing):
     """Before the write: a click runs in parts, and another window may have changed the object."""
-    check_object(obj, doing="fill" if name == "Fill Gap" else "extend")
+    check_object(obj, doing=doing)
     if obj.animation_data.action is not action:
         raise PVREDError(f"{obj.name}'s action changed while {name} ran: nothing was keyed, run it again")
 
@@ -273,7 +273,7 @@ def fill_steps(obj, first, last, *, context=None, options=None, **settings):
     bones, location = fill_call.plan(call, ends, reader)
     notify(PLAN_DONE)
     yield PLAN_DONE
-    _unchanged(obj, action, "Fill Gap")
+    _unchanged(obj, action, "Fill Gap", "fill")
     clock.append(time.perf_counter())
     removed = fill_call.write(call, bones, location, reader, (scene, view_layer), _within(notify, PLAN_DONE, 1.0))
     notify(1.0)

@@ -13,9 +13,8 @@ from .core import inbetween, rotations, timing
 from .core.errors import PVREDError
 from .core.modelfile import research_only
 from .registry import AUTO, choose_model, get_model
+from .report import MODEL_NAMES
 from .writing import REDUCE_LOCATION
-
-HERMITE_CONTEXT = 2  # frames each side a fill without a network reads (its slopes)
 
 
 @dataclasses.dataclass
@@ -59,9 +58,11 @@ def prepare(obj, first, last, o, scene):
     fps = reading.scene_fps(scene)
     gap_fps = gap_model.fps if gap_model is not None else float(mf.meta["fps"])
     step = timing.model_step(fps, gap_fps)
-    context = gap_model.context if gap_model is not None else HERMITE_CONTEXT
+    context = gap_model.context if gap_model is not None else inbetween.HERMITE_CONTEXT
     inside = np.arange(math.floor(first + 1e-6) + 1, math.ceil(last - 1e-6), dtype=np.float64)
-    key_times = inside[::o.key_every]
+    # every Nth frame, and always the last one: the gap's end then follows its last key at once (a
+    # Rigify limb switched to FK for the gap shows its solved pose up to there)
+    key_times = np.unique(np.concatenate([inside[::o.key_every], inside[-1:]]))
     root_keyed = target.is_rigify or (target.root_bone in keyed and anim.ChannelReader(obj).is_animated(
         reading.root_bone(obj, target), "location", 3))
     return FillCall(obj, first, last, o, fps, mf, gap_model, target, auto_reason, keyed, root_keyed, step, context,
@@ -84,9 +85,7 @@ def _gap_model(given, model_file):
 def read(call, scene, progress=None):
     """(the GapEnds, the channel reader)."""
     c, s = call.context, call.step
-    before_times = call.first - s * np.arange(c - 1, -1, -1, dtype=np.float64)
-    after_times = call.last + s * np.arange(c, dtype=np.float64)
-    both = np.concatenate([before_times, after_times])
+    both = np.concatenate(inbetween.end_times(call.first, call.last, s, c))
     # one window, one world frame for both sides (increment skeletons rebuild the root from its steps)
     window, reader = reading.read_window(call.obj, call.target, both, s, scene, progress=progress)
     q = rotations.quat_continuity(rotations.expmap_to_quat(window.joint_expmaps), axis=0)
@@ -102,10 +101,20 @@ def plan(call, ends, reader):
     q, p = inbetween.fill(ends, target.skeleton, s, call.gap_model)
     between = reading.sample_bones(reader, obj, target, target.between, call.key_times)
     bones = target.from_model(rotations.quat_to_expmap(q), between)[:, target.mapped]
-    if not target.is_rigify:  # each bone in the hemisphere of its own channel at the gap's start
-        start = reading.sample_bones(reader, obj, target, target.mapped, [call.first])[0][target.mapped]
-        bones = rotations.quat_continuity(np.concatenate([start[None], bones]), axis=0)[1:]
+    if not target.is_rigify:
+        bones = _in_the_keys_hemispheres(bones, reading.sample_bones(reader, obj, target, target.mapped,
+                                                                     [call.first, call.last])[:, target.mapped])
     return bones, target.root_location(p)
+
+
+def _in_the_keys_hemispheres(bones, ends):
+    """The fill's quaternions (F, mapped, 4) continuing each bone's channel at the gap's start
+    (ends[0]); where its channel at the end (ends[1]) is in the other hemisphere (the components
+    Blender interpolates change sign across the gap), the second half flips to meet it."""
+    bones = rotations.quat_continuity(np.concatenate([ends[:1], bones]), axis=0)[1:]
+    flip = np.sum(bones[-1] * ends[1], axis=-1) < 0
+    bones[len(bones) // 2:, flip] *= -1.0
+    return bones
 
 
 def write(call, bones, location, reader, where, progress=None):
@@ -145,7 +154,7 @@ def summary_of(call, removed, timings):
     removed: the frames inside the gap whose old keys were replaced."""
     n = len(call.keyed)
     seconds = (call.last - call.first) / call.fps
-    skeleton = {"cmu": "CMU", "h36m": "Human3.6M"}.get(call.target.skeleton.name, call.target.skeleton.name)
+    skeleton = MODEL_NAMES.get(call.target.skeleton.name, call.target.skeleton.name)
     how = f"the {skeleton} in-between network" if call.gap_model is not None else \
         "a curve through the gap's ends with the motion's own slopes"
     auto = f", Auto: {registry.AUTO_SHORT.get(call.auto_reason, call.auto_reason)}" if call.auto_reason else ""

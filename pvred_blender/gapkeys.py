@@ -42,64 +42,80 @@ def _fix(key, left=None, right=None):
 
 
 BAKE_STEP = 0.25  # frames: an eased segment across a gap's end is baked this finely
+SLOPE_STEP = 0.01  # frames: the step the curve's slope at a gap's end is measured over
 
 
-def _key_at(fc, frame, side):
-    """A key at `frame` that changes nothing the curve plays on the gap's outer `side` ("before"
-    the gap's first frame or "after" its last): an existing key, or a new one on the curve there,
-    the segment it falls in cut in two (Bezier), or kept straight or constant. An eased segment
-    (Sine, Back, ...) or a Bezier one that cannot be cut is baked on its outer part: keys every
-    BAKE_STEP frames joined by straight lines, so every quarter frame plays as before."""
+def _outer_part(fc, frame, side):
+    """How the curve plays on the gap's outer `side` of `frame` ("before" the gap's first frame,
+    "after" its last), read before anything changes (so the two ends of one segment spanning the
+    whole gap are both read from the curve as it was): None where a key is there already, else a
+    dict for _key_at. A Bezier segment is cut there; a straight or constant one gets a key on it;
+    an eased one (Sine, Back, ...) or a Bezier one that cannot be cut is baked on its outer part,
+    keys every BAKE_STEP frames joined by straight lines; past the first or last key, the
+    extrapolation is kept."""
     if _index_at(fc, frame) is not None:
-        return
+        return None
     kp = fc.keyframe_points
     co = _keys(fc)
-    value = float(fc.evaluate(frame))
-    before = np.flatnonzero(co[:, 0] < frame)
-    after = np.flatnonzero(co[:, 0] > frame)
-    if not (len(before) and len(after)):  # before the first key or after the last: the extrapolation
+    part = {"frame": frame, "side": side, "value": float(fc.evaluate(frame))}
+    before, after = np.flatnonzero(co[:, 0] < frame), np.flatnonzero(co[:, 0] > frame)
+    if not (len(before) and len(after)):
         slope = 0.0
         if fc.extrapolation == "LINEAR":
-            slope = float(fc.evaluate(frame + 1.0)) - value if len(after) else value - float(fc.evaluate(frame - 1.0))
+            v = part["value"]
+            slope = float(fc.evaluate(frame + 1.0)) - v if len(after) else v - float(fc.evaluate(frame - 1.0))
+        return dict(part, kind="extrapolation", slope=slope)
+    a, b = kp[int(before[-1])], kp[int(after[0])]
+    # the outer key's handles, as they are (Blender 3.4's insert recomputes a neighbour's at once)
+    outer = a if side == "before" else b
+    part.update(outer_frame=float(outer.co[0]), outer_handles=(tuple(outer.handle_left), tuple(outer.handle_right)),
+                interpolation=a.interpolation)
+    if a.interpolation in ("CONSTANT", "LINEAR"):
+        return dict(part, kind="plain")
+    if a.interpolation == "BEZIER":
+        points = (tuple(a.co), tuple(a.handle_right), tuple(b.handle_left), tuple(b.co))
+        if bezier.frame_axis_runs_forward(*points):
+            return dict(part, kind="cut", cut=bezier.split_at_frame(*points, frame))
+    lo, hi = (float(a.co[0]), frame) if side == "before" else (frame, float(b.co[0]))
+    grid = np.arange(np.ceil(lo / BAKE_STEP) * BAKE_STEP, hi, BAKE_STEP)
+    times = np.unique(np.concatenate([grid[(grid > lo + SAME_FRAME) & (grid < hi - SAME_FRAME)], [frame]]))
+    return dict(part, kind="bake", times=times, values=[float(fc.evaluate(t)) for t in times], span=(lo, hi))
+
+
+def _key_at(fc, part):
+    """Put the key _outer_part read: only the gap's outer side is set (the inner one is the fill's)."""
+    if part is None:
+        return
+    kp = fc.keyframe_points
+    frame, value = part["frame"], part["value"]
+    if part["kind"] == "extrapolation":
+        slope = part["slope"]
         kp.insert(frame, value, options={"FAST"})
         _fix(kp[_index_at(fc, frame)], left=(frame - 1.0, value - slope), right=(frame + 1.0, value + slope))
         return
-    ia = int(before[-1])
-    a, b = kp[ia], kp[ia + 1]
-    # Blender 3.4's insert recomputes its neighbours' automatic handles at once: both are read first
-    a_handles, b_handles = (tuple(a.handle_left), tuple(a.handle_right)), (tuple(b.handle_left), tuple(b.handle_right))
-    interpolation, cut = a.interpolation, None
-    if interpolation == "BEZIER":
-        points = (tuple(a.co), a_handles[1], b_handles[0], tuple(b.co))
-        if bezier.frame_axis_runs_forward(*points):
-            cut = bezier.split_at_frame(*points, frame)
-    if interpolation in ("CONSTANT", "LINEAR") or cut is not None:
+    if part["kind"] == "bake":
+        for t, v in zip(part["times"], part["values"]):
+            kp.insert(float(t), v, options={"FAST"})
+        lo, hi = part["span"]
+        for k in kp:
+            if lo - SAME_FRAME <= k.co[0] < hi - SAME_FRAME:
+                k.interpolation = "LINEAR"
+    else:
         kp.insert(frame, value, options={"FAST"})  # the array may move: keys are found again by index
-        a, new, b = kp[ia], kp[ia + 1], kp[ia + 2]
-        new.interpolation = interpolation
-        if cut is not None:
-            a_right, new_left, point, new_right, b_left = cut
-            _fix(a, left=a_handles[0], right=a_right)
-            _fix(b, left=b_left, right=b_handles[1])
+        new = kp[_index_at(fc, frame)]
+        if part["kind"] == "cut":
+            a_right, new_left, point, new_right, b_left = part["cut"]
             new.co = tuple(point)
-            _fix(new, left=new_left, right=new_right)
-        else:
-            _fix(a, *a_handles)
-            _fix(b, *b_handles)
-        return
-    lo, hi = (float(a.co[0]), frame) if side == "before" else (frame, float(b.co[0]))
-    grid = np.arange(np.ceil(lo / BAKE_STEP) * BAKE_STEP, hi, BAKE_STEP)
-    grid = grid[(grid > lo + SAME_FRAME) & (grid < hi - SAME_FRAME)]
-    times = np.unique(np.concatenate([grid, [frame]]))
-    values = [float(fc.evaluate(t)) for t in times]
-    a_frame, b_frame = float(a.co[0]), float(b.co[0])
-    for t, v in zip(times, values):
-        kp.insert(float(t), v, options={"FAST"})
-    for k in kp:
-        if lo - SAME_FRAME <= k.co[0] < hi - SAME_FRAME:
-            k.interpolation = "LINEAR"
-    _fix(kp[_index_at(fc, a_frame)], *a_handles)
-    _fix(kp[_index_at(fc, b_frame)], *b_handles)
+            if part["side"] == "before":
+                _fix(new, left=new_left)
+                _fix(kp[_index_at(fc, part["outer_frame"])], left=part["outer_handles"][0], right=a_right)
+            else:
+                _fix(new, right=new_right)
+                _fix(kp[_index_at(fc, part["outer_frame"])], left=b_left, right=part["outer_handles"][1])
+        if part["side"] == "after":
+            new.interpolation = part["interpolation"]  # the segment from `last` on plays as it did
+    if part["kind"] != "cut":
+        _fix(kp[_index_at(fc, part["outer_frame"])], *part["outer_handles"])
 
 
 def write_gap_keys(obj, pose_bone, prop, first, last, frames, values, curves=None, key_type=None):
@@ -123,19 +139,22 @@ def write_gap_keys(obj, pose_bone, prop, first, last, frames, values, curves=Non
                 _fix(k, left=(f - 1.0, static[i]), right=(f + 1.0, static[i]))
         kp = fc.keyframe_points
         original = {round(float(k.co[0]), 3): h for k, h in zip(kp, _handles(kp))}
-        _key_at(fc, first, "before")
-        _key_at(fc, last, "after")
+        # the curve's slopes on the outer sides of the gap's ends: the end keys' inner handles
+        # follow them, so the keyed curve's velocity is continuous there too
+        slopes = ((float(fc.evaluate(first)) - float(fc.evaluate(first - SLOPE_STEP))) / SLOPE_STEP,
+                  (float(fc.evaluate(last + SLOPE_STEP)) - float(fc.evaluate(last))) / SLOPE_STEP)
+        parts = _outer_part(fc, first, "before"), _outer_part(fc, last, "after")
+        for part in parts:
+            _key_at(fc, part)
         outside = _handles_to_keep(fc, original, first, last)
         t = _keys(fc)[:, 0]
         for k in np.flatnonzero((t > first + SAME_FRAME) & (t < last - SAME_FRAME))[::-1]:
             removed.add(round(float(t[k]), 3))
             kp.remove(kp[int(k)], fast=True)
         ka, kb = kp[_index_at(fc, first)], kp[_index_at(fc, last)]
-        _fix(ka)
-        _fix(kb)
-        anim.aim_right_handle(ka, frames[0], values[0, i])
-        x, y = float(kb.co[0]), float(kb.co[1])
-        kb.handle_left = (x - (x - frames[-1]) / 3.0, y - (y - values[-1, i]) / 3.0)
+        reach_a, reach_b = (frames[0] - first) / 3.0, (last - frames[-1]) / 3.0
+        _fix(ka, right=(first + reach_a, float(ka.co[1]) + slopes[0] * reach_a))
+        _fix(kb, left=(last - reach_b, float(kb.co[1]) - slopes[1] * reach_b))
         ka.interpolation = "BEZIER"
         _add_keys(kp, frames, values[:, i], key_type)
         fc.update()

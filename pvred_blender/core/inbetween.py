@@ -275,6 +275,16 @@ def save_gap_model(path, weights, meta, dtype="float32"):
     return path
 
 
+HERMITE_CONTEXT = 2  # frames each side a fill without a network reads (its slopes)
+
+
+def end_times(first, last, step, context):
+    """(the times read before the gap, up to `first`; those from `last` on): `context` of each,
+    `step` apart (scene frames per in-between model frame)."""
+    return (first - step * np.arange(context - 1, -1, -1, dtype=np.float64),
+            last + step * np.arange(context, dtype=np.float64))
+
+
 def ends_from_frames(skeleton, q, p, first, last, context, fps):
     """GapEnds of a clip at the model's rate: joint quaternions q (T, J, 4) and root positions p
     (T, 3), the gap from frame `first` to frame `last` (whole frames)."""

@@ -145,6 +145,38 @@ def check_gap_ends_between_keys_and_over_every_kind_of_segment_stay():
     assert compat.find_fcurve(obj, femur.path_from_id("rotation_euler"), 0) is not None
 
 
+def check_one_segment_across_the_whole_gap_stays():
+    """Every bone keyed only on frames 1, 40 and 80, the gap 10-30 inside the first segment: eased
+    (Sine, Back), Bezier, Bezier whose handles reach past the next key (it cannot be cut), Linear
+    and Constant segments keep every quarter frame outside the gap (each end read from the curve
+    as it was); the keyed curve's slope matches on both sides of both ends."""
+    obj, _ = cmu_rig(150, 30)
+    for fc in compat.action_fcurves(obj):
+        kp = fc.keyframe_points
+        for k in range(len(kp) - 1, -1, -1):
+            if kp[k].co[0] not in (1.0, 40.0, 75.0):
+                kp.remove(kp[k], fast=True)
+        fc.update()
+    kinds = {"ltibia": "SINE", "rtibia": "BACK", "lfoot": "LINEAR", "rfoot": "CONSTANT", "lhumerus": "REACH"}
+    for fc in compat.action_fcurves(obj):
+        for name, kind in kinds.items():
+            if fc.data_path == obj.pose.bones[name].path_from_id("rotation_quaternion"):
+                for kp in fc.keyframe_points:
+                    if kind == "REACH":  # handles reaching past the next key: Blender shortens them
+                        kp.handle_left_type = kp.handle_right_type = "FREE"
+                        kp.handle_right = (kp.co[0] + 60.0, kp.co[1] + 0.3)
+                    else:
+                        kp.interpolation = kind
+        fc.update()
+    outside_stays(obj, lambda: api.fill_gap(obj, 10, 30, model=CMU_MODEL), 10, 30, 75)
+    path = obj.pose.bones["lfemur"].path_from_id("rotation_quaternion")
+    fc = compat.find_fcurve(obj, path, 0)
+    for frame in (10.0, 30.0):
+        left = (fc.evaluate(frame) - fc.evaluate(frame - 0.01)) / 0.01
+        right = (fc.evaluate(frame + 0.01) - fc.evaluate(frame)) / 0.01
+        assert abs(left - right) < 0.02 + 0.2 * abs(left), (frame, left, right)
+
+
 def check_an_unkeyed_bone_and_refilling_a_filled_gap():
     """A mapped bone that was never keyed gets no keys; filling the same gap again (Reduce Keys,
     every second frame) changes nothing outside it either."""
@@ -198,8 +230,10 @@ def check_the_button_finds_the_gap_and_previews_it():
         for kp in fc.keyframe_points:
             kp.select_control_point = kp.co[0] in (60.0, 70.0)
     assert api.gap_in_view(obj, 65) == (60.0, 70.0)
-    bpy.context.scene.frame_set(65)
-    assert bpy.ops.pvred.fill_gap() == {"FINISHED"}
+    assert outside_stays(obj, lambda: _click_inside(65), 60, 70, end) == {"FINISHED"}
+    path = obj.pose.bones["lfemur"].path_from_id("rotation_quaternion")
+    keys = [kp for kp in compat.find_fcurve(obj, path, 0).keyframe_points if 60 < kp.co[0] < 70]
+    assert len(keys) == 9 and all(kp.type == compat.PREDICTED_KEY_TYPE for kp in keys), len(keys)
 
 
 def check_the_button_keeps_fractional_end_keys_and_a_second_click_finds_its_own_gap():
