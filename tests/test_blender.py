@@ -292,7 +292,7 @@ def test_readme_screenshots_are_made_under_xvfb(tmp_path):
 def test_inbetween_benchmark_runs_fast(tmp_path):
     """python -m bench.inbetween in bpy 5.0 on S11 and CMU validation, one window per sequence:
     every method's numbers finite, Fill Gap closer than Blender's Bezier and Linear curves at 5
-    and 15 frames (measured 27-40% closer with 8 windows), the real motion's own error zero."""
+    and 15 frames (measured 26-40% closer with 8 windows), the real motion's own error zero."""
     import math
     if not os.path.isdir(os.path.join(SHARED_DATA, "h3.6m")):
         skip_without_data(f"no Human3.6M data at {SHARED_DATA}")
