@@ -102,9 +102,19 @@ def plan(call, ends, reader):
     between = reading.sample_bones(reader, obj, target, target.between, call.key_times)
     bones = target.from_model(rotations.quat_to_expmap(q), between)[:, target.mapped]
     if not target.is_rigify:
-        bones = _in_the_keys_hemispheres(bones, reading.sample_bones(reader, obj, target, target.mapped,
-                                                                     [call.first, call.last])[:, target.mapped])
+        bones = _in_the_keys_hemispheres(bones, _channel_ends(obj, target, reader, call.first, call.last))
     return bones, target.root_location(p)
+
+
+def _channel_ends(obj, target, reader, first, last):
+    """(2, mapped, 4): each mapped bone's rotation as its channel holds it at first and last, in
+    the channel's own sign (a quaternion channel's components; other modes as quaternions)."""
+    ends = reading.sample_bones(reader, obj, target, target.mapped, [first, last])[:, target.mapped]
+    for i, b in enumerate(target.mapped):
+        pb = obj.pose.bones[target.rig.names[b]]
+        if pb.rotation_mode == "QUATERNION":
+            ends[:, i] = np.array([reader.channel(pb, "rotation_quaternion", k, [first, last]) for k in range(4)]).T
+    return ends
 
 
 def _in_the_keys_hemispheres(bones, ends):

@@ -177,6 +177,26 @@ def check_one_segment_across_the_whole_gap_stays():
         assert abs(left - right) < 0.02 + 0.2 * abs(left), (frame, left, right)
 
 
+def check_a_bone_keyed_in_the_other_hemisphere_after_the_gap_is_met():
+    """lfemur's quaternion keys negated from frame 30 on (the same rotations, the components'
+    sign changed: imported mocap does this), the gap 20-40 across it: the fill's keys meet the
+    key at 40 in its own sign, so its last keyed frame lies beside it, and the pose stays
+    continuous there."""
+    obj, _ = cmu_rig(150, 30)
+    path = obj.pose.bones["lfemur"].path_from_id("rotation_quaternion")
+    for k in range(4):
+        fc = compat.find_fcurve(obj, path, k)
+        for kp in fc.keyframe_points:
+            if kp.co[0] >= 30:
+                kp.co[1] = -kp.co[1]
+                kp.handle_left[1], kp.handle_right[1] = -kp.handle_left[1], -kp.handle_right[1]
+        fc.update()
+    cut(obj, 20, 40)
+    outside_stays(obj, lambda: api.fill_gap(obj, 20, 40, model=CMU_MODEL), 20, 40, 60)
+    q = np.array([[compat.find_fcurve(obj, path, k).evaluate(f) for k in range(4)] for f in (38, 39, 40, 41)])
+    assert np.abs(np.diff(q, axis=0)).max() < 0.1, q
+
+
 def check_an_unkeyed_bone_and_refilling_a_filled_gap():
     """A mapped bone that was never keyed gets no keys; filling the same gap again (Reduce Keys,
     every second frame) changes nothing outside it either."""
