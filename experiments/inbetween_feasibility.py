@@ -24,7 +24,7 @@ import numpy as np
 
 from bench.common import SEED, data_dir
 from experiments.self_check import MODELS, sequences
-from pvred_blender.core import planning, rootmotion, rotations, selfcheck, timing
+from pvred_blender.core import inbetween, planning, rootmotion, rotations, selfcheck, timing
 from pvred_blender.core.engine import Engine
 
 GAPS_30FPS = (5, 15, 30)
@@ -88,11 +88,8 @@ def fills(engine, skel, fps, frames, first, n):
 
 def hermite(a, ta, b, tb, n):
     """Quaternion components (n, J, 4) on the cubic Hermite curve from a (slope ta per frame) to
-    b (slope tb) over the n frames between them (not normalised)."""
-    s = (np.arange(1, n + 1) / (n + 1))[:, None, None]
-    span = n + 1
-    return ((2 * s**3 - 3 * s**2 + 1) * a + (s**3 - 2 * s**2 + s) * span * ta + (-2 * s**3 + 3 * s**2) * b
-            + (s**3 - s**2) * span * tb)
+    b (slope tb) over the n frames between them (not normalised): core/inbetween.hermite."""
+    return inbetween.hermite(a, (n + 1) * ta, b, (n + 1) * tb, np.arange(1, n + 1) / (n + 1))
 
 
 def run(dataset, n_windows):

@@ -49,15 +49,21 @@ class Written:
     frame_end: int = None     # the scene's End frame after the call
 
 
-def prepare(obj, frames, o, scene):
-    """The Call: model, mapping, bones to key and the observed window's extent, all checked."""
+def model_and_target(obj, o):
+    """(the ModelFile, its Retarget onto the armature, why Model Auto chose it or None) for the
+    settings' model, mapping and allow_partial: Extend Motion's and Fill Gap's first step."""
     auto_reason = target = None
     model = o.model
     if isinstance(model, str) and model == AUTO:
         model, auto_reason, target = choose_model(obj, o.mapping, o.allow_partial)
     mf = get_model(model)
+    return mf, target or rig.retarget_for(obj, mf.skeleton, o.mapping, o.allow_partial), auto_reason
+
+
+def prepare(obj, frames, o, scene):
+    """The Call: model, mapping, bones to key and the observed window's extent, all checked."""
+    mf, target, auto_reason = model_and_target(obj, o)
     engine = get_engine(mf)
-    target = target or rig.retarget_for(obj, mf.skeleton, o.mapping, o.allow_partial)
     if target.is_rigify and o.unmapped != "keep":
         raise PVREDError(f"{obj.name} is a Rigify rig: its other bones follow its controls, so unmapped must be "
                          f"'keep', got {o.unmapped!r}")

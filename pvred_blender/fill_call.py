@@ -8,11 +8,10 @@ import math
 import bpy
 import numpy as np
 
-from . import anim, compat, gapkeys, reading, registry, rig, rigify, scene_checks, writing
+from . import anim, compat, extension_call, gapkeys, reading, registry, rigify, scene_checks, writing
 from .core import inbetween, rotations, timing
 from .core.errors import PVREDError
 from .core.modelfile import research_only
-from .registry import AUTO, choose_model, get_model
 from .report import MODEL_NAMES
 from .writing import REDUCE_LOCATION
 
@@ -36,12 +35,8 @@ class FillCall:
 
 
 def prepare(obj, first, last, o, scene):
-    auto_reason = target = None
-    model = o.model
-    if isinstance(model, str) and model == AUTO:
-        model, auto_reason, target = choose_model(obj, o.mapping, o.allow_partial)
-    mf = get_model(model)
-    target = target or rig.retarget_for(obj, mf.skeleton, o.mapping, o.allow_partial)
+    """The FillCall: model, mapping, bones to key, the gap's checks and its key times."""
+    mf, target, auto_reason = extension_call.model_and_target(obj, o)
     gap_model = None if o.method == "hermite" else _gap_model(o.gap_model, mf)
     keyed, _ = scene_checks.bones_to_key(obj, target, o.bones, reduce=o.reduce)
     never = [] if target.is_rigify else scene_checks.never_keyed(obj, target, keyed)
@@ -136,13 +131,7 @@ def write(call, bones, location, reader, where, progress=None):
                                     key_type, progress)[2])
     curves = anim.curve_index(obj)
     removed = set()
-    keyed = set(call.keyed)
-    for i, b in enumerate(target.mapped):
-        if progress is not None:
-            progress(i / len(target.mapped))
-        if b not in keyed:
-            continue
-        pb = obj.pose.bones[target.rig.names[b]]
+    for i, pb in writing.keyed_bones(obj, target, call.keyed, progress):
         prop, values = writing.rotation_keys(pb, bones[:, i], reader, call.first)
         removed |= gapkeys.write_gap_keys(obj, pb, prop, call.first, call.last, call.key_times, values, curves,
                                           key_type)

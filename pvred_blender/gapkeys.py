@@ -3,28 +3,49 @@
 For each channel: a key at each end of the gap holding what the curve shows there (a segment
 that crosses an end is cut there, core/bezier.py, so both halves play as the whole did), the keys
 inside removed, the new ones added; the end keys' outer handles stay where they were and their
-inner ones aim at the first and last new key. Any key outside the gap whose automatic handles
-Blender would recompute differently afterwards (its auto smoothing solves runs of keys together)
-is given back the handles it had, fixed.
+inner ones follow the curve's slope on the outer side. Any key outside the gap whose automatic
+handles Blender recomputed differently (its auto smoothing solves runs of keys together; 3.4's
+insert recomputes neighbours at once) is given back the handles it had, fixed. Every pass over a
+curve's keys is a bulk foreach_get / foreach_set: an action holds thousands of keys per curve.
 """
+import bpy
 import numpy as np
 
 from . import anim, compat
 from .core import bezier
 
 SAME_FRAME = anim.SAME_FRAME
-AUTO = ("AUTO", "AUTO_CLAMPED")
 
 
 def _keys(fc):
-    kp = fc.keyframe_points
-    co = np.empty(2 * len(kp), dtype=np.float64)
-    kp.foreach_get("co", co)
-    return co.reshape(-1, 2)
+    return _array(fc.keyframe_points, "co", 2)
+
+
+def _array(kp, prop, width=1, dtype=np.float32):
+    """One keyframe property of every key, in bulk: (n,) or (n, width); floats come as float64.
+    (Read as the property's own type, float32 or int: foreach_get then copies the buffer at once.)"""
+    out = np.empty(len(kp) * width, dtype=dtype)
+    kp.foreach_get(prop, out)
+    out = out.astype(np.float64) if dtype == np.float32 else out
+    return out.reshape(len(kp), width) if width > 1 else out
+
+
+def _enum(prop, name):
+    """The integer foreach_get / foreach_set use for a keyframe enum value."""
+    return bpy.types.Keyframe.bl_rna.properties[prop].enum_items[name].value
 
 
 def _handles(kp):
-    return [(tuple(k.handle_left), tuple(k.handle_right), k.handle_left_type, k.handle_right_type) for k in kp]
+    """(frames (n,), left handles (n, 2), right handles (n, 2)) of every key."""
+    return _array(kp, "co", 2)[:, 0], _array(kp, "handle_left", 2), _array(kp, "handle_right", 2)
+
+
+def _matching(frames, others):
+    """For each of `frames`, the index of the same frame in the sorted `others`, or -1."""
+    if not len(others):
+        return np.full(len(frames), -1)
+    at = np.clip(np.searchsorted(others, frames - 1e-3), 0, len(others) - 1)
+    return np.where(np.abs(others[at] - frames) < 1e-3, at, -1)
 
 
 def _index_at(fc, frame):
@@ -97,9 +118,9 @@ def _key_at(fc, part):
         for t, v in zip(part["times"], part["values"]):
             kp.insert(float(t), v, options={"FAST"})
         lo, hi = part["span"]
-        for k in kp:
-            if lo - SAME_FRAME <= k.co[0] < hi - SAME_FRAME:
-                k.interpolation = "LINEAR"
+        t, kinds = _keys(fc)[:, 0], _array(kp, "interpolation", dtype=np.int32)
+        kinds[(t >= lo - SAME_FRAME) & (t < hi - SAME_FRAME)] = _enum("interpolation", "LINEAR")
+        kp.foreach_set("interpolation", kinds)
     else:
         kp.insert(frame, value, options={"FAST"})  # the array may move: keys are found again by index
         new = kp[_index_at(fc, frame)]
@@ -138,7 +159,7 @@ def write_gap_keys(obj, pose_bone, prop, first, last, frames, values, curves=Non
                 k = fc.keyframe_points.insert(f, float(static[i]), options={"FAST"})
                 _fix(k, left=(f - 1.0, static[i]), right=(f + 1.0, static[i]))
         kp = fc.keyframe_points
-        original = {round(float(k.co[0]), 3): h for k, h in zip(kp, _handles(kp))}
+        original = _handles(kp)
         # the curve's slopes on the outer sides of the gap's ends: the end keys' inner handles
         # follow them, so the keyed curve's velocity is continuous there too
         slopes = ((float(fc.evaluate(first)) - float(fc.evaluate(first - SLOPE_STEP))) / SLOPE_STEP,
@@ -163,18 +184,17 @@ def write_gap_keys(obj, pose_bone, prop, first, last, frames, values, curves=Non
 
 
 def _handles_to_keep(fc, original, first, last):
-    """[(frame, handles)] every key outside the gap must have after the write: as the cuts left
-    them on the keys at and beside the gap's ends (a cut sets those on purpose), as they were
-    (`original`) on every other key (Blender 3.4's insert may recompute a run of automatic handles)."""
-    kp = fc.keyframe_points
-    t = _keys(fc)[:, 0]
+    """(frames, left, right handles) every key must have outside the gap after the write: as the
+    cuts left them on the keys at and beside the gap's ends (a cut sets those on purpose), as they
+    were (`original`, _handles) on every other key."""
+    frames, left, right = _handles(fc.keyframe_points)
     at_first, at_last = _index_at(fc, first), _index_at(fc, last)
-    beside = {round(float(t[k]), 3) for k in (at_first - 1, at_first, at_last, at_last + 1) if 0 <= k < len(t)}
-    out = []
-    for k, h in zip(kp, _handles(kp)):
-        frame = round(float(k.co[0]), 3)
-        out.append((float(k.co[0]), original[frame] if frame in original and frame not in beside else h))
-    return out
+    beside = np.zeros(len(frames), dtype=bool)
+    beside[[k for k in (at_first - 1, at_first, at_last, at_last + 1) if 0 <= k < len(frames)]] = True
+    was = _matching(frames, original[0])
+    keep = (was >= 0) & ~beside
+    left[keep], right[keep] = original[1][was[keep]], original[2][was[keep]]
+    return frames, left, right
 
 
 def _add_keys(kp, frames, values, key_type):
@@ -182,23 +202,32 @@ def _add_keys(kp, frames, values, key_type):
     next click's gap is not this one (gap_in_view reads the selection)."""
     n_old = len(kp)
     anim.append_keys(kp, frames, values, key_type)
-    for k in range(n_old, len(kp)):
-        kp[k].interpolation = "BEZIER"
-        kp[k].handle_left_type = kp[k].handle_right_type = "AUTO_CLAMPED"
-        kp[k].select_control_point = kp[k].select_left_handle = kp[k].select_right_handle = False
+    for prop, value in (("interpolation", _enum("interpolation", "BEZIER")),
+                        ("handle_left_type", _enum("handle_left_type", "AUTO_CLAMPED")),
+                        ("handle_right_type", _enum("handle_right_type", "AUTO_CLAMPED")),
+                        ("select_control_point", False), ("select_left_handle", False),
+                        ("select_right_handle", False)):
+        kind = bool if isinstance(value, bool) else np.int32
+        array = _array(kp, prop, dtype=kind)
+        array[n_old:] = value
+        kp.foreach_set(prop, array)
 
 
-def _restore_outside(fc, before, first, last):
-    """Keys outside the gap whose handles moved get them back, fixed (see the module docstring)."""
-    changed = False
-    by_frame = {round(t, 3): h for t, h in before if t < first - SAME_FRAME or t > last + SAME_FRAME}
-    for key in fc.keyframe_points:
-        h = by_frame.get(round(float(key.co[0]), 3))
-        if h is None:
-            continue
-        moved = np.abs(np.subtract((*key.handle_left, *key.handle_right), (*h[0], *h[1]))).max()
-        if moved > 1e-6:
-            _fix(key, left=h[0], right=h[1])
-            changed = True
-    if changed:
-        fc.update()
+def _restore_outside(fc, expected, first, last):
+    """Keys outside the gap whose handles moved get `expected`'s (_handles_to_keep) back, fixed."""
+    kp = fc.keyframe_points
+    frames, left, right = _handles(kp)
+    was = _matching(frames, expected[0])
+    outside = (was >= 0) & ((frames < first - SAME_FRAME) | (frames > last + SAME_FRAME))
+    want_left, want_right = left.copy(), right.copy()
+    want_left[outside], want_right[outside] = expected[1][was[outside]], expected[2][was[outside]]
+    moved = np.abs(np.concatenate([want_left - left, want_right - right], axis=1)).max(axis=1) > 1e-6
+    if not moved.any():
+        return
+    for prop in ("handle_left_type", "handle_right_type"):
+        types = _array(kp, prop, dtype=np.int32)
+        types[moved] = _enum(prop, "FREE")
+        kp.foreach_set(prop, types)
+    kp.foreach_set("handle_left", want_left.astype(np.float32).ravel())
+    kp.foreach_set("handle_right", want_right.astype(np.float32).ravel())
+    fc.update()

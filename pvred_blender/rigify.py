@@ -19,7 +19,7 @@ import bpy
 import mathutils
 import numpy as np
 
-from . import anim, compat, rig
+from . import anim, compat, gapkeys, rig
 from .core import rigify_layout, rotations
 
 _qmul = rotations.quat_multiply
@@ -99,22 +99,13 @@ def write(obj, target, key_times, basis, root_location, end, where, hold=True, k
     to `end` (anim.write_keys' hold_at; off when a clip is keyed from scratch). key_type: the new
     keys' keyframe type. progress: callable(fraction of the frames solved). Returns (controls
     keyed, limbs switched to FK, old keys of the controls after `end` replaced)."""
-    names = target.rig.names
-    deform_of = {rigify_layout.CONTROL[n]: i for i, n in enumerate(names) if n in rigify_layout.CONTROL}
+    switched = _switch_to_fk(obj, end, key_times[0], anim.curve_index(obj), where[0])
+    channels = _solved(obj, target, key_times, basis, root_location, end, where[0], hold, progress)
     curves = anim.curve_index(obj)
-    switched = _switch_to_fk(obj, end, key_times[0], curves, where[0])
-    solver = _Solver(obj, target, deform_of, end)
-    values, locations = solver.solve(key_times, _armature_rotations(obj, target, basis),
-                                     _wanted_heads(obj, target, root_location), where[0], hold, progress)
-    curves = anim.curve_index(obj)
-    replaced = 0
-    for c, (prop, v) in values.items():
-        replaced += anim.write_keys(obj, obj.pose.bones[c], prop, key_times, v, replace_after=end, curves=curves,
-                                    hold_at=end if hold else None, key_type=key_type)
-    torso = obj.pose.bones[rigify_layout.ROOT_CONTROL]
-    replaced += anim.write_keys(obj, torso, "location", key_times, locations, replace_after=end, curves=curves,
-                                hold_at=end if hold else None, key_type=key_type)
-    return list(values) + [torso.name], list(switched), replaced
+    replaced = sum(anim.write_keys(obj, obj.pose.bones[c], prop, key_times, v, replace_after=end, curves=curves,
+                                   hold_at=end if hold else None, key_type=key_type)
+                   for c, (prop, v) in channels.items())
+    return list(channels), list(switched), replaced
 
 
 def write_gap(obj, target, key_times, basis, root_location, first, last, where, key_type=None, progress=None):
@@ -122,8 +113,6 @@ def write_gap(obj, target, key_times, basis, root_location, first, last, where, 
     (gapkeys.write_gap_keys; every frame outside plays as before), the limbs in IK at either end
     in FK inside the gap. Returns (controls keyed, limbs switched, the frames whose old keys were
     replaced)."""
-    from . import gapkeys
-    deform_of = {rigify_layout.CONTROL[n]: i for i, n in enumerate(target.rig.names) if n in rigify_layout.CONTROL}
     curves = anim.curve_index(obj)
     switched = dict(ik_limbs(obj, first, where[0]), **ik_limbs(obj, last, where[0]))
     for limb in switched:
@@ -133,16 +122,23 @@ def write_gap(obj, target, key_times, basis, root_location, first, last, where, 
         for kp in curves[(pb.path_from_id(prop), 0)].keyframe_points:
             if first - 1e-6 <= kp.co[0] < last - 1e-6:
                 kp.interpolation = "CONSTANT"
-    solver = _Solver(obj, target, deform_of, first)
-    values, locations = solver.solve(key_times, _armature_rotations(obj, target, basis),
-                                     _wanted_heads(obj, target, root_location), where[0], False, progress)
+    channels = _solved(obj, target, key_times, basis, root_location, first, where[0], False, progress)
     curves = anim.curve_index(obj)
     replaced = set()
-    for c, (prop, v) in values.items():
+    for c, (prop, v) in channels.items():
         replaced |= gapkeys.write_gap_keys(obj, obj.pose.bones[c], prop, first, last, key_times, v, curves, key_type)
-    torso = obj.pose.bones[rigify_layout.ROOT_CONTROL]
-    replaced |= gapkeys.write_gap_keys(obj, torso, "location", first, last, key_times, locations, curves, key_type)
-    return list(values) + [torso.name], list(switched), replaced
+    return list(channels), list(switched), replaced
+
+
+def _solved(obj, target, key_times, basis, root_location, end, scene, hold, progress):
+    """{control: (its property, values (F, size))} that put the deform chain at `basis` and the
+    root bone at `root_location` on key_times (_Solver), the root control's location last."""
+    deform_of = {rigify_layout.CONTROL[n]: i for i, n in enumerate(target.rig.names) if n in rigify_layout.CONTROL}
+    values, locations = _Solver(obj, target, deform_of, end).solve(
+        key_times, _armature_rotations(obj, target, basis), _wanted_heads(obj, target, root_location), scene, hold,
+        progress)
+    values[rigify_layout.ROOT_CONTROL] = ("location", locations)
+    return values
 
 
 def _switch_to_fk(obj, end, first_new, curves, scene):

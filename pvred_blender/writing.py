@@ -15,12 +15,7 @@ def write_plan(obj, target, reader, plan, fallback_keys, end, replace_after=None
     curves = anim.curve_index(obj)
     keyed = set(target.mapped if keyed is None else keyed)
     kept = written = replaced = 0
-    for i, b in enumerate(target.mapped):
-        if progress is not None:
-            progress(i / len(target.mapped))
-        if b not in keyed:
-            continue
-        pb = obj.pose.bones[target.rig.names[b]]
+    for i, pb in keyed_bones(obj, target, keyed, progress):
         prop, values = rotation_keys(pb, plan.bone_quaternions[:, i], reader, end)
         replaced += anim.write_keys(obj, pb, prop, plan.key_times, values, replace_after, None, curves, hold_at=end,
                                     key_type=key_type)
@@ -37,6 +32,17 @@ def write_plan(obj, target, reader, plan, fallback_keys, end, replace_after=None
         replaced += anim.write_keys(obj, pose_bone, prop, plan.key_times, values, replace_after, None, curves,
                                     hold_at=end, key_type=key_type)
     return (kept, written), replaced
+
+
+def keyed_bones(obj, target, keyed, progress=None):
+    """(column of the plan's quaternions, pose bone) of each mapped bone in `keyed`, in mapping
+    order; progress: callable(fraction of the mapped bones passed)."""
+    keyed = set(keyed)
+    for i, b in enumerate(target.mapped):
+        if progress is not None:
+            progress(i / len(target.mapped))
+        if b in keyed:
+            yield i, obj.pose.bones[target.rig.names[b]]
 
 
 def rotation_keys(pose_bone, q, reader, frame):
