@@ -92,7 +92,7 @@ def foot_slide(toes, up, fps):
 
 
 def quaternion_distance(q, q_true):
-    q = np.where(np.sum(q * q_true, axis=-1, keepdims=True) < 0, -q, q)
+    q = rotations.in_hemisphere_of(q, q_true)
     return float(np.linalg.norm(q - q_true, axis=-1).mean())
 
 

@@ -77,7 +77,6 @@ def fills(engine, skel, fps, frames, first, n):
     shapes = []
     for pred, back in ((fwd_q, False), (back_q, True)):
         p = rotations.quat_continuity(np.concatenate([(q[g] if not back else q[g + n + 1])[None], pred]), axis=0)
-        p = np.where(np.sum(p[:1] * (q[g] if not back else q[g + n + 1]), axis=-1, keepdims=True) < 0, -p, p)
         own = hermite(p[0], p[1] - p[0], p[n + 1], p[n + 1] - p[n], n)
         shape = p[1:n + 1] - own
         shapes.append(shape[::-1] if back else shape)

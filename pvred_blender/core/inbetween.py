@@ -70,18 +70,13 @@ class GapEnds:
     fps: float
 
 
-def _aligned(q, reference):
-    """q (..., J, 4) in the hemisphere of reference (J, 4)."""
-    return np.where(np.sum(q * reference, axis=-1, keepdims=True) < 0.0, -q, q)
-
-
 def hermite_fill(ends, s):
     """The Hermite part of a fill at gap positions s (0 = the first frame, 1 = the last):
     (joint quaternions (n, J, 4), root positions (n, 3)). Slopes: the last step before the gap and
     the first after it, leaning towards the chord on long gaps (TANGENT_REACH_SECONDS)."""
     a = ends.before_q[-1]
-    before = rotations.quat_continuity(_aligned(ends.before_q, a)[::-1], axis=0)[::-1]
-    after = rotations.quat_continuity(_aligned(ends.after_q, a), axis=0)
+    before = rotations.quat_continuity(rotations.in_hemisphere_of(ends.before_q, a)[::-1], axis=0)[::-1]
+    after = rotations.quat_continuity(rotations.in_hemisphere_of(ends.after_q, a), axis=0)
     span = float(ends.span)
     own = min(1.0, TANGENT_REACH_SECONDS * float(ends.fps) / span)
     chord = after[0] - before[-1]
@@ -195,7 +190,7 @@ def fill(ends, skeleton, s, gap_model=None):
         return q_h, p_h
     coef = gap_model.coefficients(features(ends, skeleton))
     q, p = corrected(ends, skeleton, q_h, p_h, weight * (basis(s, gap_model.n_basis) @ coef))
-    return _aligned(q, ends.before_q[-1]), p
+    return rotations.in_hemisphere_of(q, ends.before_q[-1]), p
 
 
 def expected_shapes(meta):

@@ -145,7 +145,7 @@ def settle(skeleton, observed, network, fps):
         target, speed = np.repeat(network[start - 1:start], n, axis=0), 1.0 - w
         fallback = Fallback("hold", start, ease)
     q_net, q_to = rotations.expmap_to_quat(network), rotations.expmap_to_quat(target)
-    q_to = np.where(np.sum(q_net * q_to, axis=-1, keepdims=True) < 0, -q_to, q_to)
+    q_to = rotations.in_hemisphere_of(q_to, q_net)
     blended = rotations.nlerp(q_net, q_to, w[:, None])
     # past the horizon no joint turns further from its rest than it was seen to: in the observed
     # window, in the fallback, or in the network's pose at the horizon (the network's drift

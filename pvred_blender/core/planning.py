@@ -224,7 +224,7 @@ def blend_from_old(times, end, blend_frames, old_quaternions, new_quaternions, o
     w = timing.smoothstep((np.asarray(times, dtype=np.float64) - end) / float(blend_frames))
     # rotations.slerp takes the shorter arc whatever the signs
     q = rotations.slerp(old_quaternions, new_quaternions, np.broadcast_to(w[:, None], new_quaternions.shape[:-1]))
-    q = np.where(np.sum(q * new_quaternions, axis=-1, keepdims=True) < 0, -q, q)  # the new keys' hemisphere
+    q = rotations.in_hemisphere_of(q, new_quaternions)  # the new keys' hemisphere
     location = old_location + (new_location - old_location) * w[:, None]
     return q, location
 

@@ -90,13 +90,20 @@ def slerp(a, b, w):
     return quat_multiply(a, quat_power(quat_multiply(quat_conjugate(a), b), w))
 
 
+def in_hemisphere_of(q, reference):
+    """q (..., 4) with each quaternion's sign flipped where it points away from `reference`
+    (broadcasting): the same rotations, components that interpolate towards the reference's."""
+    q = np.asarray(q, dtype=np.float64)
+    return np.where(np.sum(q * reference, axis=-1, keepdims=True) < 0.0, -q, q)
+
+
 def nlerp(a, b, w):
     """Rotations (..., 4) between a (w = 0) and b (w = 1): the normalised weighted sum, b first
     put in a's hemisphere. Close to slerp for close rotations (neighbouring frames), and a
     component that is zero in both stays exactly zero (a hinge's other axes)."""
     a, b = np.asarray(a, dtype=np.float64), np.asarray(b, dtype=np.float64)
     w = np.asarray(w, dtype=np.float64)[..., None]
-    b = np.where(np.sum(a * b, axis=-1, keepdims=True) < 0.0, -b, b)
+    b = in_hemisphere_of(b, a)
     mixed = (1.0 - w) * a + w * b
     return mixed / np.linalg.norm(mixed, axis=-1, keepdims=True)
 
