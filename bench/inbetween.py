@@ -42,7 +42,7 @@ from model import data
 from pvred_blender import api, compat, registry
 from pvred_blender.core import inbetween, planning, rotations, skeletons, timing
 
-GAPS_30FPS = (5, 15, 30, 45)
+GAPS_30FPS = inbetween.GAPS_30FPS
 KEYS_EACH_SIDE = 10  # keys left on each side of a gap for Blender's curves (its handles see two)
 FPS = 30.0
 METHODS = ("Real motion", "Blender Linear", "Blender Bezier", "SLERP", "Hermite", "Fill Gap")

@@ -22,7 +22,7 @@ from pvred_blender.core.errors import PVREDError
 
 from . import augment, data
 
-GAPS_30FPS = (5, 15, 30, 45)
+GAPS_30FPS = inbetween.GAPS_30FPS
 # the in-between model's frame rate: CMU's 60 fps halved (context and gaps in fewer frames)
 GAP_FPS = {"cmu": 30.0, "h36m": 25.0}
 

@@ -128,21 +128,32 @@ class PVRED_OT_extend_motion(_Extending, bpy.types.Operator):
 def _options(op, context, obj):
     """The ExtendOptions of the operator's settings: those named like an option are copied, the
     others turned into the option they stand for."""
-    wm = context.window_manager
     values = {name: getattr(op, name) for name in SAME_NAMED}
-    values.update(model=_model_arg(op.model, op.model_path), bones=_selected_bones(op, obj),
-                  observe_range=_observe_range(op, context), reduce=op.tolerance if op.reduce_keys else None,
-                  progress=lambda f: wm.progress_update(int(100 * f)))
+    values.update(observe_range=_observe_range(op, context), **_common_options(op, context, obj))
     return ExtendOptions(**values)
 
 
-def _begin(op, context, steps_of):
-    """The call's steps with the operator's settings (the sidebar's where not given), its progress
-    begun (_finish and _failed end it)."""
-    _settings_from_sidebar(op, context, SETTINGS)
+def _common_options(op, context, obj):
+    """The options Extend Motion and Fill Gap take alike from their operators' settings."""
+    wm = context.window_manager
+    return dict(model=_model_arg(op.model, op.model_path), bones=_selected_bones(op, obj),
+                reduce=op.tolerance if op.reduce_keys else None, progress=lambda f: wm.progress_update(int(100 * f)))
+
+
+def _started(op, context, names, doing):
+    """The active object, once the operator's settings not given are the sidebar's (names), its
+    progress is begun (_finish and _failed end it) and the object is checked: before the
+    settings' own checks, so a mesh is named as such first."""
+    _settings_from_sidebar(op, context, names)
     obj = context.active_object
     context.window_manager.progress_begin(0, 100)
-    api.check_object(obj)  # before the settings' own checks: a mesh is named as such first
+    api.check_object(obj, doing=doing)
+    return obj
+
+
+def _begin(op, context, steps_of):
+    """The call's steps with the operator's settings."""
+    obj = _started(op, context, SETTINGS, "extend")
     return steps_of(obj, op.frames, context=context, options=_options(op, context, obj))
 
 
@@ -341,18 +352,12 @@ class _Filling(_Extending):
     shared_settings = FILL_SETTINGS
 
     def begin(self, context):
-        _settings_from_sidebar(self, context, FILL_SETTINGS)
-        obj = context.active_object
-        wm = context.window_manager
-        wm.progress_begin(0, 100)
-        api.check_object(obj, doing="fill")
+        obj = _started(self, context, FILL_SETTINGS, "fill")
         if not (self.first_frame or self.last_frame):  # the gap around the current frame, as keyed
             self.first_frame, self.last_frame = api.gap_in_view(obj, context.scene.frame_current,
                                                                 _selected_bones(self, obj))
-        options = FillOptions(model=_model_arg(self.model, self.model_path), bones=_selected_bones(self, obj),
-                              key_every=self.key_every, mark=self.mark, method=self.method,
-                              reduce=self.tolerance if self.reduce_keys else None,
-                              progress=lambda f: wm.progress_update(int(100 * f)))
+        options = FillOptions(key_every=self.key_every, mark=self.mark, method=self.method,
+                              **_common_options(self, context, obj))
         return self.steps()(obj, self.first_frame, self.last_frame, context=context, options=options)
 
     def draw(self, context):

@@ -270,6 +270,9 @@ def save_gap_model(path, weights, meta, dtype="float32"):
     return path
 
 
+# the gap lengths (frames at 30 fps) every Fill Gap table reports: the trainer's validation and
+# bench/inbetween.py
+GAPS_30FPS = (5, 15, 30, 45)
 HERMITE_CONTEXT = 2  # frames each side a fill without a network reads (its slopes)
 
 
