@@ -39,11 +39,17 @@ METHODS = ("plain", "checked", "linear", "hold")
 JERK_FRAMES = 30  # predicted frames whose jerk is measured (with the last two observed ones)
 
 
-def sequences(dataset, data_dir, converted=None):
+def sequences(dataset, data_dir, converted=None, subject=None):
+    """The validation sequences: a converted data set's, a Human3.6M subject's (S11 unless another
+    training subject is named, for a model that never saw it; never the held-back S5), or CMU
+    validation's."""
     if converted:
         return data.load_converted(converted, skeletons.SKELETONS[dataset])
     if dataset == "h36m":
-        return data.load_h36m(data_dir, [data.H36M_VALIDATION_SUBJECT])
+        subject = data.H36M_VALIDATION_SUBJECT if subject is None else int(subject)
+        if subject == data.H36M_TEST_SUBJECT:
+            raise ValueError(f"S{subject} is held back for independent evaluation")
+        return data.load_h36m(data_dir, [subject])
     return data.load_cmu(data_dir, "validation")
 
 
@@ -74,14 +80,14 @@ def joint_errors(skel, joints, truth, frames_at):
     return horizon_errors(skel, selfcheck.relative_positions(skel, rotations.expmap_to_quat(joints)), truth, frames_at)
 
 
-def full_history_windows(engine, dataset, data_dir, n_windows, converted=None):
+def full_history_windows(engine, dataset, data_dir, n_windows, converted=None, subject=None):
     """The full-history protocol's windows for the engine's model: yields (sequence, window end,
     the observed window, the real continuation's root-relative joint positions), n_windows drawn
     per sequence with RandomState(1234), one second of continuation each."""
     skel, fps = engine.model.skeleton, float(engine.model.meta["fps"])
     n_future = int(round(fps))
     n_history = selfcheck.history_frames(engine.observed_length, fps)
-    for seq in sequences(dataset, data_dir, converted):
+    for seq in sequences(dataset, data_dir, converted, subject):
         rng = np.random.RandomState(1234)
         for e in window_ends(rng, len(seq.frames), n_history, n_future, n_windows):
             window, truth = observed_and_truth(skel, seq.frames, e, n_history, n_future, fps)

@@ -100,6 +100,12 @@ def _updated_meta(a, mf):
         meta["licence"] = licence_for(meta["data"])
     if a.seam_frames is not None:
         meta["inference"] = {**meta.get("inference", {}), "seam_frames": a.seam_frames}
+    if a.seam_skip is not None:
+        names = [n.strip() for n in a.seam_skip.split(",") if n.strip()]
+        unknown = [n for n in names if n not in mf.skeleton.joint_names]
+        if unknown:
+            raise PVREDError(f"--seam-skip: {unknown[0]!r} is not a joint of the {mf.skeleton.name} skeleton")
+        meta["inference"] = {**meta.get("inference", {}), "seam_skip": names}
     if a.self_check_shrink is not None:
         meta["inference"] = {**meta.get("inference", {}), "self_check_shrink": _shrink_table(a.self_check_shrink)}
     if a.mirror_average is not None:
@@ -111,10 +117,10 @@ def _updated_meta(a, mf):
 
 def main(argv=None):
     """python -m model.export IN.npz OUT.npz [--float16] [--clip FILE] [--mirror-average]
-    [--seam-frames N] [--self-check-shrink T] [--fps F]: re-save a model file (in float16: and with
+    [--seam-frames N] [--seam-skip J,...] [--self-check-shrink T] [--fps F]: re-save a model file (in float16: and with
     --clip report how far the numpy engine's output moves on real windows, the bundled files must
     stay < 1e-3; --mirror-average: with that inference setting, checked against the skeleton;
-    --seam-frames, --self-check-shrink: those inference settings; --fps: a corrected frame rate)."""
+    --seam-frames, --seam-skip, --self-check-shrink: those inference settings; --fps: a corrected frame rate)."""
     import argparse
 
     from pvred_blender.core import clips
@@ -131,6 +137,8 @@ def main(argv=None):
                    help="store whether the engine averages with the mirrored prediction of the mirrored clip")
     p.add_argument("--seam-frames", type=float,
                    help="store the seam blend's frames as an inference setting (core/seam.py; 0 = off)")
+    p.add_argument("--seam-skip", help="comma-separated joint names the seam blend leaves as predicted "
+                                        "(inference setting seam_skip), e.g. lhand,lfingers,lthumb")
     p.add_argument("--self-check-shrink",
                    help="store the self-check's trust table (core/selfcheck.py, SHRINK) as 'seconds:s,...', "
                         "e.g. 0.04:1,0.08:1,0.16:0.65 (experiments/fit_self_check.py prints it)")
@@ -153,7 +161,7 @@ def main(argv=None):
         obs = np.stack([frames[s:s + 50] for s in starts])
         # both with the written file's inference setting, so only the float16 rounding differs
         e16 = Engine(a.dst)
-        e32 = Engine(mf, mirror_average=e16.mirror_average, seam_frames=e16.seam_frames)
+        e32 = Engine(mf, mirror_average=e16.mirror_average, seam_frames=e16.seam_frames, seam_skip=e16.seam_skip)
         d = max(np.abs(e32.predict_clip(o, 25) - e16.predict_clip(o, 25)).max() for o in obs)
         print(f"max |float16 - float32| of 25 predicted frames on 8 windows of {os.path.basename(a.clip)}: {d:.2e}")
     print(f"wrote {a.dst} ({os.path.getsize(a.dst) / 1e6:.1f} MB)")

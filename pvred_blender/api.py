@@ -144,7 +144,7 @@ def extend_motion(obj, frames, *, context=None, options=None, **settings):
 
     Settings, by keyword (or one ExtendOptions as `options`; core/options.py):
     model: "auto" (the bundled model chosen from the armature, registry.auto_choice), a bundled
-    name ("h36m", "cmu", "humanoid"), a model file's path or a loaded ModelFile.
+    name ("h36m", "cmu", "cmu_extra", "humanoid"), a model file's path or a loaded ModelFile.
     observed: at most this many model frames of context (default: the model's training length); a
     shorter action is observed whole, down to the model's shortest. key_every: key every Nth scene
     frame. progress: callable(fraction). mapping: which bone follows which model joint: None (the

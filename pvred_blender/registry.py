@@ -11,7 +11,7 @@ from .core.errors import PVREDError
 from .core.modelfile import ModelFile, load_model
 
 MODELS_DIR = os.path.join(os.path.dirname(os.path.abspath(__file__)), "models")
-BUNDLED = ("h36m", "cmu", "humanoid")
+BUNDLED = ("h36m", "cmu", "cmu_extra", "humanoid")
 AUTO = "auto"  # the bundled model chosen from the armature (choose_model)
 CMU_NAMINGS = ("dataset", "cmu_bvh")  # the CMU model's own names, the CMU database's BVH names
 # joints only the CMU skeleton has (its BVH names LHipJoint, RHipJoint, LowerBack, Neck1): the rest of
@@ -34,7 +34,8 @@ def get_model(model="h36m"):
     if isinstance(model, ModelFile):
         return model
     if model == AUTO:
-        raise PVREDError("Auto picks a bundled model when motion is extended: pick Human3.6M, CMU or Humanoid here")
+        raise PVREDError("Auto picks a bundled model when motion is extended: "
+                         "pick Human3.6M, CMU, CMU + Extra or Humanoid here")
     path = os.path.join(MODELS_DIR, model + ".npz") if model in BUNDLED else bpy.path.abspath(str(model))
     if model in BUNDLED and not os.path.isfile(path):
         raise PVREDError(f"the bundled {model} model is not installed ({path})")
@@ -67,9 +68,11 @@ def is_cmu_armature(obj):
 
 
 # Model Auto's choice for every rig but the Human3.6M armature, best first: trained on CMU motion
-# only, so free for commercial work (docs/benchmarks/licence_clean_default.md). The humanoid model
-# (Human3.6M motion too, research use only) is used only where it is asked for.
-LICENCE_CLEAN = ("cmu",)
+# only, so free for commercial work. cmu_extra (the CMU model fine-tuned with train_extra's dance,
+# swordplay, basketball and jumps) passed the rule of docs/benchmarks/licence_clean_default.md; cmu
+# (the CMU training split alone) serves the paper's CMU tables. The humanoid model (Human3.6M
+# motion too, research use only) is used only where it is asked for.
+LICENCE_CLEAN = ("cmu_extra", "cmu")
 
 
 def foreign_model():

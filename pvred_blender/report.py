@@ -60,7 +60,7 @@ def summary_of(call, plan, written, timings):
 
 STATUS_LIMIT = 100  # characters: what Blender's status bar shows of a report without cutting it
 PREFIX_ROOM = len("Preview: ")  # left free for preview.preview_motion's prefix
-MODEL_NAMES = {"cmu": "CMU", "h36m": "Human3.6M", "humanoid": "Humanoid"}
+MODEL_NAMES = {"cmu": "CMU", "cmu_extra": "CMU + Extra", "h36m": "Human3.6M", "humanoid": "Humanoid"}
 
 
 def model_label(mf):

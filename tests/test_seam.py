@@ -1,7 +1,9 @@
 """The seam blend (core/seam.py) on real CMU frames and through the engine."""
 import numpy as np
+import pytest
 
 from pvred_blender.core import engine, modelfile, rotations, seam, skeletons
+from pvred_blender.core.errors import PVREDError
 from tests.helpers import random_model_file
 
 CMU = skeletons.CMU
@@ -55,3 +57,29 @@ def test_the_engine_takes_it_from_the_model_file(tmp_path, cmu_clip):
     blended = engine.Engine(str(tmp_path / "s.npz")).predict_clip(clip, 8)
     np.testing.assert_allclose(blended, seam.blend(clip, plain, CMU, 2.0), atol=1e-9)
     assert engine.Engine(str(tmp_path / "s.npz"), seam_frames=0).seam_frames == 0
+
+
+def test_skipped_joints_keep_the_prediction(tmp_path, cmu_clip):
+    """seam_skip: the named joints are the network's, every other joint blends as before; a model
+    file naming a joint its skeleton lacks is not written."""
+    clip = cmu_clip[::2]
+    observed, held = clip[:50], np.repeat(clip[49:50], 10, axis=0)
+    skip = ("lthumb", "rtoes")
+    out, full = seam.blend(observed, held, CMU, 3.0, skip), seam.blend(observed, held, CMU, 3.0)
+    q_out, q_full, q_held = _joint_quats(out), _joint_quats(full), _joint_quats(held)
+    skipped = np.isin(CMU.joint_names, skip)
+    assert _angles(q_out[:, skipped], q_held[:, skipped]).max() < 1e-6
+    assert _angles(q_out[:, ~skipped], q_full[:, ~skipped]).max() < 1e-6
+    assert _angles(q_full[:, skipped], q_held[:, skipped]).max() > 1e-4  # those joints do move without the skip
+    random_model_file(tmp_path / "m.npz", out_scale=0.1)
+    mf = modelfile.load_model(str(tmp_path / "m.npz"))
+    modelfile.save_model(str(tmp_path / "s.npz"), mf.weights,
+                         dict(mf.meta, inference={"seam_frames": 3.0, "seam_skip": list(skip)}))
+    e = engine.Engine(str(tmp_path / "s.npz"))
+    assert e.seam_skip == skip
+    plain = engine.Engine(str(tmp_path / "m.npz")).predict_clip(observed, 8)
+    np.testing.assert_allclose(e.predict_clip(observed, 8), seam.blend(observed, plain, CMU, 3.0, skip), atol=1e-9)
+    with pytest.raises(PVREDError, match="bad inference settings.*seam_skip a list of joint names"):
+        modelfile.save_model(str(tmp_path / "bad.npz"), mf.weights,
+                             dict(mf.meta, inference={"seam_frames": 3.0, "seam_skip": ["lthumb", "tail"]}))
+    assert not (tmp_path / "bad.npz").exists()

@@ -42,12 +42,12 @@ def _sigmoid(x):
 class Engine:
     """Predicts future pose vectors from observed ones with a loaded model file."""
 
-    def __init__(self, model, dtype=np.float32, mirror_average=None, seam_frames=None):
+    def __init__(self, model, dtype=np.float32, mirror_average=None, seam_frames=None, seam_skip=None):
         """model: a ModelFile or a path. dtype: float32 (fast, as trained) or float64.
         mirror_average: predict_clip averages the prediction with the mirrored prediction of the
         mirrored clip (see predict_clip); seam_frames: predict_clip turns its first frames towards
-        the observed velocity (core/seam.py; 0 = off); None = as the model file's "inference"
-        settings say."""
+        the observed velocity (core/seam.py; 0 = off), seam_skip: except on these joints (names);
+        None = as the model file's "inference" settings say."""
         if not isinstance(model, ModelFile):
             model = load_model(model)
         self.model = model
@@ -62,6 +62,9 @@ class Engine:
                 not 0 <= seam_frames <= modelfile.MAX_SEAM_FRAMES:
             raise PVREDError(f"seam_frames must be a number from 0 to {modelfile.MAX_SEAM_FRAMES}, got {seam_frames!r}")
         self.seam_frames = float(seam_frames)
+        if seam_skip is None:
+            seam_skip = meta.get("inference", {}).get("seam_skip", ())  # validated by the loader
+        self.seam_skip = tuple(seam_skip)
         # the self-check's trust table (core/selfcheck.py; None: its default), validated by the loader
         shrink = meta.get("inference", {}).get("self_check_shrink")
         self.self_check_shrink = None if shrink is None else tuple(tuple(float(x) for x in k) for k in shrink)
@@ -154,7 +157,7 @@ class Engine:
                              f"for skeleton {self.model.skeleton.name}")
         if not self.mirror_average:
             return seam.blend(frames, self._predict_clip(frames, n_future, progress), self.model.skeleton,
-                              self.seam_frames)
+                              self.seam_frames, self.seam_skip)
         # mirror averaging (not in the paper): the clip and its mirror image run as one batch; the
         # mirror image's prediction, mirrored back, is averaged with the clip's, joint by joint.
         # Two views of one motion average out part of each one's drift at long horizons.
@@ -163,7 +166,7 @@ class Engine:
         both = self._predict_clip(stacked.reshape((-1,) + frames.shape[-2:]), n_future, progress)
         both = both.reshape((2,) + frames.shape[:-2] + both.shape[-2:])
         averaged = mirror.average_frames(both[0], mirror.mirror_frames(skel, both[1], perm))
-        return seam.blend(frames, averaged, skel, self.seam_frames)
+        return seam.blend(frames, averaged, skel, self.seam_frames, self.seam_skip)
 
     def _predict_clip(self, frames, n_future, progress=None):
         pred = self.predict(frames[..., self.input_columns], n_future, progress)

@@ -17,9 +17,10 @@ from .skeletons import Skeleton
 
 FORMAT = "pvred_blender.model"
 FORMAT_VERSION = 1
-# optional metadata "inference": {"mirror_average": bool, "seam_frames": number 0..MAX_SEAM_FRAMES}
+# optional metadata "inference": {"mirror_average": bool, "seam_frames": number 0..MAX_SEAM_FRAMES,
+# "seam_skip": [joint names the seam leaves alone], "self_check_shrink": trust table}
 # (engine.Engine.predict_clip), "self_check_shrink": [[seconds, s], ...] (core/selfcheck.py, SHRINK)
-INFERENCE_KEYS = ("mirror_average", "seam_frames", "self_check_shrink")
+INFERENCE_KEYS = ("mirror_average", "seam_frames", "seam_skip", "self_check_shrink")
 MAX_SEAM_FRAMES = 1000
 MAX_SHRINK_KNOTS = 32
 REQUIRED_META = ("format", "format_version", "architecture", "switches", "hidden_size", "pose_dim",
@@ -93,6 +94,12 @@ def _whole(value, lo, hi):
 def _number(value, lo, hi):
     return isinstance(value, (int, float)) and not isinstance(value, bool) and np.isfinite(value) and \
         lo <= value <= hi
+
+
+def _joint_names(names, skeleton):
+    """A list of distinct joint names of the skeleton (the seam's skipped joints)."""
+    return isinstance(names, list) and all(isinstance(n, str) and n in skeleton.joint_names for n in names) and \
+        len(set(names)) == len(names)
 
 
 def valid_shrink(table):
@@ -170,9 +177,11 @@ def _validate(meta, weights, where):
     if not isinstance(inference, dict) or any(k not in INFERENCE_KEYS for k in inference) or \
             not isinstance(inference.get("mirror_average", False), bool) or \
             not _number(inference.get("seam_frames", 0), 0.0, MAX_SEAM_FRAMES) or \
-            not valid_shrink(inference.get("self_check_shrink", [[1.0, 0.0]])):
+            not valid_shrink(inference.get("self_check_shrink", [[1.0, 0.0]])) or \
+            not _joint_names(inference.get("seam_skip", []), skel):
         raise PVREDError(f"{where}: bad inference settings {inference!r} (known: mirror_average true or false, "
-                         f"seam_frames a number from 0 to {MAX_SEAM_FRAMES}, self_check_shrink 1 to "
+                         f"seam_frames a number from 0 to {MAX_SEAM_FRAMES}, seam_skip a list of joint names, "
+                         f"self_check_shrink 1 to "
                          f"{MAX_SHRINK_KNOTS} [seconds, weight] pairs, seconds increasing above 0, weights 0 to 1)")
     for which in ("input_columns", "output_columns"):
         cols = np.asarray(meta[which], dtype=np.int64)

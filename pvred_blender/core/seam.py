@@ -7,15 +7,19 @@ model frames after the last observed one) becomes slerp(q_t, c_t, exp(-t / s)), 
 the angular velocity of the last two observed frames, c_t = (q_0 q_-1^-1)^t q_0. Joint 0 of a
 skeleton storing the root as increments (Human3.6M) already is a velocity: it is held, c_t = q_0.
 Root positions (not predicted by the network) are left as they are. s = 0 is the paper's PVRED.
+Joints named in `skip` (the inference setting seam_skip) keep the network's output: the hands and
+toes of 60 fps mocap are its noisiest joints, whose last velocity is a poor guess in joint angles
+(docs/benchmarks/seam.md).
 """
 import numpy as np
 
 from . import rotations
 
 
-def blend(observed, predicted, skeleton, seam_frames):
+def blend(observed, predicted, skeleton, seam_frames, skip=()):
     """Dataset-layout frames: observed (..., M >= 2, columns), predicted (..., n, columns) -> the
-    predicted frames with the seam blend of the module docstring (a new array)."""
+    predicted frames with the seam blend of the module docstring (a new array); skip: names of
+    joints left as predicted."""
     predicted = np.array(predicted, dtype=np.float64)
     if not seam_frames:
         return predicted
@@ -30,7 +34,8 @@ def blend(observed, predicted, skeleton, seam_frames):
         q_prev[..., 0, :] = q_last[..., 0, :]
     steady = rotations.keep_turning(q_prev, q_last, n)  # (..., n, J, 4)
     t = np.arange(1, n + 1, dtype=np.float64)[:, None]  # (n, 1): frames after the last observed
-    weight = np.broadcast_to(np.exp(-t / float(seam_frames)), steady.shape[:-1])
+    blended = np.array([name not in skip for name in skeleton.joint_names], dtype=np.float64)
+    weight = np.broadcast_to(np.exp(-t / float(seam_frames)) * blended, steady.shape[:-1])
     q = rotations.slerp(joints(predicted), steady, weight)
     predicted[..., 3:] = rotations.quat_to_expmap(q).reshape(predicted.shape[:-1] + (3 * J,))
     return predicted
