@@ -13,7 +13,8 @@ COMMON="--dataset h36m --data-dir ../shared/data --mirror --velocity-input-scale
   --clip-grad 1.0 --loss qt_l1_sign --keep-exports --checkpoint-every 500 --threads 1 --val-every 500
   --hidden-size 256 --dropout 0.4 --still-fraction 0.5"
 for k in "$@"; do
-  others=$(for s in 1 6 7 8 9; do [ "$s" != "$k" ] && printf '%s,' "$s"; done); others=${others%,}
+  case $k in 1|6|7|8|9) ;; *) echo "leave out one of the training subjects 1 6 7 8 9, not $k" >&2; exit 1;; esac
+  others=$(for s in 1 6 7 8 9; do if [ "$s" != "$k" ]; then printf '%s,' "$s"; fi; done); others=${others%,}
   out=runs/loso/s$k
   $PY -m model.train $COMMON --train-subjects "$others" --val-subject "$k" --lr 2e-3 --lr-final 1e-5 \
     --iterations 2000 --out "${out}_a.npz" --checkpoint "${out}_a.ckpt" --log "${out}_a.jsonl" --seed 22

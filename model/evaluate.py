@@ -27,8 +27,9 @@ MIRROR_AVERAGE = {"model": None, "on": True, "off": False}
 
 
 def model_label(path, engine):
+    skipped = f", not on {len(engine.seam_skip)} joints" if engine.seam_skip else ""
     return os.path.basename(path) + (" (mirror-averaged)" if engine.mirror_average else "") + \
-        (f" (seam {engine.seam_frames:g} frames)" if engine.seam_frames else "")
+        (f" (seam {engine.seam_frames:g} frames{skipped})" if engine.seam_frames else "")
 
 
 def parse_subject(text):

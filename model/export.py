@@ -102,9 +102,9 @@ def _updated_meta(a, mf):
         meta["inference"] = {**meta.get("inference", {}), "seam_frames": a.seam_frames}
     if a.seam_skip is not None:
         names = [n.strip() for n in a.seam_skip.split(",") if n.strip()]
-        unknown = [n for n in names if n not in mf.skeleton.joint_names]
-        if unknown:
-            raise PVREDError(f"--seam-skip: {unknown[0]!r} is not a joint of the {mf.skeleton.name} skeleton")
+        problem = modelfile.seam_skip_problem(names, mf.skeleton)
+        if problem:
+            raise PVREDError(f"--seam-skip: {problem}")
         meta["inference"] = {**meta.get("inference", {}), "seam_skip": names}
     if a.self_check_shrink is not None:
         meta["inference"] = {**meta.get("inference", {}), "self_check_shrink": _shrink_table(a.self_check_shrink)}

@@ -109,7 +109,7 @@ def choose_model(obj, mapping=None, allow_partial=False):
     If the chosen model's skeleton cannot be mapped onto the armature, the other skeleton's model
     is tried."""
     first, why = auto_choice(obj, mapping)
-    order = (first, "cmu" if first == "h36m" else "h36m")
+    order = (first, foreign_model() if first == "h36m" else "h36m")
     refusal = None
     for name in order:
         try:

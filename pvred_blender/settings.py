@@ -14,8 +14,8 @@ RIGIFY_NOTE = " (not on a Rigify rig: its controls are keyed together, every fra
 MODEL_ITEMS = (
     ("auto", "Auto", "Human3.6M on the Human3.6M armature (research use only), CMU + Extra on every other rig"),
     ("h36m", "Human3.6M", "The bundled PVRED trained on Human3.6M (32-joint skeleton, 25 fps): research use only"),
-    ("cmu", "CMU", "The bundled PVRED trained on CMU mocap's training files (38-joint skeleton, 60 fps): the paper's "
-     "CMU tables"),
+    ("cmu", "CMU", "The bundled PVRED trained on CMU mocap's training files (38-joint skeleton, 60 fps; the paper's "
+     "CMU tables): free for commercial use"),
     ("cmu_extra", "CMU + Extra", "The CMU model fine-tuned with more kinds of CMU motion (dance, swordplay, "
      "basketball, jumps; 38-joint skeleton, 60 fps): free for commercial use"),
     ("humanoid", "Humanoid", "The bundled PVRED trained on CMU and Human3.6M motion on the CMU skeleton (60 fps): "

@@ -1,4 +1,6 @@
 """The seam blend (core/seam.py) on real CMU frames and through the engine."""
+import re
+
 import numpy as np
 import pytest
 
@@ -79,7 +81,19 @@ def test_skipped_joints_keep_the_prediction(tmp_path, cmu_clip):
     assert e.seam_skip == skip
     plain = engine.Engine(str(tmp_path / "m.npz")).predict_clip(observed, 8)
     np.testing.assert_allclose(e.predict_clip(observed, 8), seam.blend(observed, plain, CMU, 3.0, skip), atol=1e-9)
-    with pytest.raises(PVREDError, match="bad inference settings.*seam_skip a list of joint names"):
-        modelfile.save_model(str(tmp_path / "bad.npz"), mf.weights,
-                             dict(mf.meta, inference={"seam_frames": 3.0, "seam_skip": ["lthumb", "tail"]}))
+    for bad, says in ((["lthumb", "tail"], "seam_skip: 'tail' is not a joint of the cmu skeleton"),
+                      (["lthumb", "lthumb"], "seam_skip repeats 'lthumb'"),
+                      ("lthumb", "seam_skip must be a list of joint names, got str")):
+        with pytest.raises(PVREDError, match=re.escape(says)) as err:
+            modelfile.save_model(str(tmp_path / "bad.npz"), mf.weights,
+                                 dict(mf.meta, inference={"seam_frames": 3.0, "seam_skip": bad}))
+        assert "\n" not in str(err.value)
+        with pytest.raises(PVREDError, match=re.escape(says)):
+            engine.Engine(str(tmp_path / "m.npz"), seam_skip=bad)
     assert not (tmp_path / "bad.npz").exists()
+    from model.export import main as export_main
+    with pytest.raises(PVREDError, match="--seam-skip: seam_skip: 'tail' is not a joint"):
+        export_main([str(tmp_path / "m.npz"), str(tmp_path / "e.npz"), "--seam-skip", "lhand,tail"])
+    assert not (tmp_path / "e.npz").exists()
+    export_main([str(tmp_path / "m.npz"), str(tmp_path / "e.npz"), "--seam-skip", "lhand, rtoes"])
+    assert engine.Engine(str(tmp_path / "e.npz")).seam_skip == ("lhand", "rtoes")

@@ -63,7 +63,10 @@ class Engine:
             raise PVREDError(f"seam_frames must be a number from 0 to {modelfile.MAX_SEAM_FRAMES}, got {seam_frames!r}")
         self.seam_frames = float(seam_frames)
         if seam_skip is None:
-            seam_skip = meta.get("inference", {}).get("seam_skip", ())  # validated by the loader
+            seam_skip = meta.get("inference", {}).get("seam_skip", ())
+        problem = modelfile.seam_skip_problem(seam_skip, model.skeleton)
+        if problem:
+            raise PVREDError(problem)
         self.seam_skip = tuple(seam_skip)
         # the self-check's trust table (core/selfcheck.py; None: its default), validated by the loader
         shrink = meta.get("inference", {}).get("self_check_shrink")

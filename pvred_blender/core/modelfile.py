@@ -18,8 +18,8 @@ from .skeletons import Skeleton
 FORMAT = "pvred_blender.model"
 FORMAT_VERSION = 1
 # optional metadata "inference": {"mirror_average": bool, "seam_frames": number 0..MAX_SEAM_FRAMES,
-# "seam_skip": [joint names the seam leaves alone], "self_check_shrink": trust table}
-# (engine.Engine.predict_clip), "self_check_shrink": [[seconds, s], ...] (core/selfcheck.py, SHRINK)
+# "seam_skip": [joint names the seam leaves alone]} (engine.Engine.predict_clip),
+# "self_check_shrink": [[seconds, s], ...] (core/selfcheck.py, SHRINK)
 INFERENCE_KEYS = ("mirror_average", "seam_frames", "seam_skip", "self_check_shrink")
 MAX_SEAM_FRAMES = 1000
 MAX_SHRINK_KNOTS = 32
@@ -96,10 +96,17 @@ def _number(value, lo, hi):
         lo <= value <= hi
 
 
-def _joint_names(names, skeleton):
-    """A list of distinct joint names of the skeleton (the seam's skipped joints)."""
-    return isinstance(names, list) and all(isinstance(n, str) and n in skeleton.joint_names for n in names) and \
-        len(set(names)) == len(names)
+def seam_skip_problem(names, skeleton):
+    """What is wrong with a seam_skip value (a list of distinct joint names of the skeleton), in a
+    few words, or None."""
+    if not isinstance(names, (list, tuple)):
+        return f"seam_skip must be a list of joint names, got {type(names).__name__}"
+    for i, name in enumerate(names):
+        if not isinstance(name, str) or name not in skeleton.joint_names:
+            return f"seam_skip: {_quote(repr(name), 60)} is not a joint of the {skeleton.name} skeleton"
+        if name in names[:i]:
+            return f"seam_skip repeats {_quote(repr(name), 60)}"
+    return None
 
 
 def valid_shrink(table):
@@ -177,12 +184,14 @@ def _validate(meta, weights, where):
     if not isinstance(inference, dict) or any(k not in INFERENCE_KEYS for k in inference) or \
             not isinstance(inference.get("mirror_average", False), bool) or \
             not _number(inference.get("seam_frames", 0), 0.0, MAX_SEAM_FRAMES) or \
-            not valid_shrink(inference.get("self_check_shrink", [[1.0, 0.0]])) or \
-            not _joint_names(inference.get("seam_skip", []), skel):
+            not valid_shrink(inference.get("self_check_shrink", [[1.0, 0.0]])):
         raise PVREDError(f"{where}: bad inference settings {inference!r} (known: mirror_average true or false, "
-                         f"seam_frames a number from 0 to {MAX_SEAM_FRAMES}, seam_skip a list of joint names, "
+                         f"seam_frames a number from 0 to {MAX_SEAM_FRAMES}, seam_skip joint names, "
                          f"self_check_shrink 1 to "
                          f"{MAX_SHRINK_KNOTS} [seconds, weight] pairs, seconds increasing above 0, weights 0 to 1)")
+    skip_problem = seam_skip_problem(inference.get("seam_skip", []), skel)
+    if skip_problem:
+        raise PVREDError(f"{where}: {skip_problem}")
     for which in ("input_columns", "output_columns"):
         cols = np.asarray(meta[which], dtype=np.int64)
         if len(cols) and cols.max() >= skel.n_columns:

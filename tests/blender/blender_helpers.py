@@ -252,15 +252,15 @@ def truncate(obj, last):
         fc.update()
 
 
-def continues_the_walk(obj, last, n=25):
-    """Extend a truncated copy of the rig's walk by the default call: (summary, the error at 160,
-    320, 400, 560 ms over holding's, hip-relative deform-bone positions, and the largest change of
-    any deform head on frames 1..last)."""
+def continues_the_walk(obj, last, n=25, **settings):
+    """Extend a truncated copy of the rig's walk by the default call (or with these settings):
+    (summary, the error at 160, 320, 400, 560 ms over holding's, hip-relative deform-bone
+    positions, and the largest change of any deform head on frames 1..last)."""
     frames = np.arange(last + 1, last + n + 1)
     truth = deform_heads(obj, frames)
     truncate(obj, last)
     before = deform_heads(obj, np.arange(1, last + 1))
-    s = api.extend_motion(obj, n)
+    s = api.extend_motion(obj, n, **settings)
     change = np.abs(deform_heads(obj, np.arange(1, last + 1)) - before).max(axis=-1)
     worst = np.unravel_index(change.argmax(), change.shape)
     moved = (float(change.max()), f"frame {worst[0] + 1}", rig.retarget_for(obj, skeletons.H36M).rig.names[worst[1]])
@@ -271,6 +271,31 @@ def continues_the_walk(obj, last, n=25):
     err = np.linalg.norm(rel[1] - rel[0], axis=-1).mean(axis=1)[at]
     hold = np.linalg.norm(rel[2] - rel[0], axis=-1).mean(axis=1)[at]
     return s, err / hold, moved
+
+
+WALK_CUTS = (40, 50, 60, 66)  # the last observed frames of continues_the_walk_at: one window is noise
+
+
+def continues_the_walk_at(obj, lasts=WALK_CUTS, n=34, **settings):
+    """continues_the_walk from each of several last frames, each on a fresh copy of the rig's
+    action; the last cut's extended copy is left playing: (the last call's summary, the mean over
+    the cuts of the error over holding's at 160, 320, 400, 560 ms, each cut's, and the largest
+    change of an earlier frame over all cuts)."""
+    original = obj.animation_data.action
+    # the pose bones' own number properties (Rigify's IK/FK switches): a call that switches a limb
+    # to FK sets them, and the next cut must start from the rig as it was
+    props = {(pb.name, k): pb[k] for pb in obj.pose.bones for k in pb.keys() if isinstance(pb[k], (int, float))}
+    ratios, moved, s = [], (0.0,), None
+    for i, last in enumerate(lasts):
+        if i:
+            bpy.data.actions.remove(compat.play_instead(obj, original))
+            for (bone, key), value in props.items():
+                obj.pose.bones[bone][key] = value
+        compat.play_instead(obj, original.copy())
+        s, ratio, change = continues_the_walk(obj, last, n, **settings)
+        ratios.append(ratio)
+        moved = max(moved, change, key=lambda m: m[0])
+    return s, np.mean(ratios, axis=0), np.array(ratios), moved
 
 
 def key_leg_ik_from_fk(obj, frames):
