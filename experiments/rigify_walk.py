@@ -39,7 +39,8 @@ for legs_in_ik in (False, True):
     api.keyframe_clip(obj, cmu_clip()[:100], MODEL)
     if legs_in_ik:
         key_leg_ik_from_fk(obj, np.arange(1, 101))
-    summary, ratio, each, moved = continues_the_walk_at(obj, **SETTINGS)
+    summaries, ratio, each, moved = continues_the_walk_at(obj, **SETTINGS)
+    summary = summaries[-1]
     for last, r in zip(WALK_CUTS, each):
         print(f"  observed to frame {last}: {' '.join(f'{x:.2f}' for x in r)}")
     print(f"{'legs in IK' if legs_in_ik else 'limbs in FK'}: error / holding's at 160, 320, 400, 560 ms "

@@ -278,14 +278,15 @@ WALK_CUTS = (40, 50, 60, 66)  # the last observed frames of continues_the_walk_a
 
 def continues_the_walk_at(obj, lasts=WALK_CUTS, n=34, **settings):
     """continues_the_walk from each of several last frames, each on a fresh copy of the rig's
-    action; the last cut's extended copy is left playing: (the last call's summary, the mean over
-    the cuts of the error over holding's at 160, 320, 400, 560 ms, each cut's, and the largest
-    change of an earlier frame over all cuts)."""
+    action; the last cut's extended copy is left playing: (every call's summary, the mean over the
+    cuts of the error over holding's at 160, 320, 400, 560 ms, each cut's, and the largest change
+    of an earlier frame over all cuts). The first call stores the bone mapping it found on the
+    armature, so the later ones report it as the armature's own list."""
     original = obj.animation_data.action
     # the pose bones' own number properties (Rigify's IK/FK switches): a call that switches a limb
     # to FK sets them, and the next cut must start from the rig as it was
     props = {(pb.name, k): pb[k] for pb in obj.pose.bones for k in pb.keys() if isinstance(pb[k], (int, float))}
-    ratios, moved, s = [], (0.0,), None
+    ratios, moved, summaries = [], (0.0,), []
     for i, last in enumerate(lasts):
         if i:
             bpy.data.actions.remove(compat.play_instead(obj, original))
@@ -293,9 +294,10 @@ def continues_the_walk_at(obj, lasts=WALK_CUTS, n=34, **settings):
                 obj.pose.bones[bone][key] = value
         compat.play_instead(obj, original.copy())
         s, ratio, change = continues_the_walk(obj, last, n, **settings)
+        summaries.append(s)
         ratios.append(ratio)
         moved = max(moved, change, key=lambda m: m[0])
-    return s, np.mean(ratios, axis=0), np.array(ratios), moved
+    return summaries, np.mean(ratios, axis=0), np.array(ratios), moved
 
 
 def key_leg_ik_from_fk(obj, frames):

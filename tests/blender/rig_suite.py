@@ -275,9 +275,10 @@ def check_rigify_rig_is_extended_through_its_controls():
     assert shoulder.rotation_mode == "YXZ"  # Rigify's; keyframe_clip keys it in its own mode
     anim.remove_channel(obj, shoulder, *anim.rotation_property(shoulder))
     shoulder.rotation_euler = (0.0, 0.4, 0.0)
-    s, ratio, each, moved = continues_the_walk_at(obj)
+    summaries, ratio, each, moved = continues_the_walk_at(obj)
+    s = summaries[0]
     assert s["mapping_source"] == "preset rigify" and "thigh_fk.L" in s["controls"], s
-    assert "keyed" in s["report"] and "IK to FK" not in s["report"], s["report"]
+    assert all("keyed" in s["report"] and "IK to FK" not in s["report"] for s in summaries), summaries
     assert ratio.max() <= 0.7, (ratio, each)
     assert moved[0] < 1e-5, moved
 
@@ -295,8 +296,9 @@ def check_rigify_legs_in_ik_are_switched_to_fk():
     ik = deform_heads(obj, np.arange(1, 81, 5))
     # the same walk to within a few cm (the IK plane follows the thigh control, not the knee)
     assert np.linalg.norm(ik - fk, axis=-1).max() < 0.1, np.linalg.norm(ik - fk, axis=-1).max()
-    s, ratio, each, moved = continues_the_walk_at(obj)
-    assert s["switched_to_fk"] == ["left leg", "right leg"], s["switched_to_fk"]
+    summaries, ratio, each, moved = continues_the_walk_at(obj)
+    assert all(s["switched_to_fk"] == ["left leg", "right leg"] for s in summaries), summaries
+    s = summaries[-1]
     assert "switched the left leg, right leg from IK to FK at frame 67" in s["report"], s["report"]
     assert ratio.max() <= 0.7, (ratio, each)
     assert moved[0] < 1e-5, moved
