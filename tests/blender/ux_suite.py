@@ -497,7 +497,8 @@ def check_the_status_line_is_short_and_the_full_report_goes_to_info():
     lines = []
     s = api.extend_motion(obj, 60)  # Auto on the CMU armature
     lines.append(s["status"])
-    assert s["status"] == f"Extended 38 bones by {60 / fps:.1f} s with the CMU model (Auto: CMU names)", s["status"]
+    want = f"Extended 38 bones by {60 / fps:.1f} s with the CMU + Extra model (Auto: CMU names)"
+    assert s["status"] == want, s["status"]
     assert operators.report_lines(s) == (s["report"], s["status"]) and len(s["report"]) > len(s["status"])
     s = api.extend_motion(obj, 10, model=CMU_MODEL, bones=["lfemur", "ltibia"])
     lines.append(s["status"])
