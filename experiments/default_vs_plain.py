@@ -41,6 +41,22 @@ def _as_clip(joints):
     return np.concatenate([np.zeros((len(joints), 3)), joints.reshape(len(joints), -1)], axis=-1)
 
 
+def both_errors(skel, joints, truth, truth_joints, frames_at):
+    """{"positions": m, "angles": rad} of predicted joint exp maps (n, J, 3) at model frames
+    frames_at: root-relative joint positions against truth, the protocol's SRNN Euler error
+    against the real joint exp maps truth_joints."""
+    angles = euler_error(_as_clip(joints)[None], _as_clip(truth_joints)[None])
+    return {"positions": joint_errors(skel, joints, truth, frames_at), "angles": angles[frames_at - 1]}
+
+
+def action_means(per_action):
+    """{method: {metric: per-horizon mean over actions of the mean over windows}} of
+    per_action = {action: {method: {metric: [per-window rows]}}}."""
+    methods = next(iter(per_action.values()))
+    return {m: {k: np.mean([np.mean(a[m][k], axis=0) for a in per_action.values()], axis=0)
+                for k in ("positions", "angles")} for m in methods}
+
+
 def run(dataset, data_dir, n_windows, converted=None, model_path=None, subject=None):
     """{method: {"positions": per-horizon m, "angles": per-horizon rad}} for plain and default,
     each the mean over actions of the mean over windows; and the window count."""
@@ -53,13 +69,10 @@ def run(dataset, data_dir, n_windows, converted=None, model_path=None, subject=N
         p = planning.predict(engine, window, context, n_future, MIN_CONTEXT)
         rows = per_action.setdefault(seq.action, {m: {"positions": [], "angles": []} for m in ("plain", "default")})
         for method, joints in (("plain", p.plain), ("default", p.joints)):
-            rows[method]["positions"].append(joint_errors(skel, joints, truth, frames_at))
-            angles = euler_error(_as_clip(joints)[None], _as_clip(truth_joints)[None])
-            rows[method]["angles"].append(angles[frames_at - 1])
+            for metric, value in both_errors(skel, joints, truth, truth_joints, frames_at).items():
+                rows[method][metric].append(value)
         total += 1
-    out = {m: {k: np.mean([np.mean(a[m][k], axis=0) for a in per_action.values()], axis=0)
-               for k in ("positions", "angles")} for m in ("plain", "default")}
-    return out, total
+    return action_means(per_action), total
 
 
 def main():

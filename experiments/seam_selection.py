@@ -17,19 +17,10 @@ import os
 
 import numpy as np
 
-from experiments.default_vs_plain import SUBJECTS, TOLERANCE, _as_clip
-from experiments.self_check import (
-    HORIZONS_MS,
-    ROOT,
-    frames_at_horizons,
-    joint_errors,
-    observed_and_truth,
-    sequences,
-    window_ends,
-)
+from experiments.default_vs_plain import SUBJECTS, TOLERANCE, action_means, both_errors
+from experiments.self_check import HORIZONS_MS, ROOT, frames_at_horizons, sequences, windows_of
 from model import data
-from model.protocol import euler_error
-from pvred_blender.core import planning, seam, selfcheck
+from pvred_blender.core import planning, seam
 from pvred_blender.core.engine import Engine
 
 MODEL = os.path.join(ROOT, "pvred_blender", "models", "cmu_extra.npz")
@@ -55,25 +46,18 @@ def scores(engine, seqs, n_windows, candidates, skip):
     the mean over windows; and the window count."""
     skel, fps = engine.model.skeleton, float(engine.model.meta["fps"])
     context, n_future, frames_at = engine.observed_length, int(round(fps)), frames_at_horizons(fps)
-    n_history = selfcheck.history_frames(context, fps)
     per_action, total = {}, 0
-    for seq in seqs:
-        rng = np.random.RandomState(1234)
-        for e in window_ends(rng, len(seq.frames), n_history, n_future, n_windows):
-            window, truth = observed_and_truth(skel, seq.frames, e, n_history, n_future, fps)
-            observed = window.frames(len(window.times) - context, len(window.times)).clip
-            network = engine.predict_clip(observed, n_future)
-            truth_joints = seq.frames[e + 1:e + 1 + n_future, 3:].reshape(n_future, -1, 3)
-            rows = per_action.setdefault(seq.action, {s: {"positions": [], "angles": []} for s in (0,) + candidates})
-            for s in (0,) + candidates:
-                joints = planning.predicted_joints(seam.blend(observed, network, skel, s, skip), skel, window)
-                rows[s]["positions"].append(joint_errors(skel, joints, truth, frames_at))
-                angles = euler_error(_as_clip(joints)[None], _as_clip(truth_joints)[None])
-                rows[s]["angles"].append(angles[frames_at - 1])
-            total += 1
-    out = {s: {k: np.mean([np.mean(a[s][k], axis=0) for a in per_action.values()], axis=0)
-               for k in ("positions", "angles")} for s in (0,) + candidates}
-    return out, total
+    for seq, e, window, truth in windows_of(engine, seqs, n_windows):
+        observed = window.frames(len(window.times) - context, len(window.times)).clip
+        network = engine.predict_clip(observed, n_future)
+        truth_joints = seq.frames[e + 1:e + 1 + n_future, 3:].reshape(n_future, -1, 3)
+        rows = per_action.setdefault(seq.action, {s: {"positions": [], "angles": []} for s in (0,) + candidates})
+        for s in (0,) + candidates:
+            joints = planning.predicted_joints(seam.blend(observed, network, skel, s, skip), skel, window)
+            for metric, value in both_errors(skel, joints, truth, truth_joints, frames_at).items():
+                rows[s][metric].append(value)
+        total += 1
+    return action_means(per_action), total
 
 
 def report(label, result, total, candidates, bound):

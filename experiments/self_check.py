@@ -81,13 +81,19 @@ def joint_errors(skel, joints, truth, frames_at):
 
 
 def full_history_windows(engine, dataset, data_dir, n_windows, converted=None, subject=None):
-    """The full-history protocol's windows for the engine's model: yields (sequence, window end,
-    the observed window, the real continuation's root-relative joint positions), n_windows drawn
-    per sequence with RandomState(1234), one second of continuation each."""
+    """The full-history protocol's windows for the engine's model on a validation set (sequences):
+    windows_of those sequences."""
+    return windows_of(engine, sequences(dataset, data_dir, converted, subject), n_windows)
+
+
+def windows_of(engine, seqs, n_windows):
+    """The full-history protocol's windows of sequences for the engine's model: yields (sequence,
+    window end, the observed window, the real continuation's root-relative joint positions),
+    n_windows drawn per sequence with RandomState(1234), one second of continuation each."""
     skel, fps = engine.model.skeleton, float(engine.model.meta["fps"])
     n_future = int(round(fps))
     n_history = selfcheck.history_frames(engine.observed_length, fps)
-    for seq in sequences(dataset, data_dir, converted, subject):
+    for seq in seqs:
         rng = np.random.RandomState(1234)
         for e in window_ends(rng, len(seq.frames), n_history, n_future, n_windows):
             window, truth = observed_and_truth(skel, seq.frames, e, n_history, n_future, fps)
