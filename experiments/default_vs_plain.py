@@ -36,7 +36,7 @@ LOSO_SUBJECTS = (1, 6, 7, 8, 9)  # the Human3.6M model's training subjects, each
 TOLERANCE = 1.01
 
 
-def _as_clip(joints):
+def as_clip(joints):
     """(n, J, 3) joint exp maps as dataset-layout rows (root columns zero: the metric ignores them)."""
     return np.concatenate([np.zeros((len(joints), 3)), joints.reshape(len(joints), -1)], axis=-1)
 
@@ -45,7 +45,7 @@ def both_errors(skel, joints, truth, truth_joints, frames_at):
     """{"positions": m, "angles": rad} of predicted joint exp maps (n, J, 3) at model frames
     frames_at: root-relative joint positions against truth, the protocol's SRNN Euler error
     against the real joint exp maps truth_joints."""
-    angles = euler_error(_as_clip(joints)[None], _as_clip(truth_joints)[None])
+    angles = euler_error(as_clip(joints)[None], as_clip(truth_joints)[None])
     return {"positions": joint_errors(skel, joints, truth, frames_at), "angles": angles[frames_at - 1]}
 
 

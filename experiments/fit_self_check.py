@@ -25,8 +25,10 @@ import os
 import numpy as np
 
 from bench.common import ROOT
+from experiments.default_vs_plain import as_clip
 from experiments.self_check import MIN_CONTEXT, MODELS
 from model import data
+from model.protocol import euler_error
 from pvred_blender.core import planning, rotations, selfcheck, skeletons
 from pvred_blender.core.engine import Engine
 
@@ -47,12 +49,14 @@ def training_sequences(dataset, data_dir, sources=("train",)):
 
 
 def errors_by_shrink(dataset, data_dir, n_windows, model_path=None, sources=("train",)):
-    """(len(GRID), H) mean joint-position error (m) over the windows, for each s."""
+    """({"positions": (len(GRID), H) mean joint-position error (m), "angles": (len(GRID), H) mean
+    SRNN Euler error (rad)} over the windows, for each s; fps)."""
     engine = Engine(model_path or MODELS[dataset])
+    engine.self_check_shrink = None  # the check runs whatever the file trusts: the grid sets s below
     skel, fps = engine.model.skeleton, float(engine.model.meta["fps"])
     context, n_future = engine.observed_length, int(round(fps))
     n_hist = selfcheck.history_frames(context, fps)
-    total, count = np.zeros((len(GRID), n_future)), 0
+    total, angles, count = np.zeros((len(GRID), n_future)), np.zeros((len(GRID), n_future)), 0
     for seq in training_sequences(dataset, data_dir, sources):
         hi = len(seq.frames) - 1 - n_future
         if hi < n_hist - 1:
@@ -63,14 +67,31 @@ def errors_by_shrink(dataset, data_dir, n_windows, model_path=None, sources=("tr
             window = both.frames(0, n_hist)
             p = planning.predict(engine, window, context, n_future, MIN_CONTEXT)
             plain, check, ctx = p.plain, p.check, p.context
-            truth = selfcheck.relative_positions(skel, rotations.expmap_to_quat(both.joint_expmaps[n_hist:]))
+            truth_joints = both.joint_expmaps[n_hist:]
+            truth = selfcheck.relative_positions(skel, rotations.expmap_to_quat(truth_joints))
             for i, s in enumerate(GRID):
-                blended = planning.checked_joints(plain, ctx, check, shrink=((0.0, s), (1.0, s)))
+                blended = plain if check is None else \
+                    planning.checked_joints(plain, ctx, check, shrink=((0.0, s), (1.0, s)))
                 P = selfcheck.relative_positions(skel, rotations.expmap_to_quat(blended))
                 total[i] += np.linalg.norm(P - truth, axis=-1).mean(axis=-1) * skel.units_to_meters
+                angles[i] += euler_error(as_clip(blended)[None], as_clip(truth_joints)[None])
             count += 1
     print(f"{dataset}: {count} windows from {', '.join(sources)}", flush=True)
-    return total / count, fps
+    return {"positions": total / count, "angles": angles / count}, fps
+
+
+def constrained_choice(errors, fps):
+    """Per knot: (knot, s, position ratio, angle ratio) with the s of the lowest joint-position
+    error among those whose angle error is no more than plain's (s = 0 qualifies always)."""
+    out = []
+    for knot in KNOTS_S:
+        f = max(1, int(round(knot * fps)))
+        pos = errors["positions"][:, f - 1] / errors["positions"][0, f - 1]
+        ang = errors["angles"][:, f - 1] / errors["angles"][0, f - 1]
+        allowed = np.flatnonzero(ang <= 1.0)
+        best = allowed[int(np.argmin(pos[allowed]))]
+        out.append((knot, float(GRID[best]), float(pos[best]), float(ang[best])))
+    return out
 
 
 def main():
@@ -81,13 +102,14 @@ def main():
     parser.add_argument("--windows-from", nargs="*", default=[], metavar="DATASET=FILE[,FILE]")
     parser.add_argument("--model", nargs="*", default=[], metavar="DATASET=FILE")
     parser.add_argument("--dataset", nargs="+", default=["h36m", "cmu"])
+    parser.add_argument("--no-pooled", action="store_true", help="only each model's own choices, not SHRINK's")
     args = parser.parse_args()
     sources = {k: tuple(v.split(",")) for k, v in (a.split("=", 1) for a in args.windows_from)}
     models = dict(a.split("=", 1) for a in args.model)
     curves = {d: errors_by_shrink(d, args.data_dir, args.windows, models.get(d), sources.get(d, ("train",)))
               for d in args.dataset}
-    for dataset, (errors, fps) in curves.items():
-        own = []
+    for dataset, (both, fps) in curves.items():
+        own, errors = [], both["positions"]
         for knot in KNOTS_S:
             f = max(1, int(round(knot * fps)))
             ratio = errors[:, f - 1] / errors[0, f - 1]
@@ -96,10 +118,17 @@ def main():
                                                            for k, s, r in own))
         print(f"  python -m model.export pvred_blender/models/{dataset}.npz OUT.npz --float16 --self-check-shrink "
               + ",".join(f"{k:g}:{s:g}" for k, s, _ in own))
+        held = constrained_choice(both, fps)
+        print(f"{dataset}, angles no worse than plain: " + ", ".join(
+            f"{k * 1000:.0f} ms s = {s:g} (positions {p:.3f}, angles {a:.3f})" for k, s, p, a in held))
+        print("  --self-check-shrink " + ",".join(f"{k:g}:{s:g}" for k, s, _, _ in held), flush=True)
+    if args.no_pooled:
+        return
     chosen = []
     for knot in KNOTS_S:
         ratios = []
-        for errors, fps in curves.values():
+        for both, fps in curves.values():
+            errors = both["positions"]
             f = max(1, int(round(knot * fps)))
             ratios.append(errors[:, f - 1] / errors[0, f - 1])
         mean_ratio = np.mean(ratios, axis=0)

@@ -86,13 +86,15 @@ def full_history_windows(engine, dataset, data_dir, n_windows, converted=None, s
     return windows_of(engine, sequences(dataset, data_dir, converted, subject), n_windows)
 
 
-def windows_of(engine, seqs, n_windows):
+def windows_of(engine, seqs, n_windows, n_history=None):
     """The full-history protocol's windows of sequences for the engine's model: yields (sequence,
     window end, the observed window, the real continuation's root-relative joint positions),
-    n_windows drawn per sequence with RandomState(1234), one second of continuation each."""
+    n_windows drawn per sequence with RandomState(1234), one second of continuation each;
+    n_history: observed frames (None: what the self-check reads)."""
     skel, fps = engine.model.skeleton, float(engine.model.meta["fps"])
     n_future = int(round(fps))
-    n_history = selfcheck.history_frames(engine.observed_length, fps)
+    if n_history is None:
+        n_history = selfcheck.history_frames(engine.observed_length, fps)
     for seq in seqs:
         rng = np.random.RandomState(1234)
         for e in window_ends(rng, len(seq.frames), n_history, n_future, n_windows):

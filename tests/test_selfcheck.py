@@ -96,6 +96,25 @@ def test_on_motion_unlike_training_the_check_leans_on_the_floor_that_was_right(e
     np.testing.assert_allclose(weights[:, 0], 1 - s + s * fitted[:, 0])
 
 
+def test_the_seam_skip_joints_keep_the_networks_rotations(cmu_clip):
+    """A model file with seam_skip: the check fits and blends every other joint, the skipped ones
+    (hands, toes) come out exactly as the network predicted them."""
+    mf = load_model(MODEL)
+    skip = ["lhand", "lfingers", "lthumb", "rtoes", "rtoes_end"]
+    engine = Engine(ModelFile(dict(mf.meta, inference={**mf.meta["inference"], "self_check_shrink": TABLE,
+                                                       "seam_skip": skip}), mf.weights, mf.path))
+    n_history, n_future = selfcheck.history_frames(CONTEXT, FPS), 30
+    frames = _constant_velocity_clip(cmu_clip, n_history + n_future)
+    plain, checked, check, truth, _ = plain_and_checked(engine, frames, n_history, n_future)
+    skipped = [CMU.joint_names.index(name) for name in skip]
+    assert sorted(set(range(CMU.n_joints)) - set(check.joints)) == sorted(skipped)
+    np.testing.assert_array_equal(checked[:, skipped], plain[:, skipped])
+    kept = np.setdiff1d(np.arange(CMU.n_joints), skipped)
+    assert np.abs(checked[:10, kept] - plain[:10, kept]).max() > 1e-3  # the others were blended
+    e_plain, e_checked = joint_position_errors(CMU, plain, truth), joint_position_errors(CMU, checked, truth)
+    assert np.all(e_checked[:10] < e_plain[:10])
+
+
 def test_on_the_real_walk_the_first_frames_get_closer(engine, cmu_clip):
     """Measured on the validation data (BENCHMARKS.md, "Self-check"): Linear continuation beats
     the network at 80 ms on CMU walking, the check finds that on the walk's own past."""

@@ -167,28 +167,41 @@ def self_check(engine, window, n_context, min_context, progress=None):
     return check_of(engine, tests, lambda f: notify(0.7 + 0.3 * f))
 
 
+def blended_joints(engine):
+    """Indices of the model skeleton's joints the self-check fits and blends: all but the model
+    file's seam_skip joints (hands, toes: their backtests and last velocity are noise)."""
+    skeleton = engine.model.skeleton
+    return np.array([j for j, name in enumerate(skeleton.joint_names) if name not in engine.seam_skip], dtype=int)
+
+
 def check_of(engine, tests, progress=None):
-    """The selfcheck.Check of `engine`'s Backtests (step 2: the least-squares weights); no tests
-    (None): no check, the network alone."""
+    """The selfcheck.Check of `engine`'s Backtests (step 2: the least-squares weights, fitted on
+    the blended joints' positions); no tests (None): no check, the network alone."""
     fps, shrink = float(engine.model.meta["fps"]), engine.self_check_shrink
+    joints = blended_joints(engine)
     if tests is None:
-        return selfcheck.Check(np.zeros((0, 3)), 0, 0, fps, shrink)
-    return selfcheck.Check(selfcheck.fit_weights(tests.positions, tests.truth, progress), tests.positions.shape[1],
-                           tests.context, fps, shrink)
+        return selfcheck.Check(np.zeros((0, 3)), 0, 0, fps, shrink, joints)
+    weights = selfcheck.fit_weights(tests.positions[..., joints, :], tests.truth[..., joints, :], progress)
+    return selfcheck.Check(weights, tests.positions.shape[1], tests.context, fps, shrink, joints)
 
 
 def checked_joints(expmaps, window, check, shrink=None, progress=None):
-    """Predicted joint exp maps (n, J, 3) blended with the floors by the check's weights (shrink:
-    another trust table than the check's own; progress: callable(fraction done))."""
+    """Predicted joint exp maps (n, J, 3) blended with the floors by the check's weights, on the
+    check's blended joints (the others keep the network's rotations); shrink: another trust table
+    than the check's own; progress: callable(fraction done)."""
     notify = progress or (lambda fraction: None)
     n = len(expmaps)
     observed = rotations.expmap_to_quat(window.joint_expmaps[-2:])
     linear, hold = selfcheck.continuations(observed[0], observed[1], n)
     notify(0.3)
-    q = selfcheck.combine([rotations.expmap_to_quat(expmaps), linear, hold], check.weights_for(n, shrink),
-                          lambda f: notify(0.3 + 0.5 * f))
+    network = rotations.expmap_to_quat(expmaps)
+    q = selfcheck.combine([network, linear, hold], check.weights_for(n, shrink), lambda f: notify(0.3 + 0.5 * f))
     notify(0.8)
-    return rotations.quat_to_expmap(q)
+    out = np.array(expmaps, dtype=np.float64, copy=True)
+    if check.joints is None:
+        return rotations.quat_to_expmap(q)
+    out[:, check.joints] = rotations.quat_to_expmap(q[:, check.joints])
+    return out
 
 
 def between_bones_future(target, window, times, unmapped):

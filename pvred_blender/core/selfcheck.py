@@ -25,6 +25,9 @@ worse than either. The self-check measures that on the observed motion itself:
    it; SHRINK (fitted on both bundled models' training windows) serves a file without one.
 4. The prediction: each joint's rotation at horizon t is the normalised weighted sum of the three
    candidates' quaternions (in one hemisphere). Root positions follow the blended root rotation.
+The joints named in the model file's seam_skip (the hands and toes of 60 fps mocap: the noisiest
+joints, whose last velocity and backtests say little) are left out of step 2's fit and keep the
+network's rotations in step 4 (planning.blended_joints; docs/benchmarks/default_per_set.md).
 
 Where the network is good the weights come out near (1, 0, 0) and change little; where it is not,
 they lean to the floor that was better on this character's own motion. Nothing of the future is
@@ -58,6 +61,7 @@ class Check:
     context: int
     fps: float = 25.0
     shrink: tuple = None  # the trust table (step 3): the model file's (Engine.self_check_shrink), else SHRINK
+    joints: np.ndarray = None  # indices of the joints fitted and blended (None: all)
 
     def fitted_for(self, n):
         """(n, 3) least-squares weights (step 2) for model frames 1..n after the last observed one.
