@@ -48,11 +48,12 @@ def training_sequences(dataset, data_dir, sources=("train",)):
     return out
 
 
-def errors_by_shrink(dataset, data_dir, n_windows, model_path=None, sources=("train",)):
+def errors_by_shrink(dataset, data_dir, n_windows, model_path=None, sources=("train",), linear_frames=1):
     """({"positions": (len(GRID), H) mean joint-position error (m), "angles": (len(GRID), H) mean
     SRNN Euler error (rad)} over the windows, for each s; fps)."""
     engine = Engine(model_path or MODELS[dataset])
     engine.self_check_shrink = None  # the check runs whatever the file trusts: the grid sets s below
+    engine.self_check_linear_frames = linear_frames
     skel, fps = engine.model.skeleton, float(engine.model.meta["fps"])
     context, n_future = engine.observed_length, int(round(fps))
     n_hist = selfcheck.history_frames(context, fps)
@@ -102,12 +103,14 @@ def main():
     parser.add_argument("--windows-from", nargs="*", default=[], metavar="DATASET=FILE[,FILE]")
     parser.add_argument("--model", nargs="*", default=[], metavar="DATASET=FILE")
     parser.add_argument("--dataset", nargs="+", default=["h36m", "cmu"])
+    parser.add_argument("--linear-frames", type=int, default=1,
+                        help="the check's Linear candidate continues the velocity over this many last frames")
     parser.add_argument("--no-pooled", action="store_true", help="only each model's own choices, not SHRINK's")
     args = parser.parse_args()
     sources = {k: tuple(v.split(",")) for k, v in (a.split("=", 1) for a in args.windows_from)}
     models = dict(a.split("=", 1) for a in args.model)
-    curves = {d: errors_by_shrink(d, args.data_dir, args.windows, models.get(d), sources.get(d, ("train",)))
-              for d in args.dataset}
+    curves = {d: errors_by_shrink(d, args.data_dir, args.windows, models.get(d), sources.get(d, ("train",)),
+                                  args.linear_frames) for d in args.dataset}
     for dataset, (both, fps) in curves.items():
         own, errors = [], both["positions"]
         for knot in KNOTS_S:

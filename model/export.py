@@ -108,6 +108,11 @@ def _updated_meta(a, mf):
         meta["inference"] = {**meta.get("inference", {}), "seam_skip": names}
     if a.self_check_shrink is not None:
         meta["inference"] = {**meta.get("inference", {}), "self_check_shrink": _shrink_table(a.self_check_shrink)}
+    if a.self_check_linear_frames is not None:
+        if not modelfile.valid_linear_frames(a.self_check_linear_frames):
+            raise PVREDError(f"--self-check-linear-frames must be a whole number from 1 to "
+                             f"{modelfile.MAX_LINEAR_FRAMES}, got {a.self_check_linear_frames}")
+        meta["inference"] = {**meta.get("inference", {}), "self_check_linear_frames": a.self_check_linear_frames}
     if a.mirror_average is not None:
         meta["inference"] = {**meta.get("inference", {}), "mirror_average": a.mirror_average}
         if a.mirror_average:
@@ -117,10 +122,11 @@ def _updated_meta(a, mf):
 
 def main(argv=None):
     """python -m model.export IN.npz OUT.npz [--float16] [--clip FILE] [--mirror-average]
-    [--seam-frames N] [--seam-skip J,...] [--self-check-shrink T] [--fps F]: re-save a model file (in float16: and with
-    --clip report how far the numpy engine's output moves on real windows, the bundled files must
-    stay < 1e-3; --mirror-average: with that inference setting, checked against the skeleton;
-    --seam-frames, --seam-skip, --self-check-shrink: those inference settings; --fps: a corrected frame rate)."""
+    [--seam-frames N] [--seam-skip J,...] [--self-check-shrink T] [--self-check-linear-frames K] [--fps F]:
+    re-save a model file (in float16: and with --clip report how far the numpy engine's output moves
+    on real windows, the bundled files must stay < 1e-3; --mirror-average: with that inference
+    setting, checked against the skeleton; --seam-frames, --seam-skip, --self-check-shrink,
+    --self-check-linear-frames: those inference settings; --fps: a corrected frame rate)."""
     import argparse
 
     from pvred_blender.core import clips
@@ -142,6 +148,9 @@ def main(argv=None):
     p.add_argument("--self-check-shrink",
                    help="store the self-check's trust table (core/selfcheck.py, SHRINK) as 'seconds:s,...', "
                         "e.g. 0.04:1,0.08:1,0.16:0.65 (experiments/fit_self_check.py prints it)")
+    p.add_argument("--self-check-linear-frames", type=int,
+                   help="store how many last frames the self-check's Linear candidate takes its velocity over "
+                        "(inference setting self_check_linear_frames, 1 = the last two frames')")
     p.add_argument("--name", help="the model's name (the report line and summary['model'] say it), e.g. humanoid")
     p.add_argument("--data", help="comma-separated names of the data the model was trained on, fine-tunes included "
                                    f"(meta['data']), e.g. cmu,train_extra; the licence follows ({', '.join(CMU_DATA)}: "

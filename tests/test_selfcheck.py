@@ -7,10 +7,11 @@ import os
 import numpy as np
 import pytest
 
-from pvred_blender.core import planning, rotations, selfcheck, skeletons
+from pvred_blender.core import modelfile, planning, rotations, selfcheck, skeletons
 from pvred_blender.core.engine import Engine
+from pvred_blender.core.errors import PVREDError
 from pvred_blender.core.modelfile import ModelFile, load_model
-from tests.helpers import joint_position_errors, plain_and_checked
+from tests.helpers import joint_position_errors, plain_and_checked, random_model_file
 
 MODEL = os.path.join(os.path.dirname(os.path.dirname(os.path.abspath(__file__))), "pvred_blender", "models", "cmu.npz")
 CMU = skeletons.CMU
@@ -147,8 +148,6 @@ def test_the_model_files_trust_table_is_used_and_checked(tmp_path, engine, cmu_c
     """model.export --self-check-shrink writes the table the check then uses; a bad table is
     refused in one line with no file written."""
     from model import export
-    from pvred_blender.core import modelfile
-    from pvred_blender.core.errors import PVREDError
     out = tmp_path / "trust.npz"
     assert export.main([MODEL, str(out), "--self-check-shrink", "0.04:1,0.5:0"]) == 0
     mf = modelfile.load_model(str(out))
@@ -227,3 +226,33 @@ def test_a_human36m_window_backtests_with_its_root_increments(shared_data):
     check = planning.self_check(h36m, window, 50, 10)
     assert check.cuts == 7 and len(check.weights) == 25  # 0.25 s at 25 fps: 7 distinct cut frames
     assert np.all(np.isfinite(check.weights)) and np.allclose(check.weights.sum(1), 1.0)
+
+
+def test_the_linear_candidate_over_k_frames(tmp_path, cmu_clip):
+    """continuations(frame k back, last, n, k) keeps the mean angular velocity of the last k frames:
+    on motion turning at a constant speed any k gives the same Linear candidate, on the real walk
+    it differs; the model file's self_check_linear_frames sets k (loader and export refuse bad
+    values in one line, writing nothing)."""
+    steady = rotations.expmap_to_quat(_constant_velocity_clip(cmu_clip, 8)[:, 3:].reshape(8, CMU.n_joints, 3))
+    one, _ = selfcheck.continuations(steady[-2], steady[-1], 5)
+    four, hold = selfcheck.continuations(steady[-5], steady[-1], 5, 4)
+    np.testing.assert_allclose(np.abs(np.sum(one * four, axis=-1)), 1.0, atol=1e-9)
+    np.testing.assert_allclose(hold, np.repeat(steady[-1:], 5, axis=0))
+    walk = rotations.expmap_to_quat(cmu_clip[96:101, 3:].reshape(5, CMU.n_joints, 3))
+    a, _ = selfcheck.continuations(walk[-2], walk[-1], 5)
+    b, _ = selfcheck.continuations(walk[-5], walk[-1], 5, 4)
+    assert np.abs(np.sum(a * b, axis=-1)).min() < 1 - 1e-6
+    from model.export import main as export_main
+    random_model_file(tmp_path / "m.npz", out_scale=0.1)
+    assert Engine(str(tmp_path / "m.npz")).self_check_linear_frames == 1
+    export_main([str(tmp_path / "m.npz"), str(tmp_path / "k.npz"), "--self-check-linear-frames", "3"])
+    assert Engine(str(tmp_path / "k.npz")).self_check_linear_frames == 3
+    with pytest.raises(PVREDError, match="--self-check-linear-frames must be a whole number from 1 to 8, got 9"):
+        export_main([str(tmp_path / "m.npz"), str(tmp_path / "bad.npz"), "--self-check-linear-frames", "9"])
+    mf = load_model(str(tmp_path / "m.npz"))
+    for bad in (0, 9, 2.5, True, "2"):
+        with pytest.raises(PVREDError, match="self_check_linear_frames a whole number from 1 to 8") as err:
+            modelfile.save_model(str(tmp_path / "bad.npz"), mf.weights,
+                                 dict(mf.meta, inference={"self_check_linear_frames": bad}))
+        assert "\n" not in str(err.value)
+    assert not (tmp_path / "bad.npz").exists()

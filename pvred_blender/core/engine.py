@@ -71,6 +71,8 @@ class Engine:
         # the self-check's trust table (core/selfcheck.py; None: its default), validated by the loader
         shrink = meta.get("inference", {}).get("self_check_shrink")
         self.self_check_shrink = None if shrink is None else tuple(tuple(float(x) for x in k) for k in shrink)
+        # the check's Linear candidate continues the velocity over this many last frames (validated by the loader)
+        self.self_check_linear_frames = int(meta.get("inference", {}).get("self_check_linear_frames", 1))
         # raises, naming the skeleton, when its left and right sides do not mirror
         self._mirror_perm = mirror.mirror_permutation(model.skeleton) if self.mirror_average else None
         self.pose_dim = int(meta["pose_dim"])

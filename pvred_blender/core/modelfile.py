@@ -19,9 +19,11 @@ FORMAT = "pvred_blender.model"
 FORMAT_VERSION = 1
 # optional metadata "inference": {"mirror_average": bool, "seam_frames": number 0..MAX_SEAM_FRAMES,
 # "seam_skip": [joint names the seam leaves alone]} (engine.Engine.predict_clip),
-# "self_check_shrink": [[seconds, s], ...] (core/selfcheck.py, SHRINK)
-INFERENCE_KEYS = ("mirror_average", "seam_frames", "seam_skip", "self_check_shrink")
+# "self_check_shrink": [[seconds, s], ...] (core/selfcheck.py, SHRINK), "self_check_linear_frames":
+# whole number 1..MAX_LINEAR_FRAMES (the check's Linear candidate: the velocity over that many last frames)
+INFERENCE_KEYS = ("mirror_average", "seam_frames", "seam_skip", "self_check_shrink", "self_check_linear_frames")
 MAX_SEAM_FRAMES = 1000
+MAX_LINEAR_FRAMES = 8  # below the shortest observation (10 model frames) the check's cuts start from
 MAX_SHRINK_KNOTS = 32
 REQUIRED_META = ("format", "format_version", "architecture", "switches", "hidden_size", "pose_dim",
                  "input_columns", "output_columns", "fps", "observed_length", "predicted_length",
@@ -94,6 +96,11 @@ def _whole(value, lo, hi):
 def _number(value, lo, hi):
     return isinstance(value, (int, float)) and not isinstance(value, bool) and np.isfinite(value) and \
         lo <= value <= hi
+
+
+def valid_linear_frames(value):
+    """Whether a self_check_linear_frames value is a whole number from 1 to MAX_LINEAR_FRAMES."""
+    return isinstance(value, int) and not isinstance(value, bool) and 1 <= value <= MAX_LINEAR_FRAMES
 
 
 def seam_skip_problem(names, skeleton):
@@ -184,11 +191,13 @@ def _validate(meta, weights, where):
     if not isinstance(inference, dict) or any(k not in INFERENCE_KEYS for k in inference) or \
             not isinstance(inference.get("mirror_average", False), bool) or \
             not _number(inference.get("seam_frames", 0), 0.0, MAX_SEAM_FRAMES) or \
-            not valid_shrink(inference.get("self_check_shrink", [[1.0, 0.0]])):
+            not valid_shrink(inference.get("self_check_shrink", [[1.0, 0.0]])) or \
+            not valid_linear_frames(inference.get("self_check_linear_frames", 1)):
         raise PVREDError(f"{where}: bad inference settings {inference!r} (known: mirror_average true or false, "
                          f"seam_frames a number from 0 to {MAX_SEAM_FRAMES}, seam_skip joint names, "
                          f"self_check_shrink 1 to "
-                         f"{MAX_SHRINK_KNOTS} [seconds, weight] pairs, seconds increasing above 0, weights 0 to 1)")
+                         f"{MAX_SHRINK_KNOTS} [seconds, weight] pairs, seconds increasing above 0, weights 0 to 1, "
+                         f"self_check_linear_frames a whole number from 1 to {MAX_LINEAR_FRAMES})")
     skip_problem = seam_skip_problem(inference.get("seam_skip", []), skel)
     if skip_problem:
         raise PVREDError(f"{where}: {skip_problem}")

@@ -62,6 +62,7 @@ class Check:
     fps: float = 25.0
     shrink: tuple = None  # the trust table (step 3): the model file's (Engine.self_check_shrink), else SHRINK
     joints: np.ndarray = None  # indices of the joints fitted and blended (None: all)
+    linear_frames: int = 1  # the Linear candidate's velocity: over the last this many frames
 
     def fitted_for(self, n):
         """(n, 3) least-squares weights (step 2) for model frames 1..n after the last observed one.
@@ -123,11 +124,13 @@ def history_frames(n_context, fps):
     return int(n_context + round(CHECK_SECONDS * fps) + round(CUT_SPREAD_S * fps))
 
 
-def continuations(previous, last, n):
+def continuations(previous, last, n, frames=1):
     """Quaternions (n, J, 4) of the two floors for frames 1..n after `last`: (linear, hold).
-    previous, last: (J, 4) joint quaternions of the last two observed frames, joint 0 the root's
-    absolute orientation (so a turning root keeps turning)."""
-    return rotations.keep_turning(previous, last, n), np.repeat(np.asarray(last)[None], n, axis=0)
+    previous, last: (J, 4) joint quaternions of the observed frame `frames` before the last and
+    of the last, joint 0 the root's absolute orientation (so a turning root keeps turning); linear
+    keeps their mean angular velocity (frames = 1: the last two frames')."""
+    t = np.arange(1, int(n) + 1, dtype=np.float64) / float(frames)
+    return rotations.keep_turning_at(previous, last, t), np.repeat(np.asarray(last)[None], n, axis=0)
 
 
 def combine(candidates, weights, progress=None):
