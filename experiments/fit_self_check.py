@@ -18,6 +18,11 @@ was not trained on; BENCHMARKS.md "Self-check", seventh version) instead of its 
 --model cmu=FILE.npz: fit another model file of that skeleton (e.g. the humanoid model); with
 --windows-from cmu=A.npz,B.npz several converted files, and "train" for the data set's own training
 windows, are pooled.
+Angles too: each window's SRNN Euler error (model.protocol.euler_error) for every s, and per model
+the table with angles no worse than plain at any knot (constrained_choice: how cmu_extra.npz's
+was chosen, docs/benchmarks/default_per_set.md). --linear-frames K: the check's Linear candidate
+continues the velocity over the last K frame intervals (inference setting
+self_check_linear_frames); --no-pooled: only each model's own tables, not SHRINK's.
 """
 import argparse
 import os
@@ -81,14 +86,18 @@ def errors_by_shrink(dataset, data_dir, n_windows, model_path=None, sources=("tr
     return {"positions": total / count, "angles": angles / count}, fps
 
 
+def ratio_to_plain(errors, knot, fps):
+    """(len(GRID),) error with each s over plain's (s = 0) at the knot's horizon (seconds)."""
+    f = max(1, int(round(knot * fps)))
+    return errors[:, f - 1] / errors[0, f - 1]
+
+
 def constrained_choice(errors, fps):
     """Per knot: (knot, s, position ratio, angle ratio) with the s of the lowest joint-position
     error among those whose angle error is no more than plain's (s = 0 qualifies always)."""
     out = []
     for knot in KNOTS_S:
-        f = max(1, int(round(knot * fps)))
-        pos = errors["positions"][:, f - 1] / errors["positions"][0, f - 1]
-        ang = errors["angles"][:, f - 1] / errors["angles"][0, f - 1]
+        pos, ang = ratio_to_plain(errors["positions"], knot, fps), ratio_to_plain(errors["angles"], knot, fps)
         allowed = np.flatnonzero(ang <= 1.0)
         best = allowed[int(np.argmin(pos[allowed]))]
         out.append((knot, float(GRID[best]), float(pos[best]), float(ang[best])))
@@ -104,36 +113,34 @@ def main():
     parser.add_argument("--model", nargs="*", default=[], metavar="DATASET=FILE")
     parser.add_argument("--dataset", nargs="+", default=["h36m", "cmu"])
     parser.add_argument("--linear-frames", type=int, default=1,
-                        help="the check's Linear candidate continues the velocity over this many last frames")
+                        help="the check's Linear candidate continues the velocity over this many last frame "
+                             "intervals")
     parser.add_argument("--no-pooled", action="store_true", help="only each model's own choices, not SHRINK's")
     args = parser.parse_args()
     sources = {k: tuple(v.split(",")) for k, v in (a.split("=", 1) for a in args.windows_from)}
     models = dict(a.split("=", 1) for a in args.model)
     curves = {d: errors_by_shrink(d, args.data_dir, args.windows, models.get(d), sources.get(d, ("train",)),
                                   args.linear_frames) for d in args.dataset}
-    for dataset, (both, fps) in curves.items():
-        own, errors = [], both["positions"]
+    for dataset, (errors, fps) in curves.items():
+        own = []
         for knot in KNOTS_S:
-            f = max(1, int(round(knot * fps)))
-            ratio = errors[:, f - 1] / errors[0, f - 1]
+            ratio = ratio_to_plain(errors["positions"], knot, fps)
             own.append((knot, float(GRID[int(np.argmin(ratio))]), float(ratio.min())))
         print(f"{dataset}, its own windows: " + ", ".join(f"{k * 1000:.0f} ms s = {s:g} (ratio {r:.3f})"
                                                            for k, s, r in own))
         print(f"  python -m model.export pvred_blender/models/{dataset}.npz OUT.npz --float16 --self-check-shrink "
               + ",".join(f"{k:g}:{s:g}" for k, s, _ in own))
-        held = constrained_choice(both, fps)
+        angle_safe = constrained_choice(errors, fps)
         print(f"{dataset}, angles no worse than plain: " + ", ".join(
-            f"{k * 1000:.0f} ms s = {s:g} (positions {p:.3f}, angles {a:.3f})" for k, s, p, a in held))
-        print("  --self-check-shrink " + ",".join(f"{k:g}:{s:g}" for k, s, _, _ in held), flush=True)
+            f"{k * 1000:.0f} ms s = {s:g} (positions {p:.3f}, angles {a:.3f})" for k, s, p, a in angle_safe))
+        print("  --self-check-shrink " + ",".join(f"{k:g}:{s:g}" for k, s, _, _ in angle_safe), flush=True)
     if args.no_pooled:
         return
     chosen = []
     for knot in KNOTS_S:
         ratios = []
-        for both, fps in curves.values():
-            errors = both["positions"]
-            f = max(1, int(round(knot * fps)))
-            ratios.append(errors[:, f - 1] / errors[0, f - 1])
+        for errors, fps in curves.values():
+            ratios.append(ratio_to_plain(errors["positions"], knot, fps))
         mean_ratio = np.mean(ratios, axis=0)
         best = int(np.argmin(mean_ratio))
         chosen.append((knot, float(GRID[best])))

@@ -1,7 +1,7 @@
 """Build the installable zip: python -m scripts.build_extension [--out dist]
 
 The zip holds one top folder pvred_blender/ (__init__.py with bl_info, blender_manifest.toml,
-LICENSE, the numpy core, the bundled models and samples): Blender 4.2+ installs it as an extension,
+LICENSE, COPYING, the numpy core, the bundled models and samples): Blender 4.2+ installs it as an extension,
 3.4+ as a legacy add-on, which needs that top folder (a zip with __init__.py at its root unpacks
 as a loose addons/__init__.py). Written atomically.
 """
@@ -28,7 +28,8 @@ def build(out_dir):
     path = os.path.join(out_dir, f"pvred_blender-{version()}.zip")
     with atomic_path(path) as temporary, zipfile.ZipFile(temporary, "w", zipfile.ZIP_DEFLATED) as z:
         z.write(os.path.join(ROOT, "blender_manifest.toml"), "pvred_blender/blender_manifest.toml")
-        z.write(os.path.join(ROOT, "LICENSE"), "pvred_blender/LICENSE")  # the code's and the models' licences
+        for name in ("LICENSE", "COPYING"):  # the code's and the models' licences, the GPL's full text
+            z.write(os.path.join(ROOT, name), f"pvred_blender/{name}")
         for folder, dirs, files in os.walk(PACKAGE):
             dirs[:] = sorted(d for d in dirs if d not in SKIP_DIRS and not d.startswith("."))
             for name in sorted(files):

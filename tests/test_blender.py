@@ -127,7 +127,8 @@ def test_zip_passes_the_extension_validator(built_zip):
     assert r.returncode == 0 and "Success" in r.stdout, r.stdout + r.stderr
     import zipfile
     names = zipfile.ZipFile(built_zip).namelist()
-    assert {"pvred_blender/__init__.py", "pvred_blender/blender_manifest.toml", "pvred_blender/LICENSE"} <= set(names)
+    assert {"pvred_blender/__init__.py", "pvred_blender/blender_manifest.toml", "pvred_blender/LICENSE",
+            "pvred_blender/COPYING"} <= set(names)
     assert all(n.startswith("pvred_blender/") for n in names) and not any("__pycache__" in n for n in names)
 
 

@@ -108,7 +108,7 @@ def test_the_seam_skip_joints_keep_the_networks_rotations(cmu_clip):
     frames = _constant_velocity_clip(cmu_clip, n_history + n_future)
     plain, checked, check, truth, _ = plain_and_checked(engine, frames, n_history, n_future)
     skipped = [CMU.joint_names.index(name) for name in skip]
-    assert sorted(set(range(CMU.n_joints)) - set(check.joints)) == sorted(skipped)
+    assert sorted(set(range(CMU.n_joints)) - set(check.blended_joints)) == sorted(skipped)
     np.testing.assert_array_equal(checked[:, skipped], plain[:, skipped])
     kept = np.setdiff1d(np.arange(CMU.n_joints), skipped)
     assert np.abs(checked[:10, kept] - plain[:10, kept]).max() > 1e-3  # the others were blended
@@ -256,3 +256,15 @@ def test_the_linear_candidate_over_k_frames(tmp_path, cmu_clip):
                                  dict(mf.meta, inference={"self_check_linear_frames": bad}))
         assert "\n" not in str(err.value)
     assert not (tmp_path / "bad.npz").exists()
+
+
+def test_a_linear_span_longer_than_the_observation_uses_what_was_observed(cmu_clip):
+    """floors_after never reads a frame after `end` nor wraps round: with fewer frames before the
+    end than the span, the velocity is over the frames there are."""
+    q = rotations.expmap_to_quat(cmu_clip[:6, 3:].reshape(6, CMU.n_joints, 3))
+    short, _ = selfcheck.floors_after(q, 2, 4, span=8)
+    exact, _ = selfcheck.continuations(q[0], q[2], 4, 2)
+    np.testing.assert_allclose(short, exact)
+    late = q.copy()
+    late[3:] = rotations.expmap_to_quat(cmu_clip[200:203, 3:].reshape(3, CMU.n_joints, 3))
+    np.testing.assert_allclose(selfcheck.floors_after(late, 2, 4, span=8)[0], short)  # later frames unread

@@ -24,9 +24,9 @@ import os
 import numpy as np
 
 from experiments.default_vs_plain import action_means, both_errors
+from experiments.fit_self_check import training_sequences
 from experiments.self_check import MIN_CONTEXT, ROOT, frames_at_horizons, windows_of
-from model import data
-from pvred_blender.core import longrun, planning, rotations, skeletons
+from pvred_blender.core import longrun, planning, rotations
 from pvred_blender.core.engine import Engine
 
 GRID = np.round(np.arange(0.0, 1.0001, 0.1), 1)
@@ -34,22 +34,17 @@ MODEL = os.path.join(ROOT, "pvred_blender", "models", "cmu_extra.npz")
 
 
 def sources_of(names, data_dir):
-    out = []
-    for name in names:
-        if name == "train":
-            out.append((name, data.load_cmu(data_dir, name)))
-        else:
-            path = os.path.join(ROOT, "runs", "converted", "extra_as_cmu.npz") if name == "extra" else name
-            out.append((name, data.load_converted(path, skeletons.SKELETONS["cmu"])))
-    return out
+    """[(name, sequences)]: "extra" names the converted train_extra file, the rest go to
+    fit_self_check.training_sequences ("train" or a converted file's path)."""
+    extra = os.path.join(ROOT, "runs", "converted", "extra_as_cmu.npz")
+    return [(name, training_sequences("cmu", data_dir, (extra if name == "extra" else name,))) for name in names]
 
 
 def loop_candidate(skel, observed, network, fps):
-    """(n, J, 3) exp maps of the observed window's last cycle looped from model frame 1, or None."""
+    """(n, J, 3) exp maps of the observed window's last cycle looped from model frame 1 (the
+    long-run fallback's loop), or None where the motion does not repeat."""
     period = longrun.find_period(skel, observed, fps)
-    if period is None:
-        return None, None
-    return longrun._loop(skel, observed, network, 1, period), period
+    return None if period is None else longrun._loop(skel, observed, network, 1, period)
 
 
 def run(engine, seqs, n_windows, candidate="loop"):
@@ -65,7 +60,7 @@ def run(engine, seqs, n_windows, candidate="loop"):
         elif candidate == "hold":
             loop = np.repeat(window.joint_expmaps[-1:], n_future, axis=0)
         else:
-            loop, _ = loop_candidate(skel, window.joint_expmaps, p.joints, fps)
+            loop = loop_candidate(skel, window.joint_expmaps, p.joints, fps)
         rows = per_action.setdefault(seq.action, {float(w): {"positions": [], "angles": []} for w in GRID})
         q_net = rotations.expmap_to_quat(p.joints)
         q_loop = None if loop is None else rotations.in_hemisphere_of(rotations.expmap_to_quat(loop), q_net)

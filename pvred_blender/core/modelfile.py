@@ -20,10 +20,11 @@ FORMAT_VERSION = 1
 # optional metadata "inference": {"mirror_average": bool, "seam_frames": number 0..MAX_SEAM_FRAMES,
 # "seam_skip": [joint names the seam leaves alone]} (engine.Engine.predict_clip),
 # "self_check_shrink": [[seconds, s], ...] (core/selfcheck.py, SHRINK), "self_check_linear_frames":
-# whole number 1..MAX_LINEAR_FRAMES (the check's Linear candidate: the velocity over that many last frames)
+# whole number 1..MAX_LINEAR_FRAMES (the check's Linear candidate: the velocity over that many last frame
+# intervals, fewer where fewer were observed)
 INFERENCE_KEYS = ("mirror_average", "seam_frames", "seam_skip", "self_check_shrink", "self_check_linear_frames")
 MAX_SEAM_FRAMES = 1000
-MAX_LINEAR_FRAMES = 8  # below the shortest observation (10 model frames) the check's cuts start from
+MAX_LINEAR_FRAMES = 8  # a few frames: a velocity, not a trend
 MAX_SHRINK_KNOTS = 32
 REQUIRED_META = ("format", "format_version", "architecture", "switches", "hidden_size", "pose_dim",
                  "input_columns", "output_columns", "fps", "observed_length", "predicted_length",

@@ -147,11 +147,10 @@ def backtests(engine, window, n_context, min_context, progress=None):
     if not np.all(np.isfinite(predictions)):
         return None
     observed = rotations.expmap_to_quat(window.joint_expmaps)
-    k = engine.self_check_linear_frames
     network, linear, hold, truth = [], [], [], []
     for e, prediction in zip(ends, predictions):
         network.append(rotations.expmap_to_quat(predicted_joints(prediction, skeleton, window.frames(0, e + 1))))
-        floors = selfcheck.continuations(observed[e - k], observed[e], horizon, k)
+        floors = selfcheck.floors_after(observed, e, horizon, engine.self_check_linear_frames)
         linear.append(floors[0])
         hold.append(floors[1])
         truth.append(observed[e + 1:e + 1 + horizon])
@@ -179,11 +178,14 @@ def check_of(engine, tests, progress=None):
     """The selfcheck.Check of `engine`'s Backtests (step 2: the least-squares weights, fitted on
     the blended joints' positions); no tests (None): no check, the network alone."""
     fps, shrink = float(engine.model.meta["fps"]), engine.self_check_shrink
-    joints, k = blended_joints(engine), engine.self_check_linear_frames
+    joints, span = blended_joints(engine), engine.self_check_linear_frames
     if tests is None:
-        return selfcheck.Check(np.zeros((0, 3)), 0, 0, fps, shrink, joints, k)
-    weights = selfcheck.fit_weights(tests.positions[..., joints, :], tests.truth[..., joints, :], progress)
-    return selfcheck.Check(weights, tests.positions.shape[1], tests.context, fps, shrink, joints, k)
+        return selfcheck.Check(np.zeros((0, 3)), 0, 0, fps, shrink, joints, span)
+    positions, truth = tests.positions, tests.truth
+    if len(joints) < positions.shape[-2]:  # (all joints: the arrays as they are, the same sums as before)
+        positions, truth = positions[..., joints, :], truth[..., joints, :]
+    weights = selfcheck.fit_weights(positions, truth, progress)
+    return selfcheck.Check(weights, tests.positions.shape[1], tests.context, fps, shrink, joints, span)
 
 
 def checked_joints(expmaps, window, check, shrink=None, progress=None):
@@ -191,17 +193,17 @@ def checked_joints(expmaps, window, check, shrink=None, progress=None):
     check's blended joints (the others keep the network's rotations); shrink: another trust table
     than the check's own; progress: callable(fraction done)."""
     notify = progress or (lambda fraction: None)
-    n, k = len(expmaps), check.linear_frames
-    observed = rotations.expmap_to_quat(window.joint_expmaps[[-1 - k, -1]])
-    linear, hold = selfcheck.continuations(observed[0], observed[1], n, k)
+    n = len(expmaps)
+    observed = rotations.expmap_to_quat(window.joint_expmaps[-1 - check.linear_span:])
+    linear, hold = selfcheck.floors_after(observed, len(observed) - 1, n, check.linear_span)
     notify(0.3)
     network = rotations.expmap_to_quat(expmaps)
     q = selfcheck.combine([network, linear, hold], check.weights_for(n, shrink), lambda f: notify(0.3 + 0.5 * f))
     notify(0.8)
-    out = np.array(expmaps, dtype=np.float64, copy=True)
-    if check.joints is None:
+    if check.blended_joints is None:
         return rotations.quat_to_expmap(q)
-    out[:, check.joints] = rotations.quat_to_expmap(q[:, check.joints])
+    out = np.array(expmaps, dtype=np.float64, copy=True)
+    out[:, check.blended_joints] = rotations.quat_to_expmap(q[:, check.blended_joints])
     return out
 
 

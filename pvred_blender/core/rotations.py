@@ -72,8 +72,8 @@ def quat_power(q, t):
 
 def keep_turning(previous, last, n):
     """Rotations (..., n, J, 4) for frames 1..n after `last` that keep the angular velocity of the
-    last two frames: (last previous^-1)^t last. previous, last: (..., J, 4). The one definition of
-    the constant-velocity continuation (the seam blend and the self-check use it)."""
+    last two frames: (last previous^-1)^t last. previous, last: (..., J, 4). With keep_turning_at
+    the one definition of the constant-velocity continuation (the seam blend and the self-check)."""
     return keep_turning_at(previous, last, np.arange(1, int(n) + 1, dtype=np.float64))
 
 

@@ -61,8 +61,8 @@ class Check:
     context: int
     fps: float = 25.0
     shrink: tuple = None  # the trust table (step 3): the model file's (Engine.self_check_shrink), else SHRINK
-    joints: np.ndarray = None  # indices of the joints fitted and blended (None: all)
-    linear_frames: int = 1  # the Linear candidate's velocity: over the last this many frames
+    blended_joints: np.ndarray = None  # indices of the joints fitted and blended (None: all)
+    linear_span: int = 1  # the Linear candidate's velocity: over this many last frame intervals
 
     def fitted_for(self, n):
         """(n, 3) least-squares weights (step 2) for model frames 1..n after the last observed one.
@@ -124,13 +124,20 @@ def history_frames(n_context, fps):
     return int(n_context + round(CHECK_SECONDS * fps) + round(CUT_SPREAD_S * fps))
 
 
-def continuations(previous, last, n, frames=1):
+def continuations(previous, last, n, span=1):
     """Quaternions (n, J, 4) of the two floors for frames 1..n after `last`: (linear, hold).
-    previous, last: (J, 4) joint quaternions of the observed frame `frames` before the last and
-    of the last, joint 0 the root's absolute orientation (so a turning root keeps turning); linear
-    keeps their mean angular velocity (frames = 1: the last two frames')."""
-    t = np.arange(1, int(n) + 1, dtype=np.float64) / float(frames)
+    previous, last: (J, 4) joint quaternions of the observed frame `span` frame intervals before
+    the last and of the last, joint 0 the root's absolute orientation (so a turning root keeps
+    turning); linear keeps their mean angular velocity (span = 1: the last two frames')."""
+    t = np.arange(1, int(n) + 1, dtype=np.float64) / float(span)
     return rotations.keep_turning_at(previous, last, t), np.repeat(np.asarray(last)[None], n, axis=0)
+
+
+def floors_after(observed, end, n, span=1):
+    """continuations from observed frame `end` of joint quaternions observed (T, J, 4), the Linear
+    candidate's velocity over `span` frame intervals (fewer where fewer frames precede `end`)."""
+    span = max(1, min(int(span), int(end)))
+    return continuations(observed[end - span], observed[end], n, span)
 
 
 def combine(candidates, weights, progress=None):
