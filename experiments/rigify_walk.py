@@ -45,6 +45,6 @@ for legs_in_ik in (False, True):
         print(f"  observed to frame {last}: {' '.join(f'{x:.2f}' for x in r)}")
     print(f"{'legs in IK' if legs_in_ik else 'limbs in FK'}: error / holding's at 160, 320, 400, 560 ms "
           f"{' '.join(f'{r:.2f}' for r in ratio)}; earlier frames moved at most {moved[0]:.1e} m")
-    print(f"  {summary['report'][:160]}")
+    print(f"  {summary['report']}")
 sys.stdout.flush()
 os._exit(0)  # the bpy module can hang in its exit handlers

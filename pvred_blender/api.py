@@ -16,7 +16,7 @@ import time
 import bpy
 import numpy as np
 
-from . import anim, compat, extension_call, fill_call, preview, reading, rig, rigify, scene_checks, writing
+from . import anim, compat, extension_call, fill_call, preview, reading, registry, rig, rigify, scene_checks, writing
 from .core import mapping as mapping_core
 from .core import planning, rootmotion, rotations, timing
 from .core.errors import PVREDError
@@ -34,7 +34,6 @@ from .registry import (
     BUNDLED,
     MIN_OBSERVED,
     MODELS_DIR,
-    auto_choice,
     bundled_models,
     choose_model,
     clear_cache,
@@ -53,6 +52,13 @@ __all__ = ["extend_motion", "fill_gap", "gap_in_view", "FillOptions", "MAX_GAP_S
            "BUNDLED", "MIN_OBSERVED", "MODELS_DIR",
            "auto_choice", "bundled_models", "choose_model", "clear_cache", "foreign_model", "get_engine", "get_model",
            "is_cmu_armature", "is_h36m_armature", "scene_fps"]
+
+
+def auto_choice(obj, mapping=None):
+    """(bundled model name, why) Model: Auto would try first on the armature (registry.auto_choice),
+    without extending anything; anything but an armature is refused in one line."""
+    check_object(obj, need_action=False)
+    return registry.auto_choice(obj, mapping)
 
 
 def _where(context):
@@ -250,9 +256,9 @@ def fill_gap(obj, first, last, *, context=None, options=None, **settings):
     return run_steps(fill_steps(obj, first, last, context=context, options=options, **settings))
 
 
-def gap_in_view(obj, frame, bones=None):
+def gap_in_view(obj, frame, bones=None, scene_fps=None):
     """(first, last) of the gap the Fill Gap button fills around `frame` (fill_call.gap_in_view)."""
-    return fill_call.gap_in_view(obj, frame, bones)
+    return fill_call.gap_in_view(obj, frame, bones, scene_fps)
 
 
 def fill_steps(obj, first, last, *, context=None, options=None, **settings):

@@ -12,6 +12,7 @@ from . import anim, compat, extension_call, gapkeys, reading, registry, rigify, 
 from .core import inbetween, rotations, timing
 from .core.errors import PVREDError
 from .core.modelfile import research_only
+from .core.options import MAX_GAP_SECONDS
 from .report import MODEL_NAMES
 from .writing import REDUCE_LOCATION
 
@@ -175,11 +176,12 @@ def summary_of(call, removed, timings):
 TRANSFORMS = ("rotation_quaternion", "rotation_euler", "rotation_axis_angle", "location")
 
 
-def gap_in_view(obj, frame, bones=None):
+def gap_in_view(obj, frame, bones=None, scene_fps=None):
     """The gap the Fill Gap button fills around `frame` (the current frame): (first, last). The
     selected keys' range where it holds the frame; else the keys on either side of it. Only the
     bones' transform curves count (of `bones`, names, where given: Selected Only); custom
-    properties, objects' keys and Fill Gap's own keys (left unselected) do not."""
+    properties, objects' keys and Fill Gap's own keys (left unselected) do not. scene_fps: a
+    selected range longer than Fill Gap fills is refused here, saying it was the selection's."""
     scene_checks.check_object(obj, doing="fill")
     times, selected = [], []
     for fc in compat.action_fcurves(obj):
@@ -201,6 +203,11 @@ def gap_in_view(obj, frame, bones=None):
     every = np.unique(np.concatenate(times))
     chosen = np.unique(np.concatenate(selected))
     if len(chosen) >= 2 and chosen[0] < frame < chosen[-1] and len(chosen) < len(every):
+        seconds = (chosen[-1] - chosen[0]) / scene_fps if scene_fps else 0.0
+        if seconds > MAX_GAP_SECONDS + 1e-9:
+            raise PVREDError(f"the selected keys span frames {chosen[0]:g} to {chosen[-1]:g} ({seconds:.1f} s): Fill "
+                             f"Gap fills at most {MAX_GAP_SECONDS:g} s; deselect the keys to fill the gap around "
+                             f"frame {frame:g}, or select the keys at its two ends")
         return float(chosen[0]), float(chosen[-1])
     if np.any(np.abs(every - frame) < 1e-6):
         raise PVREDError(f"frame {frame:g} has a key: put the current frame inside a gap between keys, or select the "

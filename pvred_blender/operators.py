@@ -354,8 +354,9 @@ class _Filling(_Extending):
     def begin(self, context):
         obj = _started(self, context, FILL_SETTINGS, "fill")
         if not (self.first_frame or self.last_frame):  # the gap around the current frame, as keyed
-            self.first_frame, self.last_frame = api.gap_in_view(obj, context.scene.frame_current,
-                                                                _selected_bones(self, obj))
+            scene = context.scene
+            self.first_frame, self.last_frame = api.gap_in_view(obj, scene.frame_current, _selected_bones(self, obj),
+                                                                api.scene_fps(scene))
         options = FillOptions(key_every=self.key_every, mark=self.mark, method=self.method,
                               **_common_options(self, context, obj))
         return self.steps()(obj, self.first_frame, self.last_frame, context=context, options=options)

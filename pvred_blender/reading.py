@@ -113,17 +113,20 @@ def observation_end(obj, target, mf, observed, start, step, scene, observe_range
     shortest = min(longest, registry.shortest_observed(mf))
     first_key, last_key = keyed_range(obj, target)
     end = float(last_key) if start == "end" else float(scene.frame_current)
+    begins = "the action starts"
     if observe_range is not None:  # only the range's keys are observed
         if observe_range[1] > last_key + 1e-6:
             raise PVREDError(f"{obj.name}: the observed range ends at frame {observe_range[1]:g}, after the mapped "
                              f"bones' last key ({last_key:g}): end it at or before that frame")
+        if observe_range[0] > first_key:
+            begins = "the observed range starts"
         first_key, end = max(first_key, observe_range[0]), observe_range[1]
     available = int(math.floor((end - first_key) / step + 1e-6)) + 1
     if available < shortest:
         fps = mf.meta["fps"]
         raise PVREDError(f"{obj.name}: the model needs at least {shortest} observed frames at {fps:g} fps "
                          f"({shortest / fps:.1f} s, {step * (shortest - 1) + 1:.0f} scene frames up to frame {end:g}), "
-                         f"the action starts at frame {first_key:g}")
+                         f"{begins} at frame {first_key:g}")
     return end, min(longest, available), available
 
 

@@ -36,6 +36,8 @@ def get_model(model="h36m"):
     if model == AUTO:
         raise PVREDError("Auto picks a bundled model when motion is extended: "
                          "pick Human3.6M, CMU, CMU + Extra or Humanoid here")
+    if not str(model).strip():
+        raise PVREDError("no model file given: Model is File, so pick a .npz file (or pick a bundled model)")
     path = os.path.join(MODELS_DIR, model + ".npz") if model in BUNDLED else bpy.path.abspath(str(model))
     if model in BUNDLED and not os.path.isfile(path):
         raise PVREDError(f"the bundled {model} model is not installed ({path})")

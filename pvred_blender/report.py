@@ -113,7 +113,8 @@ def _report_parts(call, plan, written, summary, missing):
     if written.switched:
         parts.append(f"switched the {', '.join(written.switched)} from IK to FK at frame {plan.key_times[0]:g}")
     if missing:
-        parts.append(f"{len(missing)} model joints have no bone")
+        parts.append(f"{len(missing)} model joints (fingers, toes, ends) are not on this rig: the others carry "
+                     f"the motion")
     if written.free_bones:
         what = {"keep": "left alone", "hold": "held", "damped": "continued (damped)"}[o.unmapped]
         parts.append(f"{len(written.free_bones)} animated bones outside the mapping {what}: "

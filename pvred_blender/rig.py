@@ -28,18 +28,18 @@ def _tail(skeleton, heads, j):
 
 
 def create_armature(model_file, name, context):
-    """A new armature object whose bones are the model's joints, in the model's rest pose, in the
-    context's scene (linked) and view layer (made active)."""
+    """A new armature object whose bones are the model's joints, in the model's rest pose, linked
+    into the context's active collection, made the active and only selected object in Object Mode
+    (as Blender's own Add operators leave a new object: the next click extends it)."""
     skel = model_file.skeleton
     name = name or f"{skel.name}_armature"
     arm = bpy.data.armatures.new(name)
     obj = bpy.data.objects.new(name, arm)
-    context.scene.collection.objects.link(obj)
+    (getattr(context, "collection", None) or context.scene.collection).objects.link(obj)
     heads = retarget.model_rest_positions(skel)
     view_layer = context.view_layer
     previous = view_layer.objects.active
-    prev_mode = previous.mode if previous is not None else "OBJECT"
-    if previous is not None and prev_mode != "OBJECT":
+    if previous is not None and previous.mode != "OBJECT":
         bpy.ops.object.mode_set(mode="OBJECT")
     view_layer.objects.active = obj
     bpy.ops.object.mode_set(mode="EDIT")
@@ -58,9 +58,9 @@ def create_armature(model_file, name, context):
         bpy.ops.object.mode_set(mode="OBJECT")
     for pb in obj.pose.bones:
         pb.rotation_mode = "QUATERNION"
-    view_layer.objects.active = previous if previous is not None else obj
-    if previous is not None and prev_mode != "OBJECT":
-        bpy.ops.object.mode_set(mode=prev_mode)
+    for other in view_layer.objects:
+        other.select_set(False)
+    obj.select_set(True)
     return obj
 
 

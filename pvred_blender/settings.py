@@ -37,7 +37,7 @@ PRESET_ITEMS = (
     ("mixamo", "Mixamo", "Mixamo rigs (mixamorig:Hips, ...)"),
 )
 START_ITEMS = (
-    ("end", "After Last Key", "Predict after the action's last key"),
+    ("end", "After Last Key", "Predict after the mapped bones' last key"),
     ("current", "At Current Frame", "Predict after the current frame, replacing later keys of the mapped bones"),
 )
 RANGE_ITEMS = (

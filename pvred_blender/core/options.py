@@ -99,7 +99,8 @@ def frame_pair(value):
     except (TypeError, ValueError):
         raise PVREDError(f"observe_range must be two frame numbers (first, last), got {value!r}") from None
     if not (math.isfinite(first) and math.isfinite(last) and first < last):
-        raise PVREDError(f"observe_range must be two finite frames, the first before the last, got {value!r}")
+        raise PVREDError(f"the observed frame range (observe_range; the panel's From and To) must run from an "
+                         f"earlier frame to a later one, got {first:g} to {last:g}")
     return first, last
 
 

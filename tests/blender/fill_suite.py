@@ -250,6 +250,19 @@ def check_the_button_finds_the_gap_and_previews_it():
         for kp in fc.keyframe_points:
             kp.select_control_point = kp.co[0] in (60.0, 70.0)
     assert api.gap_in_view(obj, 65) == (60.0, 70.0)
+    for fc in compat.action_fcurves(obj):  # all but the keys inside 60-70 selected: a selection too long to fill
+        for kp in fc.keyframe_points:
+            kp.select_control_point = not 60 < kp.co[0] < 70
+    assert api.gap_in_view(obj, 65, None, 30.0) == (1.0, end)  # within Fill Gap's 4 s at 30 fps
+    refused(lambda: api.gap_in_view(obj, 65, None, 10.0), "the selected keys span frames 1 to")
+    scene = bpy.context.scene
+    fps = scene.render.fps
+    scene.render.fps = 10  # the same keys, now longer than Fill Gap fills: the button says it was the selection's
+    refused(lambda: _click_inside(65), "deselect the keys to fill the gap around frame 65")
+    scene.render.fps = fps
+    for fc in compat.action_fcurves(obj):
+        for kp in fc.keyframe_points:
+            kp.select_control_point = kp.co[0] in (60.0, 70.0)
     assert outside_stays(obj, lambda: _click_inside(65), 60, 70, end) == {"FINISHED"}
     path = obj.pose.bones["lfemur"].path_from_id("rotation_quaternion")
     keys = [kp for kp in compat.find_fcurve(obj, path, 0).keyframe_points if 60 < kp.co[0] < 70]

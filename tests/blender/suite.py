@@ -395,6 +395,9 @@ def check_operator_and_ui():
     assert fc.keyframe_points[-1].co[0] == math.floor(last) + 12
     r = bpy.ops.pvred.create_armature(model="FILE", model_path=CMU_MODEL)
     assert r == {"FINISHED"} and len(bpy.data.armatures) == 2
+    new = bpy.context.view_layer.objects.active  # the new armature, alone selected: the next click is on it
+    assert new is not obj and new.type == "ARMATURE" and new.mode == "OBJECT", (new, obj)
+    assert new.select_get() and not obj.select_get()
 
 
 def check_bad_input_changes_nothing():
@@ -435,9 +438,10 @@ def check_bad_input_changes_nothing():
             (lambda: api.extend_motion("Armature", 10, model=CMU_MODEL), "expected a Blender object"),
     ):
         refused(call, message)
-    gone = api.create_armature(CMU_MODEL, name="Gone")
+    gone = api.create_armature(CMU_MODEL, name="Gone")  # made active, as Blender's Add operators do
     bpy.data.objects.remove(gone)
     refused(lambda: api.extend_motion(gone, 10, model=CMU_MODEL), "the object was removed from the file")
+    bpy.context.view_layer.objects.active = obj
     # a model file that fails to load
     broken = os.path.join(TMP, "broken.npz")
     with open(CMU_MODEL, "rb") as f, open(broken, "wb") as g:

@@ -220,9 +220,16 @@ def check_observed_range_predicts_after_it():
     assert s["first_frame"] == 71 and s["last_frame"] == 80 and s["observed"] == 50, s
     frames = [k.co[0] for k in _keys(obj, "lfemur")]
     assert max(frames) == 80 and 81 not in frames  # the later keys of the mapped bones were replaced
-    refused(lambda: api.extend_motion(obj, 10, model=CMU_MODEL, observe_range=(70, 20)), "the first before the last")
+    refused(lambda: api.extend_motion(obj, 10, model=CMU_MODEL, observe_range=(70, 20)),
+            "must run from an earlier frame to a later one, got 70 to 20")
     refused(lambda: api.extend_motion(obj, 10, model=CMU_MODEL, observe_range=(60, 64)),
             "needs at least 10 observed frames")
+    refused(lambda: api.extend_motion(obj, 10, model=CMU_MODEL, observe_range=(60, 64)),
+            "the observed range starts at frame 60")
+    refused(lambda: api.extend_motion(obj, 10, model=""), "no model file given: Model is File")
+    mesh = bpy.data.objects.new("NotARig", bpy.data.meshes.new("NotARig"))
+    refused(lambda: api.auto_choice(mesh), "NotARig is not an armature")
+    bpy.data.objects.remove(mesh)
     refused(lambda: api.extend_motion(obj, 10, model=CMU_MODEL, observe_range=(20, 250)),
             "after the mapped bones' last key")
     # the operator: the scene's preview range (refused while there is none)
