@@ -12,7 +12,7 @@ from . import anim, compat, extension_call, gapkeys, reading, registry, rigify, 
 from .core import inbetween, rotations, timing
 from .core.errors import PVREDError
 from .core.modelfile import research_only
-from .core.options import MAX_GAP_SECONDS
+from .core.options import MAX_GAP_SECONDS, gap_too_long
 from .report import MODEL_NAMES
 from .writing import REDUCE_LOCATION
 
@@ -203,8 +203,8 @@ def gap_in_view(obj, frame, bones=None, scene_fps=None):
     every = np.unique(np.concatenate(times))
     chosen = np.unique(np.concatenate(selected))
     if len(chosen) >= 2 and chosen[0] < frame < chosen[-1] and len(chosen) < len(every):
-        seconds = (chosen[-1] - chosen[0]) / scene_fps if scene_fps else 0.0
-        if seconds > MAX_GAP_SECONDS + 1e-9:
+        seconds = gap_too_long(chosen[0], chosen[-1], scene_fps) if scene_fps else None
+        if seconds is not None:
             raise PVREDError(f"the selected keys span frames {chosen[0]:g} to {chosen[-1]:g} ({seconds:.1f} s): Fill "
                              f"Gap fills at most {MAX_GAP_SECONDS:g} s; deselect the keys to fill the gap around "
                              f"frame {frame:g}, or select the keys at its two ends")

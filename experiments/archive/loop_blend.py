@@ -44,7 +44,7 @@ def loop_candidate(skel, observed, network, fps):
     """(n, J, 3) exp maps of the observed window's last cycle looped from model frame 1 (the
     long-run fallback's loop), or None where the motion does not repeat."""
     period = longrun.find_period(skel, observed, fps)
-    return None if period is None else longrun._loop(skel, observed, network, 1, period)
+    return None if period is None else longrun.cycle_loop(skel, observed, network, 1, period)
 
 
 def run(engine, seqs, n_windows, candidate="loop"):

@@ -102,7 +102,7 @@ def _ease(k, start, ease):
     return timing.smoothstep((np.asarray(k, dtype=np.float64) - start) / max(ease, 1))
 
 
-def _loop(skeleton, observed, network, start, period):
+def cycle_loop(skeleton, observed, network, start, period):
     """(n, J, 3) exp maps of the observed last cycle looped from frame `start` on (model frames
     after the last observed one, 1-based), in the phase closest to the network's pose there,
     its heading turned to the network's and turning on by the cycle's own change per pass."""
@@ -139,7 +139,7 @@ def settle(skeleton, observed, network, fps):
     period = find_period(skeleton, observed, fps)
     w = _ease(np.arange(1, n + 1), start, ease)
     if period is not None:
-        target, speed = _loop(skeleton, np.asarray(observed, dtype=np.float64), network, start, period), np.ones(n)
+        target, speed = cycle_loop(skeleton, np.asarray(observed, dtype=np.float64), network, start, period), np.ones(n)
         fallback = Fallback("loop", start, ease, period)
     else:
         target, speed = np.repeat(network[start - 1:start], n, axis=0), 1.0 - w

@@ -152,6 +152,12 @@ MAX_GAP_SECONDS = 4.0
 FILL_METHODS = ("auto", "hermite")  # auto: the in-between network where the skeleton has one
 
 
+def gap_too_long(first, last, scene_fps):
+    """The gap's length in seconds where it is longer than Fill Gap fills, else None."""
+    seconds = (last - first) / scene_fps
+    return seconds if seconds > MAX_GAP_SECONDS + 1e-9 else None
+
+
 @dataclasses.dataclass(frozen=True)
 class FillOptions:
     """Every setting of Fill Gap but the armature and the gap's frames (api.fill_gap documents each)."""
@@ -178,8 +184,9 @@ def check_fill(first, last, scene_fps, options):
         raise PVREDError(f"the gap's first frame ({first:g}) must come before its last ({last:g})")
     if math.ceil(last - 1e-6) - math.floor(first + 1e-6) < 2:
         raise PVREDError(f"no whole frame lies between frames {first:g} and {last:g}: there is no gap to fill")
-    if (last - first) / scene_fps > MAX_GAP_SECONDS + 1e-9:
-        raise PVREDError(f"the gap from frame {first:g} to {last:g} is {(last - first) / scene_fps:.1f} s long: "
+    seconds = gap_too_long(first, last, scene_fps)
+    if seconds is not None:
+        raise PVREDError(f"the gap from frame {first:g} to {last:g} is {seconds:.1f} s long: "
                          f"Fill Gap fills at most {MAX_GAP_SECONDS:g} s ({MAX_GAP_SECONDS * scene_fps:g} frames "
                          f"at this scene's rate)")
     if o.progress is not None and not callable(o.progress):

@@ -10,7 +10,7 @@ from dataclasses import dataclass, fields, replace
 
 import numpy as np
 
-from . import fallback, longrun, rootmotion, rotations, selfcheck, skeletons, timing
+from . import fallback, longrun, rootmotion, rotations, seam, selfcheck, skeletons, timing
 from .errors import PVREDError
 
 
@@ -170,8 +170,7 @@ def self_check(engine, window, n_context, min_context, progress=None):
 def blended_joints(engine):
     """Indices of the model skeleton's joints the self-check fits and blends: all but the model
     file's seam_skip joints (hands, toes: their backtests and last velocity are noise)."""
-    skeleton = engine.model.skeleton
-    return np.array([j for j, name in enumerate(skeleton.joint_names) if name not in engine.seam_skip], dtype=int)
+    return np.flatnonzero(seam.blended_mask(engine.model.skeleton, engine.seam_skip))
 
 
 def check_of(engine, tests, progress=None):

@@ -16,6 +16,12 @@ import numpy as np
 from . import rotations
 
 
+def blended_mask(skeleton, skip=()):
+    """(J,) bool: the skeleton's joints the seam (and the self-check) blend, all but those named in
+    skip (the inference setting seam_skip). The one definition of that choice."""
+    return np.array([name not in skip for name in skeleton.joint_names])
+
+
 def blend(observed, predicted, skeleton, seam_frames, skip=()):
     """Dataset-layout frames: observed (..., M >= 2, columns), predicted (..., n, columns) -> the
     predicted frames with the seam blend of the module docstring (a new array); skip: names of
@@ -34,8 +40,7 @@ def blend(observed, predicted, skeleton, seam_frames, skip=()):
         q_prev[..., 0, :] = q_last[..., 0, :]
     steady = rotations.keep_turning(q_prev, q_last, n)  # (..., n, J, 4)
     t = np.arange(1, n + 1, dtype=np.float64)[:, None]  # (n, 1): frames after the last observed
-    blended = np.array([name not in skip for name in skeleton.joint_names], dtype=np.float64)
-    weight = np.broadcast_to(np.exp(-t / float(seam_frames)) * blended, steady.shape[:-1])
+    weight = np.broadcast_to(np.exp(-t / float(seam_frames)) * blended_mask(skeleton, skip), steady.shape[:-1])
     q = rotations.slerp(joints(predicted), steady, weight)
     predicted[..., 3:] = rotations.quat_to_expmap(q).reshape(predicted.shape[:-1] + (3 * J,))
     return predicted
