@@ -20,7 +20,8 @@ was not trained on; BENCHMARKS.md "Self-check", seventh version) instead of its 
 windows, are pooled.
 Angles too: each window's SRNN Euler error (model.protocol.euler_error) for every s, and per model
 the table with angles no worse than plain at any knot (constrained_choice: how cmu_extra.npz's
-was chosen, docs/benchmarks/default_per_set.md). --linear-frames K: the check's Linear candidate
+was chosen, docs/benchmarks/default_per_set.md; --angle-margin M: at most (1 - M) times plain's).
+--linear-frames K: the check's Linear candidate
 continues the velocity over the last K frame intervals (inference setting
 self_check_linear_frames); --no-pooled: only each model's own tables, not SHRINK's.
 """
@@ -92,13 +93,14 @@ def ratio_to_plain(errors, knot, fps):
     return errors[:, f - 1] / errors[0, f - 1]
 
 
-def constrained_choice(errors, fps):
+def constrained_choice(errors, fps, margin=0.0):
     """Per knot: (knot, s, position ratio, angle ratio) with the s of the lowest joint-position
-    error among those whose angle error is no more than plain's (s = 0 qualifies always)."""
+    error among those whose angle error is at most (1 - margin) times plain's (s = 0 qualifies
+    always)."""
     out = []
     for knot in KNOTS_S:
         pos, ang = ratio_to_plain(errors["positions"], knot, fps), ratio_to_plain(errors["angles"], knot, fps)
-        allowed = np.flatnonzero(ang <= 1.0)
+        allowed = np.flatnonzero((ang <= 1.0 - margin) | (GRID == 0.0))
         best = allowed[int(np.argmin(pos[allowed]))]
         out.append((knot, float(GRID[best]), float(pos[best]), float(ang[best])))
     return out
@@ -116,6 +118,8 @@ def main():
                         help="the check's Linear candidate continues the velocity over this many last frame "
                              "intervals")
     parser.add_argument("--no-pooled", action="store_true", help="only each model's own choices, not SHRINK's")
+    parser.add_argument("--angle-margin", type=float, default=0.0,
+                        help="the angle-safe table keeps angles at most (1 - this) times plain's (default 0)")
     args = parser.parse_args()
     sources = {k: tuple(v.split(",")) for k, v in (a.split("=", 1) for a in args.windows_from)}
     models = dict(a.split("=", 1) for a in args.model)
@@ -130,8 +134,9 @@ def main():
                                                            for k, s, r in own))
         print(f"  python -m model.export pvred_blender/models/{dataset}.npz OUT.npz --float16 --self-check-shrink "
               + ",".join(f"{k:g}:{s:g}" for k, s, _ in own))
-        angle_safe = constrained_choice(errors, fps)
-        print(f"{dataset}, angles no worse than plain: " + ", ".join(
+        angle_safe = constrained_choice(errors, fps, args.angle_margin)
+        bound = "no worse than plain" if not args.angle_margin else f"at most {1 - args.angle_margin:g} of plain's"
+        print(f"{dataset}, angles {bound}: " + ", ".join(
             f"{k * 1000:.0f} ms s = {s:g} (positions {p:.3f}, angles {a:.3f})" for k, s, p, a in angle_safe))
         print("  --self-check-shrink " + ",".join(f"{k:g}:{s:g}" for k, s, _, _ in angle_safe), flush=True)
     if args.no_pooled:

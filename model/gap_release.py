@@ -22,4 +22,5 @@ def main(argv=None):
 
 
 if __name__ == "__main__":
-    main()
+    from .cli import main_entry
+    main_entry(main)

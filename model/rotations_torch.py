@@ -15,15 +15,8 @@ def expmap_to_quat(e):
     """Quaternion Transformation layer, Eq. 10: (..., 3) exp maps -> (..., 4) unit quaternions.
 
     q = (cos(|e|/2), sin(|e|/2)/|e| e). sin(x/2)/x is evaluated as sinc so it is finite at 0;
-    autograd then yields Eq. 11 (with the first row's factor -1/2, see README "Deviations").
+    autograd then yields Eq. 11 (with the first row's factor -1/2, see docs/paper-differences.md).
     """
     angle = torch.sqrt((e * e).sum(dim=-1, keepdim=True) + NORM_EPS)
     half_sinc = 0.5 * torch.sinc(angle / (2.0 * math.pi))  # torch.sinc(x) = sin(pi x)/(pi x)
     return torch.cat([torch.cos(0.5 * angle), half_sinc * e], dim=-1)
-
-
-class QuaternionTransform(torch.nn.Module):
-    """Eq. 10 as a layer over a pose vector of J stacked exp maps: (..., 3J) -> (..., J, 4)."""
-
-    def forward(self, pose):
-        return expmap_to_quat(pose.reshape(*pose.shape[:-1], -1, 3))

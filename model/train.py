@@ -208,7 +208,7 @@ def wrap_for_devices(net, world, device):
 def load_checkpoint(run):
     """Continue a --resume run where its checkpoint stopped (weights, optimizer, RNGs, history)."""
     cfg = run.cfg
-    ck = torch.load(cfg.checkpoint, map_location=run.device, weights_only=False)
+    ck = torch.load(cfg.checkpoint, map_location=run.device, weights_only=True)  # tensors and plain data: no pickle
     made = ck.get("config", {})
     for key in ("dataset", "hidden_size", "velocity", "position"):
         if key in made and made[key] != getattr(cfg, key):

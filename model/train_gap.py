@@ -227,5 +227,10 @@ def parse(argv=None):
     return cfg
 
 
-if __name__ == "__main__":
+def main():
     train(parse())
+
+
+if __name__ == "__main__":
+    from .cli import main_entry
+    main_entry(main)

@@ -28,6 +28,7 @@ from .core.options import (
     check_extension,
     check_fill,
     options_from,
+    read_range,
 )
 from .registry import (
     AUTO,
@@ -48,8 +49,8 @@ from .scene_checks import check_object
 
 scene_fps = reading.scene_fps
 __all__ = ["extend_motion", "fill_gap", "gap_in_view", "FillOptions", "MAX_GAP_SECONDS", "read_clip", "keyframe_clip",
-           "create_armature", "detect_mapping", "check_object", "ExtendOptions", "PVREDError", "MAX_SECONDS", "AUTO",
-           "BUNDLED", "MIN_OBSERVED", "MODELS_DIR",
+           "create_armature", "detect_mapping", "clear_mapping", "check_object", "ExtendOptions", "PVREDError",
+           "MAX_SECONDS", "AUTO", "BUNDLED", "MIN_OBSERVED", "MODELS_DIR",
            "auto_choice", "bundled_models", "choose_model", "clear_cache", "foreign_model", "get_engine", "get_model",
            "is_cmu_armature", "is_h36m_armature", "scene_fps"]
 
@@ -71,6 +72,14 @@ def create_armature(model="h36m", name=None, *, context=None):
     """An armature object matching the model's skeleton (rest pose from its offsets); "auto"
     (the sidebar's default) makes the Human3.6M one."""
     return rig.create_armature(get_model("h36m" if model == AUTO else model), name, context or bpy.context)
+
+
+def clear_mapping(obj):
+    """Forget the bone list stored on the armature (the sidebar's list): Extend Motion and Fill Gap
+    then find the bones each call (a naming preset, else automatic mapping)."""
+    check_object(obj, need_action=False)
+    rig.clear_mapping(obj)
+    return {"report": f"{obj.name}: the bone list is cleared; each call finds the bones again"}
 
 
 def detect_mapping(obj, model="h36m", preset=None, allow_partial=False):
@@ -100,6 +109,7 @@ def detect_mapping(obj, model="h36m", preset=None, allow_partial=False):
 def read_clip(obj, model, frame_start, frame_end, mapping=None, *, context=None):
     """The action between two scene frames as a dataset clip at the model's fps (frames, columns)."""
     scene, _ = _where(context)
+    frame_start, frame_end = read_range(frame_start, frame_end)
     mf = get_model(model)
     check_object(obj)
     target = rig.retarget_for(obj, mf.skeleton, mapping)

@@ -178,7 +178,8 @@ TRANSFORMS = ("rotation_quaternion", "rotation_euler", "rotation_axis_angle", "l
 
 def gap_in_view(obj, frame, bones=None, scene_fps=None):
     """The gap the Fill Gap button fills around `frame` (the current frame): (first, last). The
-    selected keys' range where it holds the frame; else the keys on either side of it. Only the
+    selected keys' range where it holds the frame, or where the frame is in no gap (on a key or
+    past the keys); else the keys on either side of the frame. Only the
     bones' transform curves count (of `bones`, names, where given: Selected Only); custom
     properties, objects' keys and Fill Gap's own keys (left unselected) do not. scene_fps: a
     selected range longer than Fill Gap fills is refused here, saying it was the selection's."""
@@ -202,18 +203,24 @@ def gap_in_view(obj, frame, bones=None, scene_fps=None):
                          f"to fill")
     every = np.unique(np.concatenate(times))
     chosen = np.unique(np.concatenate(selected))
-    if len(chosen) >= 2 and chosen[0] < frame < chosen[-1] and len(chosen) < len(every):
+    selection = len(chosen) >= 2 and len(chosen) < len(every)  # all keys selected: no choice made
+    on_a_key = np.any(np.abs(every - frame) < 1e-6)
+    before, after = every[every < frame - 1e-6], every[every > frame + 1e-6]
+    in_a_gap = not on_a_key and len(before) and len(after)
+    # the selection where it holds the frame, or where the frame is in no gap (on a key, or
+    # outside the keys); a frame inside a gap the selection does not hold picks that gap
+    if selection and (chosen[0] < frame < chosen[-1] or not in_a_gap):
         seconds = gap_too_long(chosen[0], chosen[-1], scene_fps) if scene_fps else None
         if seconds is not None:
             raise PVREDError(f"the selected keys span frames {chosen[0]:g} to {chosen[-1]:g} ({seconds:.1f} s): Fill "
-                             f"Gap fills at most {MAX_GAP_SECONDS:g} s; deselect the keys to fill the gap around "
-                             f"frame {frame:g}, or select the keys at its two ends")
+                             f"Gap fills at most {MAX_GAP_SECONDS:g} s; select the keys at the two ends of one gap, "
+                             f"or deselect them and put the current frame inside the gap")
         return float(chosen[0]), float(chosen[-1])
-    if np.any(np.abs(every - frame) < 1e-6):
+    if on_a_key:
         raise PVREDError(f"frame {frame:g} has a key: put the current frame inside a gap between keys, or select the "
                          f"keys at both of its ends (after a fill, its redo panel changes it)")
-    before, after = every[every < frame - 1e-6], every[every > frame + 1e-6]
-    if not len(before) or not len(after):
+    if not in_a_gap:
         raise PVREDError(f"frame {frame:g} is not between two keys of {obj.name}: put the current frame inside the "
-                         f"gap, or select the keys at both of its ends")
+                         f"gap, or select the keys at both of its ends (to continue past the last key, use Extend "
+                         f"Motion)")
     return float(before[-1]), float(after[0])

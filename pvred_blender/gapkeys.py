@@ -152,6 +152,8 @@ def write_gap_keys(obj, pose_bone, prop, first, last, frames, values, curves=Non
     removed = set()
     for i in range(values.shape[1]):
         fc = curves.get((path, i))
+        was_selected = (np.zeros(0), np.zeros((0, len(SELECTION)), dtype=bool)) if fc is None else \
+            (_keys(fc)[:, 0], _selection(fc.keyframe_points))
         if fc is None or not len(fc.keyframe_points):
             if fc is None:
                 fc = curves[(path, i)] = compat.new_fcurve(obj, path, i, pose_bone.name)
@@ -180,7 +182,27 @@ def write_gap_keys(obj, pose_bone, prop, first, last, frames, values, curves=Non
         _add_keys(kp, frames, values[:, i], key_type)
         fc.update()
         _restore_outside(fc, outside, first, last)
+        _restore_selection(kp, *was_selected)
     return removed
+
+
+SELECTION = ("select_control_point", "select_left_handle", "select_right_handle")
+
+
+def _selection(kp):
+    """(n, 3) bool: each key's point and handles selected."""
+    return np.stack([_array(kp, prop, dtype=bool) for prop in SELECTION], axis=-1)
+
+
+def _restore_selection(kp, frames, selected):
+    """Every key at one of `frames` selected as it was (`selected`, _selection), every other key
+    unselected: inserting the end keys selects them, and the next click reads the selection
+    (gap_in_view), so a fill must not leave its gap's ends selected."""
+    was = _matching(_array(kp, "co", 2)[:, 0], frames)
+    now = np.zeros((len(kp), len(SELECTION)), dtype=bool)
+    now[was >= 0] = selected[was[was >= 0]]
+    for k, prop in enumerate(SELECTION):
+        kp.foreach_set(prop, np.ascontiguousarray(now[:, k]))
 
 
 def _handles_to_keep(fc, original, first, last):

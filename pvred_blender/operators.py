@@ -316,12 +316,7 @@ class PVRED_OT_clear_mapping(bpy.types.Operator):
 
     def execute(self, context):
         obj = context.active_object
-        if obj is None or obj.type != "ARMATURE":
-            self.report({"ERROR"}, "select an armature")
-            return {"CANCELLED"}
-        obj.pvred_mapping.pairs.clear()
-        obj.pvred_mapping.skeleton = ""
-        return {"FINISHED"}
+        return _reported(self, lambda: api.clear_mapping(obj), lambda summary: summary["report"])
 
 
 # Fill Gap: the sidebar's settings it shares with Extend Motion (the rest are Extend Motion's own)

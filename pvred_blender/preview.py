@@ -13,7 +13,7 @@ import json
 
 import bpy
 
-from . import compat
+from . import compat, rig
 from .core.errors import PVREDError
 
 PREVIEW_KEY = "pvred_preview"
@@ -66,20 +66,21 @@ def previewed(obj, make_steps, context=None, doing="extend"):
     modes = {pb.name: pb.rotation_mode for pb in obj.pose.bones}
     stored = getattr(obj, "pvred_mapping", None)
     had_list = stored is not None and len(stored.pairs) > 0
-    frame_end = (context or bpy.context).scene.frame_end  # the call may move it: Discard puts it back
+    # what Discard puts back (the call may move the scene's End frame too), the marker once known
+    state = {"backup": backup.name, "action": action.name, "modes": modes, "marker": None,
+             "fake_user": action.use_fake_user, "had_list": had_list,
+             "frame_end": (context or bpy.context).scene.frame_end}
     try:
         summary = yield from make_steps()
     except (PVREDError, GeneratorExit):
         bpy.data.actions.remove(backup)  # refused or stopped before writing: nothing to take back
         raise
     except Exception:  # failed while writing: put the action back as it was, then report
-        obj[PREVIEW_KEY] = json.dumps({"backup": backup.name, "action": action.name, "modes": modes, "marker": None,
-                                       "fake_user": action.use_fake_user})
+        obj[PREVIEW_KEY] = json.dumps(state)
         discard_preview(obj, context=context)
         raise
-    marker = int(summary["first_frame"]) if summary.get("marked") else None
-    obj[PREVIEW_KEY] = json.dumps({"backup": backup.name, "action": action.name, "modes": modes, "marker": marker,
-                                   "fake_user": action.use_fake_user, "had_list": had_list, "frame_end": frame_end})
+    state["marker"] = int(summary["first_frame"]) if summary.get("marked") else None
+    obj[PREVIEW_KEY] = json.dumps(state)
     summary["report"] = "Preview: " + summary["report"] + "; apply or discard it in the PVRED panel"
     summary["status"] = "Preview: " + summary["status"]  # report.status_line leaves room for this
     return summary
@@ -128,9 +129,7 @@ def discard_preview(obj, *, context=None):
     markers = scene.timeline_markers
     for m in [m for m in markers if m.name == "PVRED" and m.frame == state["marker"]][:1]:
         markers.remove(m)
-    stored = getattr(obj, "pvred_mapping", None)
-    if stored is not None and not state.get("had_list", True):  # the bone list the run stored goes too
-        stored.pairs.clear()
-        stored.skeleton = stored.preset = ""
+    if not state.get("had_list", True):  # the bone list the run stored goes too
+        rig.clear_mapping(obj)
     del obj[PREVIEW_KEY]
     return f"Discarded the PVRED preview on {obj.name}: its action is as it was"

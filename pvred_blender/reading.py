@@ -124,9 +124,9 @@ def observation_end(obj, target, mf, observed, start, step, scene, observe_range
     available = int(math.floor((end - first_key) / step + 1e-6)) + 1
     if available < shortest:
         fps = mf.meta["fps"]
-        raise PVREDError(f"{obj.name}: the model needs at least {shortest} observed frames at {fps:g} fps "
-                         f"({shortest / fps:.1f} s, {step * (shortest - 1) + 1:.0f} scene frames up to frame {end:g}), "
-                         f"{begins} at frame {first_key:g}")
+        raise PVREDError(f"{obj.name}: the model needs at least {shortest / fps:.2g} s of motion up to frame "
+                         f"{end:g} ({step * (shortest - 1) + 1:.0f} frames), {begins} at frame {first_key:g}: key "
+                         f"more frames before it, or extend from a later frame")
     return end, min(longest, available), available
 
 

@@ -82,7 +82,7 @@ def status_line(call, plan, written):
     else:
         what = f"{n_keyed} bones" if n_keyed == n_mapped else f"{n_keyed} of {n_mapped} bones"
     limit = STATUS_LIMIT - PREFIX_ROOM
-    line = f"Extended {what} by {call.frames / call.fps:.1f} s with {model_label(call.model_file)}"
+    line = f"Extended {what} by {_seconds(call.frames / call.fps)} with {model_label(call.model_file)}"
     extras = []
     if call.auto_reason is not None:
         extras.append("Auto: " + AUTO_SHORT.get(call.auto_reason, "other skeleton"))
@@ -99,13 +99,19 @@ def status_line(call, plan, written):
     return line if len(line) <= limit else line[:limit - 3] + "..."
 
 
+def _seconds(seconds):
+    """A duration for the report: tenths of a second, hundredths under 0.1 s (one frame is not 0.0 s)."""
+    return f"{seconds:.2f} s" if seconds < 0.095 else f"{seconds:.1f} s"
+
+
 def _report_parts(call, plan, written, summary, missing):
     """The report line's parts, in the order the line reads."""
     mf, target, o = call.model_file, call.target, call.options
     n_keyed, n_mapped = len(call.keyed), len(target.mapped)
     what = f"{n_mapped} bones" if target.is_rigify or n_keyed == n_mapped else \
         f"{n_keyed} of the {n_mapped} mapped bones"
-    parts = [f"Extended {what} by {call.frames} frames ({summary['seconds']:.1f} s) with {model_label(mf)} "
+    frames = f"{call.frames} frame{'' if call.frames == 1 else 's'} ({_seconds(summary['seconds'])})"
+    parts = [f"Extended {what} by {frames} with {model_label(mf)} "
              f"(bones found by {_readable_source(target.source)}) from {summary['observed_seconds']:.1f} s observed "
              f"(the network's context)"]
     if target.is_rigify:

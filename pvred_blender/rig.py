@@ -115,6 +115,14 @@ def store_mapping(obj, skeleton, mapping, preset=""):
     m.skeleton, m.preset = skeleton.name, preset
 
 
+def clear_mapping(obj):
+    """Forget the bone list stored on the object (Extend Motion then finds the bones each call)."""
+    m = getattr(obj, "pvred_mapping", None)
+    if m is not None:
+        m.pairs.clear()
+        m.skeleton = m.preset = ""
+
+
 def preset_source(preset):
     """Where a mapping came from, for reports."""
     return "automatic mapping" if preset == "auto" else f"preset {preset}"

@@ -23,11 +23,11 @@ def check_object(obj, need_action=True, doing="extend"):
     except ReferenceError:  # a Python handle on an object deleted from the file
         raise PVREDError("the object was removed from the file: select an armature") from None
     if object_type != "ARMATURE":
-        raise PVREDError(f"{obj.name} is not an armature")
+        raise PVREDError(f"{obj.name} is not an armature: select the character's armature (not its mesh)")
     if need_action:
         ad = obj.animation_data
         if ad is None or ad.action is None:
-            raise PVREDError(f"{obj.name} has no action to {doing}")
+            raise PVREDError(f"{obj.name} has no action to {doing}: key some motion first")
         if not compat.is_editable(ad.action):
             where = ad.action.library.filepath if ad.action.library is not None else "a missing library"
             raise PVREDError(f"action {ad.action.name} is linked from {where}: make it local first")

@@ -84,3 +84,15 @@ def test_straight_on_keeps_the_ground_velocity_and_holds_the_height():
     got = rootmotion.straight_on(times, locations, np.array([5.0, 8.0]), to_world)
     np.testing.assert_allclose(got, [[2.5, 0.2, 1.25], [4.0, 0.2, 2.0]])
     np.testing.assert_allclose(rootmotion.straight_on(times[:1], locations[:1], [3.0], to_world), [[0.0, 0.0, 0.0]])
+
+
+def test_moving_names_the_joints_above_a_set():
+    """skeletons.moving: a joint is moving iff one of its descendants is in the mask (not itself)."""
+    parents = [-1, 0, 1, 2, 0, 4]  # root; a chain 1-2-3; a chain 4-5
+    mask = np.array([False, False, True, False, False, False])
+    assert skeletons.moving(parents, mask).tolist() == [True, True, False, False, False, False]
+    mask = np.array([True] * 6)
+    assert skeletons.moving(parents, mask).tolist() == [True, True, True, False, True, False]
+    wrist, thumb_end = skeletons.CMU.joint_names.index("lwrist"), skeletons.CMU.joint_names.index("lthumb_end")
+    only_thumb_end = np.arange(skeletons.CMU.n_joints) == thumb_end
+    assert skeletons.moving(skeletons.CMU.parents, only_thumb_end)[wrist]

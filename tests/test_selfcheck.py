@@ -98,8 +98,9 @@ def test_on_motion_unlike_training_the_check_leans_on_the_floor_that_was_right(e
 
 
 def test_the_seam_skip_joints_keep_the_networks_rotations(cmu_clip):
-    """A model file with seam_skip: the check fits and blends every other joint, the skipped ones
-    (hands, toes) come out exactly as the network predicted them."""
+    """A model file with seam_skip: the check fits every other joint and blends those whose rotation
+    moves a fitted joint; the skipped ones (hands, toes), the right foot (it moves only skipped
+    toes) and the end joints come out exactly as the network predicted them."""
     mf = load_model(MODEL)
     skip = ["lhand", "lfingers", "lthumb", "rtoes", "rtoes_end"]
     engine = Engine(ModelFile(dict(mf.meta, inference={**mf.meta["inference"], "self_check_shrink": TABLE,
@@ -107,8 +108,10 @@ def test_the_seam_skip_joints_keep_the_networks_rotations(cmu_clip):
     n_history, n_future = selfcheck.history_frames(CONTEXT, FPS), 30
     frames = _constant_velocity_clip(cmu_clip, n_history + n_future)
     plain, checked, check, truth, _ = plain_and_checked(engine, frames, n_history, n_future)
-    skipped = [CMU.joint_names.index(name) for name in skip]
+    kept_names = skip + ["rfoot"] + [n for n in CMU.joint_names if n.endswith("_end") and n not in skip]
+    skipped = [CMU.joint_names.index(name) for name in kept_names]
     assert sorted(set(range(CMU.n_joints)) - set(check.blended_joints)) == sorted(skipped)
+    assert CMU.joint_names.index("lwrist") in check.blended_joints  # it moves the left thumb, fitted
     np.testing.assert_array_equal(checked[:, skipped], plain[:, skipped])
     kept = np.setdiff1d(np.arange(CMU.n_joints), skipped)
     assert np.abs(checked[:10, kept] - plain[:10, kept]).max() > 1e-3  # the others were blended

@@ -353,7 +353,7 @@ def test_resume_refuses_another_network_and_a_finished_run_and_keeps_the_loss_cu
     ck = tmp_path / "run.ckpt"
     args = ["--seed", "5", "--checkpoint", str(ck), "--checkpoint-every", "2"]
     run_train(tiny_cmu, tmp_path / "m.npz", *args, "--max-minutes", "0")  # stops after its first iteration
-    saved = torch.load(ck, weights_only=False)
+    saved = torch.load(ck, weights_only=True)
     assert saved["iteration"] == 1 and saved["loss_avg"] is not None
     with pytest.raises(PVREDError, match="made by a run with --hidden-size 24, this one asks for 32"):
         run_train(tiny_cmu, tmp_path / "m.npz", *args, "--resume", "--hidden-size", "32")

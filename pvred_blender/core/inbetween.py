@@ -14,13 +14,11 @@ units. The network works in the gap's own frame (canonical): the world turned ab
 the body faces the same way at the gap's start, the root's position there at the origin, metres.
 """
 import dataclasses
-import json
 import os
 
 import numpy as np
 
 from . import modelfile, rootmotion, rotations
-from .atomic import atomic_path
 from .errors import PVREDError
 from .skeletons import Skeleton
 
@@ -216,14 +214,14 @@ def _validate(meta, weights, where):
     missing = [k for k in need if k not in meta]
     if missing:
         raise PVREDError(f"{where}: metadata is missing {', '.join(missing)}")
-    ok = (modelfile._number(meta["fps"], 1.0, modelfile.MAX_FPS) and modelfile._whole(meta["context"], 2, 1000)
-          and modelfile._whole(meta["n_basis"], 1, 32) and isinstance(meta["hidden"], list)
+    ok = (modelfile.is_number(meta["fps"], 1.0, modelfile.MAX_FPS) and modelfile.is_whole(meta["context"], 2, 1000)
+          and modelfile.is_whole(meta["n_basis"], 1, 32) and isinstance(meta["hidden"], list)
           and len(meta["hidden"]) < MAX_LAYERS
-          and all(modelfile._whole(h, 1, modelfile.MAX_HIDDEN) for h in meta["hidden"])
+          and all(modelfile.is_whole(h, 1, modelfile.MAX_HIDDEN) for h in meta["hidden"])
           and meta["n_layers"] == len(meta["hidden"]) + 1)
     seconds = meta.get("network_seconds", [0.0, 0.0])
     ok = ok and isinstance(seconds, list) and len(seconds) == 2 and seconds[0] <= seconds[1] \
-        and all(modelfile._number(x, 0.0, 60.0) for x in seconds)
+        and all(modelfile.is_number(x, 0.0, 60.0) for x in seconds)
     if not ok:
         raise PVREDError(f"{where}: bad in-between settings (fps, context, n_basis, hidden, n_layers, network_seconds)")
     try:
@@ -232,19 +230,7 @@ def _validate(meta, weights, where):
         raise PVREDError(f"{where}: bad skeleton ({err})") from None
     if meta["n_features"] != n_features(skel, meta["context"]):
         raise PVREDError(f"{where}: n_features {meta['n_features']!r:.20} does not match its skeleton and context")
-    shapes = expected_shapes(meta)
-    unknown = sorted(set(weights) - set(shapes))
-    if unknown:
-        raise PVREDError(f"{where}: unexpected member {unknown[0]!r:.60} (not a weight of an in-between model)")
-    for name, shape in shapes.items():
-        w = weights.get(name)
-        if w is None:
-            raise PVREDError(f"{where}: missing weight {name}")
-        if tuple(w.shape) != shape or w.dtype not in (np.float16, np.float32):
-            raise PVREDError(f"{where}: weight {name} has shape {tuple(w.shape)} and dtype {w.dtype}, "
-                             f"expected {shape}, float16 or float32")
-        if not np.all(np.isfinite(w)):
-            raise PVREDError(f"{where}: weight {name} contains NaN or infinite values")
+    modelfile.check_weights(weights, expected_shapes(meta), where, "an in-between model")
     if not np.all(weights["input_scale"] > 0):
         raise PVREDError(f"{where}: input_scale must be positive")
 
@@ -265,9 +251,7 @@ def save_gap_model(path, weights, meta, dtype="float32"):
     meta = dict(meta, format=FORMAT, format_version=FORMAT_VERSION)
     arrays = {k: np.asarray(v, dtype=dtype) for k, v in weights.items()}
     _validate(meta, arrays, path)
-    with atomic_path(path, suffix=".tmp.npz") as temporary:
-        np.savez_compressed(temporary, meta=np.array(json.dumps(meta, sort_keys=True)), **arrays)
-    return path
+    return modelfile.write_archive(path, meta, arrays)
 
 
 # the gap lengths (frames at 30 fps) every Fill Gap table reports: the trainer's validation and

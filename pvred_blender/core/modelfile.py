@@ -90,11 +90,11 @@ MAX_FPS = 1000.0
 MAX_LENGTH = 10000  # frames
 
 
-def _whole(value, lo, hi):
+def is_whole(value, lo, hi):
     return isinstance(value, int) and not isinstance(value, bool) and lo <= value <= hi
 
 
-def _number(value, lo, hi):
+def is_number(value, lo, hi):
     return isinstance(value, (int, float)) and not isinstance(value, bool) and np.isfinite(value) and \
         lo <= value <= hi
 
@@ -121,7 +121,7 @@ def valid_shrink(table):
     """A self-check trust table: [[seconds, s], ...], seconds increasing above 0, s from 0 to 1."""
     if not isinstance(table, (list, tuple)) or not 1 <= len(table) <= MAX_SHRINK_KNOTS:
         return False
-    if not all(isinstance(k, (list, tuple)) and len(k) == 2 and _number(k[0], 1e-6, 1e6) and _number(k[1], 0.0, 1.0)
+    if not all(isinstance(k, (list, tuple)) and len(k) == 2 and is_number(k[0], 1e-6, 1e6) and is_number(k[1], 0.0, 1.0)
                for k in table):
         return False
     return all(a[0] < b[0] for a, b in zip(table, table[1:]))
@@ -130,17 +130,17 @@ def valid_shrink(table):
 def _check_fields(meta, where):
     """Each metadata field's type and range, before any is used (one line per problem)."""
     checks = (
-        ("hidden_size", lambda v: _whole(v, 1, MAX_HIDDEN), f"a whole number from 1 to {MAX_HIDDEN}"),
-        ("pose_dim", lambda v: _whole(v, 1, 3 * MAX_LENGTH), "a whole number from 1"),
-        ("fps", lambda v: _number(v, 1.0, MAX_FPS), f"a number from 1 to {MAX_FPS:g}"),
-        ("observed_length", lambda v: _whole(v, 2, MAX_LENGTH), f"a whole number from 2 to {MAX_LENGTH}"),
-        ("predicted_length", lambda v: _whole(v, 1, MAX_LENGTH), f"a whole number from 1 to {MAX_LENGTH}"),
+        ("hidden_size", lambda v: is_whole(v, 1, MAX_HIDDEN), f"a whole number from 1 to {MAX_HIDDEN}"),
+        ("pose_dim", lambda v: is_whole(v, 1, 3 * MAX_LENGTH), "a whole number from 1"),
+        ("fps", lambda v: is_number(v, 1.0, MAX_FPS), f"a number from 1 to {MAX_FPS:g}"),
+        ("observed_length", lambda v: is_whole(v, 2, MAX_LENGTH), f"a whole number from 2 to {MAX_LENGTH}"),
+        ("predicted_length", lambda v: is_whole(v, 1, MAX_LENGTH), f"a whole number from 1 to {MAX_LENGTH}"),
         ("switches", lambda v: isinstance(v, dict) and all(isinstance(v.get(k), bool)
                                                            for k in ("velocity", "position", "qt")),
          "an object with velocity, position and qt true or false"),
-        ("input_columns", lambda v: isinstance(v, list) and all(_whole(c, 0, 10 ** 6) for c in v),
+        ("input_columns", lambda v: isinstance(v, list) and all(is_whole(c, 0, 10 ** 6) for c in v),
          "a list of column numbers"),
-        ("output_columns", lambda v: isinstance(v, list) and all(_whole(c, 0, 10 ** 6) for c in v),
+        ("output_columns", lambda v: isinstance(v, list) and all(is_whole(c, 0, 10 ** 6) for c in v),
          "a list of column numbers"),
         ("skeleton", lambda v: isinstance(v, dict), "an object"),
         ("training", lambda v: isinstance(v, dict), "an object"),
@@ -152,7 +152,7 @@ def _check_fields(meta, where):
             raise PVREDError(f"{where}: metadata {key} must be {what}, got {shown[:60]}")
     if "name" in meta and not isinstance(meta["name"], str):
         raise PVREDError(f"{where}: metadata name must be text, got {meta['name']!r:.60}")
-    if "dropout" in meta and not _number(meta["dropout"], 0.0, 1.0):  # recorded, unused at inference
+    if "dropout" in meta and not is_number(meta["dropout"], 0.0, 1.0):  # recorded, unused at inference
         raise PVREDError(f"{where}: metadata dropout must be a number from 0 to 1, got {meta['dropout']!r:.60}")
     # what the model was trained on and the licence that follows from it (README's table of models)
     if "data" in meta and not (isinstance(meta["data"], list) and 0 < len(meta["data"]) <= 32
@@ -191,7 +191,7 @@ def _validate(meta, weights, where):
     inference = meta.get("inference", {})
     if not isinstance(inference, dict) or any(k not in INFERENCE_KEYS for k in inference) or \
             not isinstance(inference.get("mirror_average", False), bool) or \
-            not _number(inference.get("seam_frames", 0), 0.0, MAX_SEAM_FRAMES) or \
+            not is_number(inference.get("seam_frames", 0), 0.0, MAX_SEAM_FRAMES) or \
             not valid_shrink(inference.get("self_check_shrink", [[1.0, 0.0]])) or \
             not valid_linear_frames(inference.get("self_check_linear_frames", 1)):
         raise PVREDError(f"{where}: bad inference settings {inference!r} (known: mirror_average true or false, "
@@ -208,10 +208,17 @@ def _validate(meta, weights, where):
             raise PVREDError(f"{where}: {which.replace('_', ' ')} outside the skeleton's {skel.n_columns} data columns")
         if len(set(cols.tolist())) != len(cols):
             raise PVREDError(f"{where}: {which.replace('_', ' ')} repeat a column")
-    unknown = sorted(set(weights) - set(expected_shapes(meta)))
+    check_weights(weights, expected_shapes(meta), where, "a PVRED model")
+
+
+def check_weights(weights, shapes, where, kind):
+    """Every weight named in shapes ({name: shape}) there, of that shape, float16 or float32, finite,
+    and no other member: PVREDError with one line naming the file (`where`) otherwise. kind: what
+    the file is, for the refusal ("a PVRED model")."""
+    unknown = sorted(set(weights) - set(shapes))
     if unknown:
-        raise PVREDError(f"{where}: unexpected member {unknown[0]!r:.60} (not a weight of a PVRED model)")
-    for name, shape in expected_shapes(meta).items():
+        raise PVREDError(f"{where}: unexpected member {unknown[0]!r:.60} (not a weight of {kind})")
+    for name, shape in shapes.items():
         if name not in weights:
             raise PVREDError(f"{where}: missing weight {name}")
         w = weights[name]
@@ -223,17 +230,23 @@ def _validate(meta, weights, where):
             raise PVREDError(f"{where}: weight {name} contains NaN or infinite values")
 
 
-def save_model(path, weights, meta, dtype="float32"):
-    """Validate and write atomically (a temporary file renamed into place: never a partial file)."""
-    path = os.fspath(path)
-    meta = dict(meta, format=FORMAT, format_version=FORMAT_VERSION)
-    arrays = {k: np.asarray(v, dtype=dtype) for k, v in weights.items()}
-    _validate(meta, arrays, path)
+def write_archive(path, meta, arrays):
+    """meta (JSON) and the arrays as one .npz, atomically (a temporary file renamed into place:
+    never a partial file). Callers validate first."""
     text = json.dumps(meta, sort_keys=True)
     # the temporary name ends in .npz, or np.savez_compressed would append it
     with atomic_path(path, suffix=".tmp.npz") as temporary:
         np.savez_compressed(temporary, meta=np.array(text), **arrays)
     return path
+
+
+def save_model(path, weights, meta, dtype="float32"):
+    """Validate and write atomically."""
+    path = os.fspath(path)
+    meta = dict(meta, format=FORMAT, format_version=FORMAT_VERSION)
+    arrays = {k: np.asarray(v, dtype=dtype) for k, v in weights.items()}
+    _validate(meta, arrays, path)
+    return write_archive(path, meta, arrays)
 
 
 MAX_MEMBERS = 256       # a model file holds its metadata and a few dozen weight arrays

@@ -1,4 +1,5 @@
-"""Extend Motion's settings: one frozen dataclass, checked in one place (check_extension).
+"""Extend Motion's and Fill Gap's settings: a frozen dataclass each, each checked in one place
+(check_extension, check_fill).
 
 The operator builds ExtendOptions from its own properties, batch users pass the same names as
 keywords to api.extend_motion. Each kind of value has one checking helper, so a yes/no setting
@@ -104,6 +105,19 @@ def frame_pair(value):
     return first, last
 
 
+def read_range(frame_start, frame_end):
+    """(frame_start, frame_end) as floats, the start at or before the end (api.read_clip), or
+    PVREDError with one line."""
+    try:
+        first, last = float(frame_start), float(frame_end)
+    except (TypeError, ValueError):
+        raise PVREDError(f"read_clip: frame_start and frame_end must be frame numbers, got {frame_start!r}, "
+                         f"{frame_end!r}") from None
+    if not (math.isfinite(first) and math.isfinite(last) and first <= last):
+        raise PVREDError(f"read_clip: frame_start must be at or before frame_end, got {first:g} to {last:g}")
+    return first, last
+
+
 def bone_names(value):
     """A tuple of distinct bone names, or PVREDError with one line."""
     if isinstance(value, str):
@@ -112,7 +126,7 @@ def bone_names(value):
     if names is None or not all(isinstance(b, str) for b in names):
         raise PVREDError("bones must be a list of bone names")
     if not names:
-        raise PVREDError("no bones selected: select the bones to key (Selected Only), or key all of them")
+        raise PVREDError("no bones selected: select the bones to key, or turn off Selected Only (the PVRED panel)")
     return names
 
 

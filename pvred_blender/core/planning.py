@@ -167,24 +167,32 @@ def self_check(engine, window, n_context, min_context, progress=None):
     return check_of(engine, tests, lambda f: notify(0.7 + 0.3 * f))
 
 
-def blended_joints(engine):
-    """Indices of the model skeleton's joints the self-check fits and blends: all but the model
+def fitted_joints(engine):
+    """Indices of the model skeleton's joints the self-check fits its weights on: all but the model
     file's seam_skip joints (hands, toes: their backtests and last velocity are noise)."""
     return np.flatnonzero(seam.blended_mask(engine.model.skeleton, engine.seam_skip))
 
 
+def blended_joints(engine):
+    """Indices of the joints the self-check blends: the fitted joints whose rotation moves at least
+    one fitted joint. A wrist or a foot moves only the hands or toes the fit leaves out: weights
+    its own motion never entered would only cost its angles (docs/benchmarks/default_per_set.md)."""
+    fitted = seam.blended_mask(engine.model.skeleton, engine.seam_skip)
+    return np.flatnonzero(fitted & skeletons.moving(engine.model.skeleton.parents, fitted))
+
+
 def check_of(engine, tests, progress=None):
     """The selfcheck.Check of `engine`'s Backtests (step 2: the least-squares weights, fitted on
-    the blended joints' positions); no tests (None): no check, the network alone."""
+    the fitted joints' positions); no tests (None): no check, the network alone."""
     fps, shrink = float(engine.model.meta["fps"]), engine.self_check_shrink
-    joints, span = blended_joints(engine), engine.self_check_linear_frames
+    fitted, blended, span = fitted_joints(engine), blended_joints(engine), engine.self_check_linear_frames
     if tests is None:
-        return selfcheck.Check(np.zeros((0, 3)), 0, 0, fps, shrink, joints, span)
+        return selfcheck.Check(np.zeros((0, 3)), 0, 0, fps, shrink, blended, span)
     positions, truth = tests.positions, tests.truth
-    if len(joints) < positions.shape[-2]:  # (all joints: the arrays as they are, the same sums as before)
-        positions, truth = positions[..., joints, :], truth[..., joints, :]
+    if len(fitted) < positions.shape[-2]:  # (all joints: the arrays as they are, the same sums as before)
+        positions, truth = positions[..., fitted, :], truth[..., fitted, :]
     weights = selfcheck.fit_weights(positions, truth, progress)
-    return selfcheck.Check(weights, tests.positions.shape[1], tests.context, fps, shrink, joints, span)
+    return selfcheck.Check(weights, tests.positions.shape[1], tests.context, fps, shrink, blended, span)
 
 
 def checked_joints(expmaps, window, check, shrink=None, progress=None):

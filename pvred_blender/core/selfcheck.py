@@ -26,8 +26,10 @@ worse than either. The self-check measures that on the observed motion itself:
 4. The prediction: each joint's rotation at horizon t is the normalised weighted sum of the three
    candidates' quaternions (in one hemisphere). Root positions follow the blended root rotation.
 The joints named in the model file's seam_skip (the hands and toes of 60 fps mocap: the noisiest
-joints, whose last velocity and backtests say little) are left out of step 2's fit and keep the
-network's rotations in step 4 (planning.blended_joints; docs/benchmarks/default_per_set.md).
+joints, whose last velocity and backtests say little) are left out of step 2's fit
+(planning.fitted_joints); step 4 blends only the fitted joints whose rotation moves a fitted joint
+(planning.blended_joints: not the wrists and feet then), the others keep the network's rotations
+(docs/benchmarks/default_per_set.md).
 
 Where the network is good the weights come out near (1, 0, 0) and change little; where it is not,
 they lean to the floor that was better on this character's own motion. Nothing of the future is
@@ -61,7 +63,7 @@ class Check:
     context: int
     fps: float = 25.0
     shrink: tuple = None  # the trust table (step 3): the model file's (Engine.self_check_shrink), else SHRINK
-    blended_joints: np.ndarray = None  # indices of the joints fitted and blended (None: all)
+    blended_joints: np.ndarray = None  # indices of the joints blended (planning.blended_joints; None: all)
     linear_span: int = 1  # the Linear candidate's velocity: over this many last frame intervals
 
     def fitted_for(self, n):
@@ -91,12 +93,14 @@ class Check:
         """One phrase for the report line: how far the network was trusted over the n predicted
         model frames (its mean weight over the first 0.16 s, or fewer frames, and at the last)."""
         if self.cuts == 0:
-            return "self-check: too little motion observed to test the network, plain PVRED"
+            return "self-check: too little motion observed to test the network on it, the network alone"
         w = self.weights_for(n)[:, 0]
         first = min(n, max(1, int(round(0.16 * self.fps))))
-        points = "point" if self.cuts == 1 else "points"
-        out = f"self-check on {self.cuts} earlier {points}: network weight {w[:first].mean():.0%} over the first " \
-              f"{first / self.fps:.2f} s"
+        tries = "try" if self.cuts == 1 else "tries"
+        out = f"self-check on the character's own earlier motion ({self.cuts} {tries}): the first " \
+              f"{first / self.fps:.2f} s {w[:first].mean():.0%} the network's"
+        if w[:first].mean() < 0.995:
+            out += " (the rest carries on the last motion or holds the pose)"
         if n > first:
             out += f", {w[-1]:.0%} at {n / self.fps:.2f} s"
         return out

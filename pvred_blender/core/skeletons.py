@@ -129,10 +129,6 @@ class Skeleton:
         """Dataset columns that form the network's pose vector (all joint exp maps)."""
         return np.arange(3, self.n_columns)
 
-    @property
-    def root_position_columns(self):
-        return np.arange(0, 3)
-
     def joint_columns(self, j):
         """Dataset columns of joint j's exponential map."""
         return np.arange(3 + 3 * j, 6 + 3 * j)
@@ -227,6 +223,15 @@ def ancestors(parents, j):
     while p >= 0:
         out.append(p)
         p = parents[p]
+    return out
+
+
+def moving(parents, mask):
+    """(J,) bool: the joints whose rotation moves at least one joint of `mask` ((J,) bool), i.e.
+    those with a descendant in it."""
+    out = np.zeros(len(parents), dtype=bool)
+    for k in np.flatnonzero(mask):
+        out[ancestors(parents, k)] = True
     return out
 
 

@@ -203,10 +203,19 @@ def check_an_unkeyed_bone_and_refilling_a_filled_gap():
     obj, end = cmu_rig(150, 30)
     from pvred_blender import anim
     anim.remove_channel(obj, obj.pose.bones["lhumerus"], "rotation_quaternion", 4)
+    femur = obj.pose.bones["lfemur"].path_from_id("rotation_quaternion")
+    compat.remove_fcurve(obj, compat.find_fcurve(obj, femur, 3))  # a keyed bone with one curve missing
+    for fc in compat.action_fcurves(obj):
+        for kp in fc.keyframe_points:
+            kp.select_control_point = kp.select_left_handle = kp.select_right_handle = False
     cut(obj, 30, 50)
     outside_stays(obj, lambda: api.fill_gap(obj, 30, 50, model=CMU_MODEL), 30, 50, end)
     path = obj.pose.bones["lhumerus"].path_from_id("rotation_quaternion")
     assert compat.find_fcurve(obj, path, 0) is None
+    assert len(compat.find_fcurve(obj, femur, 3).keyframe_points)  # the missing curve is keyed in the gap
+    selected = [(fc.data_path, kp.co[0]) for fc in compat.action_fcurves(obj) for kp in fc.keyframe_points
+                if kp.select_control_point or kp.select_left_handle or kp.select_right_handle]
+    assert not selected, selected[:4]  # nothing was selected, nothing is: the next click reads the selection
     s = outside_stays(obj, lambda: api.fill_gap(obj, 30, 50, model=CMU_MODEL, reduce=1.0, key_every=2), 30, 50,
                       end)
     assert s["replaced"] > 0, s
@@ -250,6 +259,8 @@ def check_the_button_finds_the_gap_and_previews_it():
         for kp in fc.keyframe_points:
             kp.select_control_point = kp.co[0] in (60.0, 70.0)
     assert api.gap_in_view(obj, 65) == (60.0, 70.0)
+    assert api.gap_in_view(obj, 5) == (60.0, 70.0)  # the frame on a key: the selection says which gap
+    assert api.gap_in_view(obj, 40) == (30.0, 50.0)  # the frame inside another gap: that gap
     for fc in compat.action_fcurves(obj):  # all but the keys inside 60-70 selected: a selection too long to fill
         for kp in fc.keyframe_points:
             kp.select_control_point = not 60 < kp.co[0] < 70
@@ -258,7 +269,7 @@ def check_the_button_finds_the_gap_and_previews_it():
     scene = bpy.context.scene
     fps = scene.render.fps
     scene.render.fps = 10  # the same keys, now longer than Fill Gap fills: the button says it was the selection's
-    refused(lambda: _click_inside(65), "deselect the keys to fill the gap around frame 65")
+    refused(lambda: _click_inside(65), "select the keys at the two ends of one gap")
     scene.render.fps = fps
     for fc in compat.action_fcurves(obj):
         for kp in fc.keyframe_points:
@@ -277,10 +288,13 @@ def check_the_button_keeps_fractional_end_keys_and_a_second_click_finds_its_own_
     bpy.context.view_layer.objects.active = obj
     for fc in compat.action_fcurves(obj):
         for kp in fc.keyframe_points:
-            kp.select_control_point = False
+            kp.select_control_point = kp.select_left_handle = kp.select_right_handle = False
     cut(obj, 30.5, 49.5)
     cut(obj, 60.5, 70.5)
     outside_stays(obj, lambda: _click_inside(40), 30.5, 49.5, 55)
+    selected = [kp.co[0] for fc in compat.action_fcurves(obj) for kp in fc.keyframe_points
+                if kp.select_control_point or kp.select_left_handle or kp.select_right_handle]
+    assert not selected, selected[:5]  # the end keys the fill set stay as unselected as they were
     path = obj.pose.bones["lfemur"].path_from_id("rotation_quaternion")
     frames = [kp.co[0] for kp in compat.find_fcurve(obj, path, 0).keyframe_points]
     assert 30.5 in frames and 49.5 in frames and 31.0 in frames and 30.0 in frames, frames[55:70]

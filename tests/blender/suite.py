@@ -154,7 +154,7 @@ def check_self_check_keys_the_checked_prediction():
     clip = cmu_clip()[130 - n_read:130]
     engine = Engine(api.get_model(CMU_MODEL))
     s = api.extend_motion(obj, 25, model=CMU_MODEL)
-    assert "self-check on 8 earlier points" in s["report"] and s["self_check"]["cuts"] == 8, s["report"]
+    assert "own earlier motion (8 tries)" in s["report"] and s["self_check"]["cuts"] == 8, s["report"]
     window = planning.window_from_clip(engine.model.skeleton, clip, cmu_fps())
     context = window.frames(n_read - 50, n_read)
     plain = planning.predicted_joints(engine.predict_clip(clip[-50:], 26), engine.model.skeleton, context)
@@ -405,6 +405,8 @@ def check_bad_input_changes_nothing():
 
     def op(**settings):
         return bpy.ops.pvred.extend_motion(model="FILE", model_path=CMU_MODEL, **settings)
+    refused(lambda: api.read_clip(obj, CMU_MODEL, 40, 10), "frame_start must be at or before frame_end, got 40 to 10")
+    refused(lambda: api.read_clip(obj, CMU_MODEL, "one", 10), "must be frame numbers")
     # no active object
     bpy.context.view_layer.objects.active = None
     refused(lambda: api.extend_motion(None, 10, model=CMU_MODEL), "no active object")
@@ -453,7 +455,7 @@ def check_bad_input_changes_nothing():
     short = api.create_armature(CMU_MODEL, name="Short")
     api.keyframe_clip(short, cmu_clip()[:8], CMU_MODEL)
     bpy.context.view_layer.objects.active = short
-    refused(lambda: op(frames=10), f"needs at least 10 observed frames at {cmu_fps():g} fps ({10 / cmu_fps():.1f} s")
+    refused(lambda: op(frames=10), f"needs at least {10 / cmu_fps():.2g} s of motion up to frame")
     # no action
     bare = api.create_armature(CMU_MODEL, name="Bare")
     bpy.context.view_layer.objects.active = bare
@@ -751,6 +753,11 @@ def check_bad_mappings_change_nothing():
     row.bone = ""  # no bone: the joint is left out, the list is used as it is
     s = api.extend_motion(obj, 10, model=CMU_MODEL)
     assert s["mapping_source"] == "the armature's bone list" and "lradius" in s["unmapped_joints"], s
+    assert bpy.ops.pvred.clear_mapping() == {"FINISHED"}  # forgotten: the next call finds the bones again
+    assert not len(obj.pvred_mapping.pairs) and obj.pvred_mapping.skeleton == ""
+    s = api.extend_motion(obj, 10, model=CMU_MODEL)
+    assert s["mapping_source"] != "the armature's bone list", s["mapping_source"]
+    refused(lambda: api.clear_mapping(bpy.data.objects.new("Empty", None)), "Empty is not an armature")
 
 
 def check_bvh_import_is_extended_with_the_bundled_cmu_model():

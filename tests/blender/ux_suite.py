@@ -223,7 +223,7 @@ def check_observed_range_predicts_after_it():
     refused(lambda: api.extend_motion(obj, 10, model=CMU_MODEL, observe_range=(70, 20)),
             "must run from an earlier frame to a later one, got 70 to 20")
     refused(lambda: api.extend_motion(obj, 10, model=CMU_MODEL, observe_range=(60, 64)),
-            "needs at least 10 observed frames")
+            "needs at least 0.17 s of motion up to frame 64")
     refused(lambda: api.extend_motion(obj, 10, model=CMU_MODEL, observe_range=(60, 64)),
             "the observed range starts at frame 60")
     refused(lambda: api.extend_motion(obj, 10, model=""), "no model file given: Model is File")
