@@ -38,7 +38,7 @@ class Call:
 @dataclasses.dataclass
 class Written:
     """What the write step did, for the report."""
-    converted: list = dataclasses.field(default_factory=list)
+    controls: list = dataclasses.field(default_factory=list)  # the Rigify controls keyed
     switched: list = dataclasses.field(default_factory=list)
     replaced: int = 0
     reduction: tuple = (0, 0)
@@ -118,7 +118,7 @@ def write(call, plan, written, fallback_keys, reader, where, progress):
     obj, target, o = call.obj, call.target, call.options
     key_type = compat.PREDICTED_KEY_TYPE if o.mark else None
     if target.is_rigify:
-        written.converted, written.switched, written.replaced = rigify.write(
+        written.controls, written.switched, written.replaced = rigify.write(
             obj, target, plan.key_times, plan.bone_quaternions, plan.root_location, call.end, where,
             key_type=key_type, progress=progress)
     else:

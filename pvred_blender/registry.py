@@ -88,7 +88,7 @@ def foreign_model():
 GIVEN_MAPPING, H36M_NAMES = "a bone mapping was given", "the armature has its joint names"
 CMU_NAMES, OTHER_NAMES = "the armature has the CMU data's bone names", "the armature is named like neither data set"
 AUTO_SHORT = {GIVEN_MAPPING: "your mapping", H36M_NAMES: "Human3.6M names", CMU_NAMES: "CMU names",
-              OTHER_NAMES: "other names"}
+              OTHER_NAMES: "any rig"}
 
 
 def auto_choice(obj, mapping=None):

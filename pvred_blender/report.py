@@ -26,8 +26,7 @@ def summary_of(call, plan, written, timings):
         "first_frame": float(plan.key_times[0]), "last_frame": float(plan.key_times[-1]),
         "keyed_frames": len(plan.key_times), "observed": call.n_observed, "observed_seconds": observed_seconds,
         "unmapped_joints": missing,
-        "converted_to_quaternion": [] if target.is_rigify else written.converted,
-        "controls": written.converted if target.is_rigify else [], "switched_to_fk": list(written.switched),
+        "controls": list(written.controls), "switched_to_fk": list(written.switched),
         "mapping": target.joint_names_to_bones(),
         "mapping_source": target.source, "unmapped_bones": free,
         "unmapped_mode": o.unmapped, "timings": timings,
@@ -78,7 +77,7 @@ def status_line(call, plan, written):
     with which model (and why, under Auto); the rest is the full report's."""
     n_keyed, n_mapped = len(call.keyed), len(call.target.mapped)
     if call.target.is_rigify:
-        what = f"{len(written.converted)} Rigify controls"
+        what = f"{len(written.controls)} Rigify controls"
     else:
         what = f"{n_keyed} bones" if n_keyed == n_mapped else f"{n_keyed} of {n_mapped} bones"
     limit = STATUS_LIMIT - PREFIX_ROOM
@@ -108,19 +107,17 @@ def _report_parts(call, plan, written, summary, missing):
     """The report line's parts, in the order the line reads."""
     mf, target, o = call.model_file, call.target, call.options
     n_keyed, n_mapped = len(call.keyed), len(target.mapped)
-    what = f"{n_mapped} bones" if target.is_rigify or n_keyed == n_mapped else \
-        f"{n_keyed} of the {n_mapped} mapped bones"
+    what = f"{len(written.controls)} Rigify controls (moving {n_mapped} bones)" if target.is_rigify else \
+        f"{n_mapped} bones" if n_keyed == n_mapped else f"{n_keyed} of the {n_mapped} mapped bones"
     frames = f"{call.frames} frame{'' if call.frames == 1 else 's'} ({_seconds(summary['seconds'])})"
     parts = [f"Extended {what} by {frames} with {model_label(mf)} "
              f"(bones found by {_readable_source(target.source)}) from {summary['observed_seconds']:.1f} s observed "
              f"(the network's context)"]
-    if target.is_rigify:
-        parts.append(f"keyed {len(written.converted)} controls")
     if written.switched:
         parts.append(f"switched the {', '.join(written.switched)} from IK to FK at frame {plan.key_times[0]:g}")
     if missing:
-        parts.append(f"{len(missing)} model joints (fingers, toes, ends) are not on this rig: the others carry "
-                     f"the motion")
+        parts.append(f"{len(missing)} of the model's {mf.skeleton.n_joints} joints (fingers, toes, ends) have no "
+                     f"bone on this rig: the others carry the motion")
     if written.free_bones:
         what = {"keep": "left alone", "hold": "held", "damped": "continued (damped)"}[o.unmapped]
         parts.append(f"{len(written.free_bones)} animated bones outside the mapping {what}: "

@@ -288,7 +288,7 @@ def check_euler_and_axis_angle_bones_keep_their_motion():
     before = matrices(obj, old)
     s = api.extend_motion(obj, 10, model=CMU_MODEL)
     api.extend_motion(twin, 10, model=CMU_MODEL)
-    assert s["converted_to_quaternion"] == [], s["converted_to_quaternion"]
+    assert s["controls"] == [], s["controls"]  # not a Rigify rig: no controls, Euler bones keyed as Euler
     assert np.abs(matrices(obj, old) - before).max() < 1e-5
     modes = {n: obj.pose.bones[n].rotation_mode for n in ("lfemur", "rtibia", "lhumerus", "thorax")}
     assert modes == {"lfemur": "XYZ", "rtibia": "ZXY", "lhumerus": "AXIS_ANGLE", "thorax": "YZX"}, modes
