@@ -182,7 +182,7 @@ def write_gap_keys(obj, pose_bone, prop, first, last, frames, values, curves=Non
         _add_keys(kp, frames, values[:, i], key_type)
         fc.update()
         _restore_outside(fc, outside, first, last)
-        _restore_selection(kp, *was_selected)
+        _restore_selection(kp, *was_selected, first, last)
     return removed
 
 
@@ -194,13 +194,19 @@ def _selection(kp):
     return np.stack([_array(kp, prop, dtype=bool) for prop in SELECTION], axis=-1)
 
 
-def _restore_selection(kp, frames, selected):
-    """Every key at one of `frames` selected as it was (`selected`, _selection), every other key
-    unselected: inserting the end keys selects them, and the next click reads the selection
-    (gap_in_view), so a fill must not leave its gap's ends selected."""
-    was = _matching(_array(kp, "co", 2)[:, 0], frames)
-    now = np.zeros((len(kp), len(SELECTION)), dtype=bool)
-    now[was >= 0] = selected[was[was >= 0]]
+def _restore_selection(kp, frames, selected, first, last):
+    """Every key outside the gap (first, last) at one of the old keys' `frames` selected as it was
+    (`selected`, _selection), every other key unselected (all selected where every old key was):
+    inserting the end keys selects them, and the next click reads the selection (gap_in_view),
+    so a fill must not leave its gap's ends selected, nor make a choice the animator did not."""
+    if len(selected) and selected.all():
+        now = np.ones((len(kp), len(SELECTION)), dtype=bool)
+    else:
+        outside = (frames <= first + SAME_FRAME) | (frames >= last - SAME_FRAME)
+        frames, selected = frames[outside], selected[outside]
+        was = _matching(_array(kp, "co", 2)[:, 0], frames)
+        now = np.zeros((len(kp), len(SELECTION)), dtype=bool)
+        now[was >= 0] = selected[was[was >= 0]]
     for k, prop in enumerate(SELECTION):
         kp.foreach_set(prop, np.ascontiguousarray(now[:, k]))
 

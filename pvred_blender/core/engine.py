@@ -47,7 +47,7 @@ class Engine:
         mirror_average: predict_clip averages the prediction with the mirrored prediction of the
         mirrored clip (see predict_clip); seam_frames: predict_clip turns its first frames towards
         the observed velocity (core/seam.py; 0 = off), seam_skip: except on these joints (names; the
-        self-check leaves them out too, planning.blended_joints);
+        self-check leaves them out of its fit too, planning.fitted_joints);
         None = as the model file's "inference" settings say."""
         if not isinstance(model, ModelFile):
             model = load_model(model)

@@ -109,11 +109,15 @@ def read_range(frame_start, frame_end):
     """(frame_start, frame_end) as floats, the start at or before the end (api.read_clip), or
     PVREDError with one line."""
     try:
+        if isinstance(frame_start, bool) or isinstance(frame_end, bool):
+            raise TypeError
         first, last = float(frame_start), float(frame_end)
+        if not (math.isfinite(first) and math.isfinite(last)):
+            raise ValueError
     except (TypeError, ValueError):
         raise PVREDError(f"read_clip: frame_start and frame_end must be frame numbers, got {frame_start!r}, "
                          f"{frame_end!r}") from None
-    if not (math.isfinite(first) and math.isfinite(last) and first <= last):
+    if first > last:
         raise PVREDError(f"read_clip: frame_start must be at or before frame_end, got {first:g} to {last:g}")
     return first, last
 

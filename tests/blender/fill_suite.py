@@ -219,6 +219,11 @@ def check_an_unkeyed_bone_and_refilling_a_filled_gap():
     s = outside_stays(obj, lambda: api.fill_gap(obj, 30, 50, model=CMU_MODEL, reduce=1.0, key_every=2), 30, 50,
                       end)
     assert s["replaced"] > 0, s
+    for fc in compat.action_fcurves(obj):  # everything selected stays so: a fill makes no choice of keys
+        for kp in fc.keyframe_points:
+            kp.select_control_point = kp.select_left_handle = kp.select_right_handle = True
+    api.fill_gap(obj, 30, 50, model=CMU_MODEL)
+    assert all(kp.select_control_point for fc in compat.action_fcurves(obj) for kp in fc.keyframe_points)
 
 
 def check_bad_gaps_are_refused_in_one_line_and_change_nothing():
@@ -260,11 +265,22 @@ def check_the_button_finds_the_gap_and_previews_it():
             kp.select_control_point = kp.co[0] in (60.0, 70.0)
     assert api.gap_in_view(obj, 65) == (60.0, 70.0)
     assert api.gap_in_view(obj, 5) == (60.0, 70.0)  # the frame on a key: the selection says which gap
+    assert api.gap_in_view(obj, end + 5) == (60.0, 70.0)  # or past the keys
     assert api.gap_in_view(obj, 40) == (30.0, 50.0)  # the frame inside another gap: that gap
     for fc in compat.action_fcurves(obj):  # all but the keys inside 60-70 selected: a selection too long to fill
         for kp in fc.keyframe_points:
             kp.select_control_point = not 60 < kp.co[0] < 70
     assert api.gap_in_view(obj, 65, None, 30.0) == (1.0, end)  # within Fill Gap's 4 s at 30 fps
+    # outside the selection, more than two selected key frames (what new keys come as) are not a
+    # gap's ends
+    refused(lambda: api.gap_in_view(obj, end + 5), "(to continue past the last key, use Extend Motion)")
+    for fc in compat.action_fcurves(obj):
+        for kp in fc.keyframe_points:
+            kp.select_control_point = kp.co[0] >= 60
+    refused(lambda: api.gap_in_view(obj, 5), "frame 5 has a key")
+    for fc in compat.action_fcurves(obj):  # the long selection again
+        for kp in fc.keyframe_points:
+            kp.select_control_point = not 60 < kp.co[0] < 70
     refused(lambda: api.gap_in_view(obj, 65, None, 10.0), "the selected keys span frames 1 to")
     scene = bpy.context.scene
     fps = scene.render.fps

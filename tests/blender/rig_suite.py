@@ -278,7 +278,8 @@ def check_rigify_rig_is_extended_through_its_controls():
     summaries, ratio, each, moved = continues_the_walk_at(obj)
     s = summaries[0]
     assert s["mapping_source"] == "preset rigify" and "thigh_fk.L" in s["controls"], s
-    assert all("keyed" in s["report"] and "IK to FK" not in s["report"] for s in summaries), summaries
+    assert all("22 Rigify controls (moving 23 bones)" in s["report"] and "IK to FK" not in s["report"]
+               for s in summaries), [s["report"] for s in summaries]
     assert ratio.max() <= 0.7, (ratio, each)
     assert moved[0] < 1e-5, moved
 

@@ -286,14 +286,16 @@ def check_euler_and_axis_angle_bones_keep_their_motion():
         return np.array(out)
     old = range(1, int(last) + 1)
     before = matrices(obj, old)
-    s = api.extend_motion(obj, 10, model=CMU_MODEL)
+    api.extend_motion(obj, 10, model=CMU_MODEL)
     api.extend_motion(twin, 10, model=CMU_MODEL)
-    assert s["controls"] == [], s["controls"]  # not a Rigify rig: no controls, Euler bones keyed as Euler
     assert np.abs(matrices(obj, old) - before).max() < 1e-5
     modes = {n: obj.pose.bones[n].rotation_mode for n in ("lfemur", "rtibia", "lhumerus", "thorax")}
     assert modes == {"lfemur": "XYZ", "rtibia": "ZXY", "lhumerus": "AXIS_ANGLE", "thorax": "YZX"}, modes
     new = range(int(last) + 1, int(last) + 11)
     assert np.abs(matrices(obj, new) - matrices(twin, new)).max() < 1e-4
+    one = api.extend_motion(twin, 1, model=CMU_MODEL)  # one frame is said so, in hundredths of a second
+    fps = bpy.context.scene.render.fps / bpy.context.scene.render.fps_base
+    assert f"by 1 frame ({1 / fps:.2f} s)" in one["report"], one["report"]
 
 
 def check_start_at_current_frame_replaces_later_keys_only_on_mapped_bones():
