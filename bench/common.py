@@ -3,9 +3,16 @@ settings of their tables."""
 import importlib.util
 import os
 
+from model.protocol import REPORT_MS as HORIZONS_MS  # noqa: F401 (re-exported: the horizons every table reports)
+
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
-HORIZONS_MS = (80, 160, 320, 400, 560, 1000)  # the horizons every table reports
 SEED = 1234  # numpy RandomState seed of the windows' draws
+
+
+def horizon_frames(fps):
+    """The frames after the last observed one (1 = the first predicted) at each of HORIZONS_MS, at
+    `fps` frames a second: the one conversion every table's columns use."""
+    return [int(round(ms * fps / 1000.0)) for ms in HORIZONS_MS]
 
 
 def data_dir():

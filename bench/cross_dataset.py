@@ -25,7 +25,7 @@ import time
 
 import numpy as np
 
-from bench.common import HORIZONS_MS, SEED, data_dir, need_bpy
+from bench.common import HORIZONS_MS, SEED, data_dir, horizon_frames, need_bpy
 from model import data
 from pvred_blender.core import clips, skeletons
 from pvred_blender.core.errors import PVREDError
@@ -77,7 +77,7 @@ def evaluate_clip(dataset, clip, n_windows):
     rng = np.random.RandomState(SEED)
     lo, hi = 1 + OBSERVED, last - int(fps)
     ends = rng.randint(lo, hi + 1, size=n_windows)
-    offsets = [int(round(ms * fps / 1000)) for ms in HORIZONS_MS]
+    offsets = horizon_frames(fps)
     errors = {m: [] for m in methods}
     original = obj.animation_data.action
     for k in ends:

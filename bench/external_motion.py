@@ -51,7 +51,7 @@ import time
 import bpy
 import numpy as np
 
-from bench.common import HORIZONS_MS, SEED, data_dir
+from bench.common import HORIZONS_MS, SEED, data_dir, horizon_frames
 from pvred_blender import api, compat
 from pvred_blender.core.errors import PVREDError
 
@@ -217,7 +217,7 @@ def evaluate_file(path, n_windows, observed=None, clip_seconds=None):
     stem = os.path.splitext(os.path.basename(path))[0]
     obj = import_bvh(path)
     first, ends = window_ends(obj, stem, n_windows)
-    offsets = [int(round(ms * scene_fps() / 1000)) for ms in HORIZONS_MS]
+    offsets = horizon_frames(scene_fps())
     methods = {m: {"errors": [], "refused": []} for m in METHODS}
     for k in ends:
         for method, result in evaluate_window(obj, first, k, offsets, observed, clip_seconds).items():

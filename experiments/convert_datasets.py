@@ -29,7 +29,7 @@ import time
 
 import bpy
 
-from bench.common import ROOT
+from bench.common import ROOT, data_dir
 from bench.external_motion import import_bvh
 from model import data
 from pvred_blender import api
@@ -83,7 +83,7 @@ def main(argv=None):
     p.add_argument("source", choices=("h36m", "cmu", "bvh"))
     p.add_argument("target", choices=("h36m", "cmu"))
     p.add_argument("out")
-    p.add_argument("--data-dir", default=os.path.join(ROOT, "..", "shared", "data"))
+    p.add_argument("--data-dir", default=data_dir())
     p.add_argument("--subjects", default=",".join(map(str, data.H36M_TRAIN_SUBJECTS)))
     p.add_argument("--split", default="train")
     p.add_argument("--bvh-dir", default=os.path.join(ROOT, "..", "shared", "data", "train_extra", "cmu_cc_base"))

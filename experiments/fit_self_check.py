@@ -26,11 +26,10 @@ continues the velocity over the last K frame intervals (inference setting
 self_check_linear_frames); --no-pooled: only each model's own tables, not SHRINK's.
 """
 import argparse
-import os
 
 import numpy as np
 
-from bench.common import ROOT
+from bench.common import data_dir
 from experiments.default_vs_plain import as_clip
 from experiments.self_check import MIN_CONTEXT, MODELS
 from model import data
@@ -109,7 +108,7 @@ def constrained_choice(errors, fps, margin=0.0):
 def main():
     parser = argparse.ArgumentParser(prog=".venv/bin/python -m experiments.fit_self_check",
                                      description=__doc__.split("\n")[0])
-    parser.add_argument("--data-dir", default=os.path.join(ROOT, "..", "shared", "data"))
+    parser.add_argument("--data-dir", default=data_dir())
     parser.add_argument("--windows", type=int, default=16)
     parser.add_argument("--windows-from", nargs="*", default=[], metavar="DATASET=FILE[,FILE]")
     parser.add_argument("--model", nargs="*", default=[], metavar="DATASET=FILE")

@@ -17,7 +17,7 @@ import os
 
 import numpy as np
 
-from bench.common import ROOT
+from bench.common import ROOT, data_dir
 from experiments.self_check import HORIZONS_MS, MODELS, run
 
 TOLERANCE_A = 1.03
@@ -33,7 +33,7 @@ def main():
     parser = argparse.ArgumentParser(prog=".venv/bin/python -m experiments.humanoid_selection",
                                      description=__doc__.split("\n")[0])
     parser.add_argument("candidates", nargs="+")
-    parser.add_argument("--data-dir", default=os.path.join(ROOT, "..", "shared", "data"))
+    parser.add_argument("--data-dir", default=data_dir())
     parser.add_argument("--converted-s11", default=os.path.join(ROOT, "runs", "converted", "h36m_s11_as_cmu.npz"))
     parser.add_argument("--windows", type=int, default=32)
     parser.add_argument("--against", help="the model the ratios are taken to (default: the shipped CMU model)")

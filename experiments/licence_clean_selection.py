@@ -14,6 +14,7 @@ import os
 
 import numpy as np
 
+from bench.common import data_dir
 from experiments.self_check import HORIZONS_MS, MODELS, ROOT, run
 
 SUBJECTS = (1, 6, 7, 8, 9, 11)
@@ -37,7 +38,7 @@ def main():
     parser = argparse.ArgumentParser(prog=".venv/bin/python -m experiments.licence_clean_selection",
                                      description=__doc__.split("\n")[0])
     parser.add_argument("candidates", nargs="+")
-    parser.add_argument("--data-dir", default=os.path.join(ROOT, "..", "shared", "data"))
+    parser.add_argument("--data-dir", default=data_dir())
     parser.add_argument("--converted-dir", default=os.path.join(ROOT, "runs", "converted"))
     parser.add_argument("--windows", type=int, default=32)
     parser.add_argument("--converted-windows", type=int, default=8)

@@ -17,6 +17,7 @@ import os
 
 import numpy as np
 
+from bench.common import data_dir
 from experiments.default_vs_plain import SUBJECTS, TOLERANCE, action_means, both_errors
 from experiments.self_check import HORIZONS_MS, ROOT, frames_at_horizons, sequences, windows_of
 from model import data
@@ -80,7 +81,7 @@ def report(label, result, total, candidates, bound):
 def main():
     parser = argparse.ArgumentParser(prog=".venv/bin/python -m experiments.seam_selection",
                                      description=__doc__.split("\n")[0])
-    parser.add_argument("--data-dir", default=os.path.join(ROOT, "..", "shared", "data"))
+    parser.add_argument("--data-dir", default=data_dir())
     parser.add_argument("--converted-dir", default=os.path.join(ROOT, "runs", "converted"))
     parser.add_argument("--model", default=MODEL)
     parser.add_argument("--training", action="store_true", help="select on CMU training windows")

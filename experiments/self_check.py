@@ -27,7 +27,7 @@ import os
 
 import numpy as np
 
-from bench.common import HORIZONS_MS, ROOT
+from bench.common import HORIZONS_MS, ROOT, data_dir, horizon_frames
 from model import data
 from pvred_blender.core import planning, rotations, selfcheck, skeletons
 from pvred_blender.core.engine import Engine
@@ -104,7 +104,7 @@ def windows_of(engine, seqs, n_windows, n_history=None):
 
 def frames_at_horizons(fps):
     """The model frames (1 = the first predicted) of HORIZONS_MS at the model's rate."""
-    return np.array([int(round(ms * fps / 1000.0)) for ms in HORIZONS_MS])
+    return np.array(horizon_frames(fps))
 
 
 def run(dataset, data_dir, n_windows, model_path=None, converted=None, only=None, plain_only=False):
@@ -112,7 +112,7 @@ def run(dataset, data_dir, n_windows, model_path=None, converted=None, only=None
     skel, fps = engine.model.skeleton, float(engine.model.meta["fps"])
     context = engine.observed_length
     n_future = int(round(fps))
-    frames_at = [int(round(ms * fps / 1000.0)) for ms in HORIZONS_MS]
+    frames_at = horizon_frames(fps)
     # label: (frames read, the network's context): a 0.5 s clip has nothing before it
     clip = max(MIN_CONTEXT, int(round(0.5 * fps)))
     histories = {"full": (selfcheck.history_frames(context, fps), context),
@@ -165,7 +165,7 @@ def run(dataset, data_dir, n_windows, model_path=None, converted=None, only=None
 def main():
     parser = argparse.ArgumentParser(prog=".venv/bin/python -m experiments.self_check",
                                      description=__doc__.split("\n")[0])
-    parser.add_argument("--data-dir", default=os.path.join(ROOT, "..", "shared", "data"))
+    parser.add_argument("--data-dir", default=data_dir())
     parser.add_argument("--windows", type=int, default=32)
     parser.add_argument("--dataset", nargs="+", default=["h36m", "cmu"])
     parser.add_argument("--json")

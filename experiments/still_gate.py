@@ -18,6 +18,7 @@ import os
 
 import numpy as np
 
+from bench.common import data_dir
 from experiments.self_check import (
     HORIZONS_MS,
     MIN_CONTEXT,
@@ -60,7 +61,7 @@ def run(dataset, data_dir, n_windows, converted=None):
 def main():
     parser = argparse.ArgumentParser(prog=".venv/bin/python -m experiments.still_gate",
                                      description=__doc__.split("\n")[0])
-    parser.add_argument("--data-dir", default=os.path.join(ROOT, "..", "shared", "data"))
+    parser.add_argument("--data-dir", default=data_dir())
     parser.add_argument("--converted-dir", default=os.path.join(ROOT, "runs", "converted"))
     parser.add_argument("--windows", type=int, default=32, help="per sequence of CMU validation and S11")
     parser.add_argument("--converted-windows", type=int, default=8, help="per converted Human3.6M sequence")

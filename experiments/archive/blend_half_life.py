@@ -19,11 +19,10 @@ at every blend time on both, else Blend eases from the held pose as before.
 Archived (experiments/archive/, docs/tools.md): its result was not adopted.
 """
 import argparse
-import os
 
 import numpy as np
 
-from bench.common import ROOT
+from bench.common import data_dir
 from model import data
 from pvred_blender.core import fallback, planning, rotations
 
@@ -83,7 +82,7 @@ def run(dataset, data_dir, n_windows):
 def main():
     parser = argparse.ArgumentParser(prog=".venv/bin/python -m experiments.archive.blend_half_life",
                                      description=__doc__.split("\n")[0])
-    parser.add_argument("--data-dir", default=os.path.join(ROOT, "..", "shared", "data"))
+    parser.add_argument("--data-dir", default=data_dir())
     parser.add_argument("--windows", type=int, default=8)
     args = parser.parse_args()
     ratios = {}

@@ -19,7 +19,7 @@ import os
 
 import numpy as np
 
-from bench.common import ROOT
+from bench.common import ROOT, data_dir, horizon_frames
 from experiments.self_check import HORIZONS_MS, MIN_CONTEXT, horizon_errors, observed_and_truth, sequences, window_ends
 from pvred_blender.core import planning, rotations, selfcheck
 from pvred_blender.core.engine import Engine
@@ -32,7 +32,7 @@ def measure(model_path, data_dir, converted, n_windows):
     engine = Engine(model_path)
     skel, fps = engine.model.skeleton, float(engine.model.meta["fps"])
     context, n_future = engine.observed_length, int(round(fps))
-    frames_at = [int(round(ms * fps / 1000.0)) for ms in HORIZONS_MS]
+    frames_at = horizon_frames(fps)
     n_hist, half, long_from = selfcheck.history_frames(context, fps), int(round(0.5 * fps)), int(round(0.32 * fps)) - 1
     rows = {"action": [], "rho": [], "root_speed": [], "errors": []}
     for seq in sequences("cmu", data_dir, converted):
@@ -100,7 +100,7 @@ def report(r):
 def main():
     parser = argparse.ArgumentParser(prog=".venv/bin/python -m experiments.archive.hold_blend",
                                      description=__doc__.split("\n")[0])
-    parser.add_argument("--data-dir", default=os.path.join(ROOT, "..", "shared", "data"))
+    parser.add_argument("--data-dir", default=data_dir())
     parser.add_argument("--model", default=HUMANOID)
     parser.add_argument("--converted")
     parser.add_argument("--windows", type=int, default=32)

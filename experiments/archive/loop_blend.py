@@ -23,6 +23,7 @@ import os
 
 import numpy as np
 
+from bench.common import data_dir
 from experiments.default_vs_plain import action_means, both_errors
 from experiments.fit_self_check import training_sequences
 from experiments.self_check import MIN_CONTEXT, ROOT, frames_at_horizons, windows_of
@@ -78,7 +79,7 @@ def main():
     parser = argparse.ArgumentParser(prog=".venv/bin/python -m experiments.archive.loop_blend",
                                      description=__doc__.split("\n")[0])
     parser.add_argument("--candidate", choices=("loop", "hold"), default="loop")
-    parser.add_argument("--data-dir", default=os.path.join(ROOT, "..", "shared", "data"))
+    parser.add_argument("--data-dir", default=data_dir())
     parser.add_argument("--model", default=MODEL)
     parser.add_argument("--sources", nargs="+", default=["train", "extra"])
     parser.add_argument("--windows", type=int, default=8)

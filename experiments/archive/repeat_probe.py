@@ -23,7 +23,7 @@ import os
 
 import numpy as np
 
-from bench.common import ROOT
+from bench.common import ROOT, data_dir, horizon_frames
 from experiments.self_check import HORIZONS_MS, MIN_CONTEXT, horizon_errors, observed_and_truth, sequences, window_ends
 from pvred_blender.core import planning, rotations, selfcheck
 from pvred_blender.core.engine import Engine
@@ -55,7 +55,7 @@ def repeat_continuation(skeleton, observed, n, fps):
 def main():
     parser = argparse.ArgumentParser(prog=".venv/bin/python -m experiments.archive.repeat_probe",
                                      description=__doc__.split("\n")[0])
-    parser.add_argument("--data-dir", default=os.path.join(ROOT, "..", "shared", "data"))
+    parser.add_argument("--data-dir", default=data_dir())
     parser.add_argument("--model", default=os.path.join(ROOT, "pvred_blender", "models", "humanoid.npz"))
     parser.add_argument("--dataset", default="cmu", choices=("cmu", "h36m"), help="the model's skeleton")
     parser.add_argument("--converted", help="windows from this converted data set instead of the validation files")
@@ -65,7 +65,7 @@ def main():
     skel, fps = engine.model.skeleton, float(engine.model.meta["fps"])
     context, n_future = engine.observed_length, int(round(fps))
     n_hist = selfcheck.history_frames(context, fps)
-    frames_at = [int(round(ms * fps / 1000.0)) for ms in HORIZONS_MS]
+    frames_at = horizon_frames(fps)
     rows = []  # (action, errors (3, horizons): checked, repeat, hold; periodicity)
     for seq in sequences(args.dataset, args.data_dir, args.converted):
         rng = np.random.RandomState(1234)
