@@ -177,14 +177,18 @@ TRANSFORMS = ("rotation_quaternion", "rotation_euler", "rotation_axis_angle", "l
 
 
 def gap_in_view(obj, frame, bones=None, scene_fps=None):
-    """The gap the Fill Gap button fills around `frame` (the current frame): (first, last). The
-    selected keys' range where it holds the frame, or, where the frame is in no gap (on a key or
-    outside the keys), a selection of just two key frames; else the keys on either side of the
-    frame. Only the
-    bones' transform curves count (of `bones`, names, where given: Selected Only); custom
-    properties, objects' keys and Fill Gap's own keys (left unselected) do not. scene_fps: a
-    selected range longer than Fill Gap fills is refused here, saying it was the selection's."""
+    """The gap the Fill Gap button fills around `frame` (the current frame): (first, last). The keys
+    on either side of the frame where it is inside a gap; else (the frame on a key, or outside the
+    keys) the two selected key frames, where just two are selected. New keys come selected (Extend
+    Motion's, a script's), so a longer selection is more likely left over than meant, and a
+    current frame in a gap is what the animator pointed at. Only the bones' transform curves count
+    (of `bones`, names, where given: Selected Only); custom properties and objects' keys do not.
+    scene_fps: a selected range longer than Fill Gap fills is refused here, saying it was the
+    selection's."""
     scene_checks.check_object(obj, doing="fill")
+    if bones is not None and not len(bones):
+        raise PVREDError("no bones selected: select the bones whose gap to fill, or turn off Selected Only (the PVRED "
+                         "panel)")
     times, selected = [], []
     for fc in compat.action_fcurves(obj):
         path = fc.data_path
@@ -204,26 +208,20 @@ def gap_in_view(obj, frame, bones=None, scene_fps=None):
                          f"to fill")
     every = np.unique(np.concatenate(times))
     chosen = np.unique(np.concatenate(selected))
-    selection = len(chosen) >= 2 and len(chosen) < len(every)  # all keys selected: no choice made
     on_a_key = np.any(np.abs(every - frame) < 1e-6)
     before, after = every[every < frame - 1e-6], every[every > frame + 1e-6]
-    in_a_gap = not on_a_key and len(before) and len(after)
-    # the selection where it holds the frame; where the frame is in no gap (on a key, or outside
-    # the keys), the selection if it is just the two ends of one stretch (new keys Extend Motion
-    # or a script adds come selected: a longer selection there is more likely left over than meant)
-    # a frame inside a gap the selection does not hold picks that gap
-    if selection and (chosen[0] < frame < chosen[-1] or (not in_a_gap and len(chosen) == 2)):
+    if not on_a_key and len(before) and len(after):
+        return float(before[-1]), float(after[0])
+    if len(chosen) == 2:
         seconds = gap_too_long(chosen[0], chosen[-1], scene_fps) if scene_fps else None
         if seconds is not None:
             raise PVREDError(f"the selected keys span frames {chosen[0]:g} to {chosen[-1]:g} ({seconds:.1f} s): Fill "
                              f"Gap fills at most {MAX_GAP_SECONDS:g} s; select the keys at the two ends of one gap, "
-                             f"or deselect them and put the current frame inside the gap")
+                             f"or put the current frame inside the gap")
         return float(chosen[0]), float(chosen[-1])
     if on_a_key:
         raise PVREDError(f"frame {frame:g} has a key: put the current frame inside a gap between keys, or select the "
                          f"keys at both of its ends (after a fill, its redo panel changes it)")
-    if not in_a_gap:
-        past = " (to continue past the last key, use Extend Motion)" if not len(after) else ""
-        raise PVREDError(f"frame {frame:g} is not between two keys of {obj.name}: put the current frame inside the "
-                         f"gap, or select the keys at both of its ends{past}")
-    return float(before[-1]), float(after[0])
+    past = " (to continue past the last key, use Extend Motion)" if not len(after) else ""
+    raise PVREDError(f"frame {frame:g} is not between two keys of {obj.name}: put the current frame inside the "
+                     f"gap, or select the keys at both of its ends{past}")

@@ -66,10 +66,12 @@ def previewed(obj, make_steps, context=None, doing="extend"):
     modes = {pb.name: pb.rotation_mode for pb in obj.pose.bones}
     stored = getattr(obj, "pvred_mapping", None)
     had_list = stored is not None and len(stored.pairs) > 0
-    # what Discard puts back (the call may move the scene's End frame too), the marker once known
+    # what Discard puts back (the call may move the scene's End frame, and it moves the PVRED
+    # marker an earlier extension left), the new marker once known
+    scene = (context or bpy.context).scene
     state = {"backup": backup.name, "action": action.name, "modes": modes, "marker": None,
-             "fake_user": action.use_fake_user, "had_list": had_list,
-             "frame_end": (context or bpy.context).scene.frame_end}
+             "fake_user": action.use_fake_user, "had_list": had_list, "frame_end": scene.frame_end,
+             "markers_before": [m.frame for m in scene.timeline_markers if m.name == "PVRED"]}
     try:
         summary = yield from make_steps()
     except (PVREDError, GeneratorExit):
@@ -129,6 +131,9 @@ def discard_preview(obj, *, context=None):
     markers = scene.timeline_markers
     for m in [m for m in markers if m.name == "PVRED" and m.frame == state["marker"]][:1]:
         markers.remove(m)
+    for frame in state.get("markers_before", []):  # the earlier extensions' markers the call took away
+        if not any(m.name == "PVRED" and m.frame == frame for m in markers):
+            markers.new("PVRED", frame=int(frame))
     if not state.get("had_list", True):  # the bone list the run stored goes too
         rig.clear_mapping(obj)
     del obj[PREVIEW_KEY]

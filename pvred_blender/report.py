@@ -116,11 +116,12 @@ def _report_parts(call, plan, written, summary, missing):
     if written.switched:
         parts.append(f"switched the {', '.join(written.switched)} from IK to FK at frame {plan.key_times[0]:g}")
     if missing:
-        parts.append(f"{len(missing)} of the model's {mf.skeleton.n_joints} joints (fingers, toes, ends) have no "
-                     f"bone on this rig: the others carry the motion")
+        parts.append(f"{len(missing)} of the model's {mf.skeleton.n_joints} joints have no bone on this rig "
+                     f"({_shown(missing)}): the others carry the motion")
     if written.free_bones:
         what = {"keep": "left alone", "hold": "held", "damped": "continued (damped)"}[o.unmapped]
-        parts.append(f"{len(written.free_bones)} animated bones outside the mapping {what}: "
+        n_free = len(written.free_bones)
+        parts.append(f"{n_free} animated bone{'' if n_free == 1 else 's'} outside the mapping {what}: "
                      f"{_shown(summary['unmapped_bones'])}")
     if written.replaced:  # start at the current frame, or an observed range, over later keys: say what went
         parts.append(f"replaced {written.replaced} F-curve keys after frame {call.end:g}")

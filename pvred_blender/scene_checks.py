@@ -115,8 +115,8 @@ def bones_to_key(obj, target, bones, blend_frames=0.0, reduce=None):
     names = {target.rig.names[b]: b for b in target.mapped}
     keyed = sorted(names[b] for b in bones if b in names)
     if not keyed:
-        raise PVREDError(f"none of the {len(bones)} bones given follows a model joint: select some of the "
-                         f"{len(names)} mapped bones (e.g. {', '.join(list(names)[:3])}), or key all of them")
+        raise PVREDError(f"none of the {len(bones)} selected bones follows a model joint: select some of the "
+                         f"{len(names)} mapped bones (e.g. {', '.join(list(names)[:3])}), or turn off Selected Only")
     return keyed, [b for b in bones if b not in names]
 
 

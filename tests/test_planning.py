@@ -42,9 +42,10 @@ def test_plan_keys_the_prediction_on_whole_frames(rng, cmu_clip, scene_fps):
     clip = cmu_clip[::2][:80]
     window = _window(target, clip, end=120.0, scene_fps=scene_fps, n_frames=30)
     plan = planning.plan_extension(engine, target, window, 30, key_every=2)
-    np.testing.assert_array_equal(plan.key_times, np.arange(121.0, 151.0, 2.0))
-    assert plan.bone_quaternions.shape == (15, len(target.mapped), 4)
-    assert plan.root_location.shape == (15, 3)
+    # every second frame, and the last one
+    np.testing.assert_array_equal(plan.key_times, np.r_[np.arange(121.0, 151.0, 2.0), 150.0])
+    assert plan.bone_quaternions.shape == (16, len(target.mapped), 4)
+    assert plan.root_location.shape == (16, 3)
     # no hemisphere flip at the seam
     assert np.all(np.sum(plan.bone_quaternions[0] * window.bone_quaternions[-1, target.mapped], -1) > 0)
     # the keys are the network's prediction, resampled: at 25 fps frame 120 + k is model frame k
@@ -52,7 +53,7 @@ def test_plan_keys_the_prediction_on_whole_frames(rng, cmu_clip, scene_fps):
         prediction = engine.predict_clip(clip[-50:], planning.model_frames_needed(30, 1.0))
         expmaps = planning.predicted_joints(prediction, target.skeleton, window)
         identity = np.tile([1.0, 0.0, 0.0, 0.0], (len(expmaps), len(target.rig.names), 1))
-        expected = target.from_model(expmaps, identity)[:, target.mapped][0:30:2]
+        expected = target.from_model(expmaps, identity)[:, target.mapped][np.r_[0:30:2, 29]]
         np.testing.assert_allclose(np.abs(np.sum(plan.bone_quaternions * expected, -1)), 1.0, atol=1e-6)
 
 

@@ -120,6 +120,22 @@ def test_presets_are_detected_from_bone_names():
     assert found["lfemur"] == "LeftUpLeg" and found["thorax"] == "Spine1" and found["lthumb"] == "LThumb"
 
 
+def test_a_mixamo_rig_without_end_bones_is_mixamo_not_cmu_bvh():
+    """Mixamo's FBX with Ignore Leaf Bones (no HeadTop_End, Toe_End): the CMU BVH preset maps one
+    bone more (a finger) but leaves Spine2, the chest, unmapped between Spine1 and the neck, where it
+    would freeze; the mixamo preset maps the chest."""
+    spec, _ = rig_conventions.build("mixamo")
+    names = [s[0] for s in spec]
+    parents = [names.index(s[1]) if s[1] else -1 for s in spec]
+    keep = [i for i, n in enumerate(names) if not n.endswith("_End")]
+    cut_names = [names[i] for i in keep]
+    cut_parents = [cut_names.index(names[parents[i]]) if parents[i] >= 0 else -1 for i in keep]
+    assert mapping.unmapped_between(cut_names, cut_parents, mapping.preset_mapping(
+        skeletons.CMU, "cmu_bvh", cut_names)) == ["mixamorig:Spine2"]
+    preset, found = mapping.detect(skeletons.CMU, cut_names, cut_parents)
+    assert preset == "mixamo" and found["thorax"] == "mixamorig:Spine2", (preset, found.get("thorax"))
+
+
 def test_a_partial_preset_gives_way_to_automatic_mapping_which_names_what_is_missing():
     """The issue's foreign naming: cmu_bvh matched 4 bones and reported success; now automatic
     mapping maps the whole body, and with the right leg gone the check names it."""

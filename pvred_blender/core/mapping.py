@@ -13,7 +13,7 @@ too); else automatic mapping. Either way the torso, head, both arms and both leg
 (`missing_parts`), unless a partial mapping is asked for.
 A joint matches its bone where the bone's head sits at the joint (both rotate what lies below).
 """
-from . import automap, rigify_layout
+from . import automap, rigify_layout, skeletons
 from .errors import PVREDError
 from .retarget import Retarget
 
@@ -113,17 +113,35 @@ def missing_parts(skeleton, mapping):
 
 
 def detect(skeleton, bone_names, parents):
-    """(preset name, {joint: bone}): the naming preset that maps every body part with the most
-    bones, else automatic mapping ("auto"), which may be incomplete (see missing_parts). A Rigify
-    rig maps its deform bones ("rigify")."""
+    """(preset name, {joint: bone}): among the naming presets that map every body part, the one
+    that leaves the fewest bones unmapped between mapped ones (such a bone, a chest between a
+    mapped spine and neck, would freeze mid-body), then the one with the most bones; else
+    automatic mapping ("auto"), which may be incomplete (see missing_parts). A Rigify rig maps its
+    deform bones ("rigify")."""
     if rigify_layout.is_rigify(bone_names):
         return "rigify", preset_mapping(skeleton, "rigify", bone_names)
-    best = None
+    best, best_key = None, None
     for preset in ("dataset",) + tuple(PRESETS.get(skeleton.name, {})):
         m = preset_mapping(skeleton, preset, bone_names)
-        if not missing_parts(skeleton, m) and (best is None or len(m) > len(best[1])):
-            best = (preset, m)
+        if missing_parts(skeleton, m):
+            continue
+        key = (len(unmapped_between(bone_names, parents, m)), -len(m))
+        if best is None or key < best_key:
+            best, best_key = (preset, m), key
     return best or ("auto", preset_mapping(skeleton, "auto", bone_names, parents))
+
+
+def unmapped_between(bone_names, parents, mapping):
+    """The bones a mapping leaves out that have a mapped bone above them and one below."""
+    mapped = {bone_names.index(b) for b in mapping.values() if b and b in bone_names}
+    above, below = set(), set()  # bones with a mapped bone above them, and below them
+    for i in range(len(bone_names)):
+        chain = skeletons.ancestors(parents, i)
+        if any(a in mapped for a in chain):
+            above.add(i)
+        if i in mapped:
+            below.update(chain)
+    return [bone_names[i] for i in sorted((above & below) - mapped)]
 
 
 def check_complete(skeleton, mapping, armature_name, how, bone_names=()):

@@ -85,9 +85,11 @@ def source_times(end, step, n_model):
 
 
 def key_times(end, n_scene_frames, key_every):
-    """The whole scene frames after `end` that get keys, every key_every-th."""
+    """The whole scene frames after `end` that get keys: every key_every-th, and the last one (the
+    extension holds its last pose from there, not from an earlier key; Fill Gap does the same)."""
     first_new = math.floor(end) + 1
-    return np.arange(first_new, first_new + n_scene_frames, int(key_every), dtype=np.float64)
+    every = np.arange(first_new, first_new + n_scene_frames, int(key_every), dtype=np.float64)
+    return np.unique(np.concatenate([every, [first_new + n_scene_frames - 1.0]]))
 
 
 def predicted_joints(prediction, skeleton, window):

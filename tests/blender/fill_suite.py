@@ -248,8 +248,8 @@ def check_bad_gaps_are_refused_in_one_line_and_change_nothing():
 
 
 def check_the_button_finds_the_gap_and_previews_it():
-    """Fill Gap with no frames given fills the gap around the current frame, or the selected keys'
-    range; Preview Fill plays it until Discard puts the action back."""
+    """Fill Gap with no frames given fills the gap around the current frame, or between the two
+    selected key frames; Preview Fill plays it until Discard puts the action back."""
     obj, end = cmu_rig(150, 30)
     bpy.context.view_layer.objects.active = obj
     cut(obj, 30, 50)
@@ -263,29 +263,24 @@ def check_the_button_finds_the_gap_and_previews_it():
     for fc in compat.action_fcurves(obj):  # select the keys at 60 and 70 only: that range is the gap
         for kp in fc.keyframe_points:
             kp.select_control_point = kp.co[0] in (60.0, 70.0)
-    assert api.gap_in_view(obj, 65) == (60.0, 70.0)
     assert api.gap_in_view(obj, 5) == (60.0, 70.0)  # the frame on a key: the selection says which gap
     assert api.gap_in_view(obj, end + 5) == (60.0, 70.0)  # or past the keys
-    assert api.gap_in_view(obj, 40) == (30.0, 50.0)  # the frame inside another gap: that gap
-    for fc in compat.action_fcurves(obj):  # all but the keys inside 60-70 selected: a selection too long to fill
-        for kp in fc.keyframe_points:
-            kp.select_control_point = not 60 < kp.co[0] < 70
-    assert api.gap_in_view(obj, 65, None, 30.0) == (1.0, end)  # within Fill Gap's 4 s at 30 fps
-    # outside the selection, more than two selected key frames (what new keys come as) are not a
-    # gap's ends
-    refused(lambda: api.gap_in_view(obj, end + 5), "(to continue past the last key, use Extend Motion)")
-    for fc in compat.action_fcurves(obj):
+    assert api.gap_in_view(obj, 40) == (30.0, 50.0)  # the frame inside a gap: that gap, whatever is selected
+    for fc in compat.action_fcurves(obj):  # many keys selected (as new keys come): no pair of ends
         for kp in fc.keyframe_points:
             kp.select_control_point = kp.co[0] >= 60
     refused(lambda: api.gap_in_view(obj, 5), "frame 5 has a key")
-    for fc in compat.action_fcurves(obj):  # the long selection again
+    refused(lambda: api.gap_in_view(obj, end + 5), "(to continue past the last key, use Extend Motion)")
+    assert api.gap_in_view(obj, 40) == (30.0, 50.0)
+    for fc in compat.action_fcurves(obj):  # the first and last keys: a pair of ends too far apart at 10 fps
         for kp in fc.keyframe_points:
-            kp.select_control_point = not 60 < kp.co[0] < 70
-    refused(lambda: api.gap_in_view(obj, 65, None, 10.0), "the selected keys span frames 1 to")
+            kp.select_control_point = kp.co[0] in (1.0, float(end))
+    assert api.gap_in_view(obj, 5, None, 30.0) == (1.0, end)  # within Fill Gap's 4 s at 30 fps
+    refused(lambda: api.gap_in_view(obj, 5, None, 10.0), "the selected keys span frames 1 to")
     scene = bpy.context.scene
     fps = scene.render.fps
     scene.render.fps = 10  # the same keys, now longer than Fill Gap fills: the button says it was the selection's
-    refused(lambda: _click_inside(65), "select the keys at the two ends of one gap")
+    refused(lambda: _click_inside(5), "select the keys at the two ends of one gap")
     scene.render.fps = fps
     for fc in compat.action_fcurves(obj):
         for kp in fc.keyframe_points:
@@ -325,6 +320,7 @@ def check_the_button_keeps_fractional_end_keys_and_a_second_click_finds_its_own_
     bpy.context.scene.frame_set(10)
     refused(lambda: bpy.ops.pvred.fill_gap(), "frame 10 has a key")
     assert api.gap_in_view(obj, 10, ["lfemur", "ltibia"]) == (5.0, 15.0)
+    refused(lambda: api.gap_in_view(obj, 10, []), "no bones selected: select the bones whose gap to fill")
     assert bpy.ops.pvred.fill_gap(selected_only=True) == {"FINISHED"}
 
 

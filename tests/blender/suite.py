@@ -364,7 +364,10 @@ def check_key_every_nth_frame():
     s = api.extend_motion(obj, 20, model=CMU_MODEL, key_every=4)
     fc = compat.find_fcurve(obj, obj.pose.bones["lfemur"].path_from_id("rotation_quaternion"), 0)
     new = [k.co[0] for k in fc.keyframe_points if k.co[0] > last]
-    assert np.allclose(np.diff(new), 4) and len(new) == 5 and s["keyed_frames"] == 5
+    # every fourth frame, and the last one (the motion does not stop 3 frames early)
+    assert np.allclose(np.diff(new), [4, 4, 4, 4, 3]) and new[-1] == last + 20 and s["keyed_frames"] == 6, new
+    s = api.extend_motion(obj, 10, model=CMU_MODEL, key_every=30)  # fewer frames than Key Every: both ends
+    assert s["keyed_frames"] == 2 and s["last_frame"] - s["first_frame"] == 9, s["report"]
 
 
 def check_h36m_model_on_h36m_armature():

@@ -425,7 +425,7 @@ def check_every_broken_model_file_is_refused_by_the_operator_in_one_line():
 def check_a_pending_preview_is_applied_or_discarded_before_anything_else():
     """While a preview plays, Extend Motion (the API and the operator the menus call) refuses in
     one line, since Discard would throw its keys away too; Discard then leaves no PVRED marker
-    and puts the scene's End frame back."""
+    and puts the scene's End frame back; after an earlier extension, its marker comes back."""
     from pvred_blender import preview
     obj, last = cmu_rig(60)
     scene = bpy.context.scene
@@ -439,6 +439,12 @@ def check_a_pending_preview_is_applied_or_discarded_before_anything_else():
     preview.discard_preview(obj)
     assert [m.name for m in scene.timeline_markers] == [], list(scene.timeline_markers)
     assert scene.frame_end == int(last), scene.frame_end
+    first = api.extend_motion(obj, 10, model=CMU_MODEL)  # its marker moves with a preview, and comes back
+    preview.preview_motion(obj, 10, model=CMU_MODEL)
+    assert [m.frame for m in scene.timeline_markers if m.name == "PVRED"] != [int(first["first_frame"])]
+    preview.discard_preview(obj)
+    markers = [(m.name, m.frame) for m in scene.timeline_markers]
+    assert markers == [("PVRED", int(first["first_frame"]))], markers
 
 
 def check_the_scene_end_grows_and_one_marker_marks_the_latest_extension():
