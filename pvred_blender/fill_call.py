@@ -165,7 +165,9 @@ def summary_of(call, removed, timings):
         report += f"; the old keys on {removed} frames inside the gap were replaced"
     if call.gap_model is not None and research_only(call.gap_model):
         report += "; research use only (trained on Human3.6M)"
-    status = f"Filled frames {inside} on {n} bones"
+    extras = (["old keys replaced"] if removed else []) + \
+        (["research use only"] if call.gap_model is not None and research_only(call.gap_model) else [])
+    status = f"Filled frames {inside} on {n} bones" + (f" ({', '.join(extras)})" if extras else "")
     return {"report": report, "status": status, "first": call.first, "last": call.last, "bones": n,
             "keys": len(call.key_times), "model": call.model_file.name,
             "method": "network" if call.gap_model is not None else "hermite",

@@ -333,8 +333,8 @@ def _fill_properties():
     props = {name: shared[name] for name in FILL_SETTINGS}
     props.update(
         first_frame=FloatProperty(name="First", default=0.0, options=OPERATOR_OPTIONS,
-                                description="The key before the gap (with Last 0 as well: the selected keys' range, "
-                                "or the keys on either side of the current frame)"),
+                                description="The key before the gap (with Last 0 as well: the keys on either side of "
+                                "the current frame, or the two selected keys)"),
         last_frame=FloatProperty(name="Last", default=0.0, options=OPERATOR_OPTIONS,
                                  description="The key after the gap"),
         method=EnumProperty(name="Method", items=FILL_METHOD_ITEMS, default="auto", options=OPERATOR_OPTIONS,
@@ -367,8 +367,8 @@ class _Filling(_Extending):
 
 
 class PVRED_OT_fill_gap(_Filling, bpy.types.Operator):
-    """Key the frames between two keys with motion that joins both sides: the selected keys' range,
-    or the keys on either side of the current frame"""
+    """Key the frames between two keys with motion that joins both sides: the gap around the current
+    frame, or between the two selected keys"""
     bl_idname = "pvred.fill_gap"
     bl_label = "Fill Gap"
     __annotations__ = _fill_properties()

@@ -218,7 +218,7 @@ def check_an_unkeyed_bone_and_refilling_a_filled_gap():
     assert not selected, selected[:4]  # nothing was selected, nothing is: the next click reads the selection
     s = outside_stays(obj, lambda: api.fill_gap(obj, 30, 50, model=CMU_MODEL, reduce=1.0, key_every=2), 30, 50,
                       end)
-    assert s["replaced"] > 0, s
+    assert s["replaced"] > 0 and s["status"].endswith("(old keys replaced)"), s
     for fc in compat.action_fcurves(obj):  # everything selected stays so: a fill makes no choice of keys
         for kp in fc.keyframe_points:
             kp.select_control_point = kp.select_left_handle = kp.select_right_handle = True
