@@ -369,6 +369,9 @@ def check_fill_gap_with_its_defaults_on_every_rig():
         result = outside_stays(obj, lambda m=middle: _click_inside(m), first, last, end)
         filled = np.array([_heads_at(obj, names, f) for f in inside])
         assert result == {"FINISHED"} and np.abs(filled - held).max() > 1e-3, (label, result)
+        if label == "h36m":  # its in-between network is research-licensed: the status bar says so too
+            s = api.fill_gap(obj, first, last)
+            assert s["method"] == "network" and s["status"].endswith("(old keys replaced, research use only)"), s
         bpy.data.objects.remove(obj)
 
 
