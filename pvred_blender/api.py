@@ -261,14 +261,17 @@ def fill_gap(obj, first, last, *, context=None, options=None, **settings):
     key_every, mark and reduce as in extend_motion; method: "auto" (the network where the
     skeleton has one) or "hermite" (the curve alone); gap_model: an in-between model file
     (model/train_gap.py) instead of the bundled one; progress: callable(fraction). Returns a
-    summary dict; summary["report"] is the line the operator shows.
-    """
+    summary dict; summary["report"] is the line the operator shows."""
     return run_steps(fill_steps(obj, first, last, context=context, options=options, **settings))
 
 
-def gap_in_view(obj, frame, bones=None, scene_fps=None):
-    """(first, last) of the gap the Fill Gap button fills around `frame` (fill_call.gap_in_view)."""
-    return fill_call.gap_in_view(obj, frame, bones, scene_fps)
+def gap_in_view(obj, frame, bones=None, scene_fps=None, *, model=AUTO, mapping=None):
+    """(first, last) of the gap the Fill Gap button fills around `frame` (fill_call.gap_in_view), from
+    the mapped bones' keys (a prop's keys do not split the body's gap), on Rigify all controls'."""
+    check_object(obj, doing="fill")
+    _, target, _ = extension_call.model_and_target(obj, FillOptions(model=model, mapping=mapping))
+    counted = None if target.is_rigify else {target.rig.names[b] for b in target.mapped}
+    return fill_call.gap_in_view(obj, frame, bones, scene_fps, counted)
 
 
 def fill_steps(obj, first, last, *, context=None, options=None, **settings):

@@ -178,15 +178,15 @@ def summary_of(call, removed, timings):
 TRANSFORMS = ("rotation_quaternion", "rotation_euler", "rotation_axis_angle", "location")
 
 
-def gap_in_view(obj, frame, bones=None, scene_fps=None):
+def gap_in_view(obj, frame, bones=None, scene_fps=None, counted=None):
     """The gap the Fill Gap button fills around `frame` (the current frame): (first, last). The keys
     on either side of the frame where it is inside a gap; else (the frame on a key, or outside the
     keys) the two selected key frames, where just two are selected. New keys come selected (Extend
     Motion's, a script's), so a longer selection is more likely left over than meant, and a
     current frame in a gap is what the animator pointed at. Only the bones' transform curves count
-    (of `bones`, names, where given: Selected Only); custom properties and objects' keys do not.
-    scene_fps: a selected range longer than Fill Gap fills is refused here, saying it was the
-    selection's."""
+    (of `bones`, names, where given: Selected Only; of `counted`, names, where given: the mapped
+    bones); custom properties and objects' keys do not. scene_fps: a selected range longer than
+    Fill Gap fills is refused here, saying it was the selection's."""
     scene_checks.check_object(obj, doing="fill")
     if bones is not None and not len(bones):
         raise PVREDError("no bones selected: select the bones whose gap to fill, or turn off Selected Only (the PVRED "
@@ -196,7 +196,8 @@ def gap_in_view(obj, frame, bones=None, scene_fps=None):
         path = fc.data_path
         if not (path.startswith('pose.bones["') and path.rsplit(".", 1)[-1] in TRANSFORMS):
             continue
-        if bones is not None and path.split('"')[1] not in bones:
+        name = path.split('"')[1]
+        if (bones is not None and name not in bones) or (counted is not None and name not in counted):
             continue
         kp = fc.keyframe_points
         co = np.empty(2 * len(kp), dtype=np.float64)

@@ -351,7 +351,8 @@ class _Filling(_Extending):
         if not (self.first_frame or self.last_frame):  # the gap around the current frame, as keyed
             scene = context.scene
             self.first_frame, self.last_frame = api.gap_in_view(obj, scene.frame_current, _selected_bones(self, obj),
-                                                                api.scene_fps(scene))
+                                                                api.scene_fps(scene),
+                                                                model=_model_arg(self.model, self.model_path))
         options = FillOptions(key_every=self.key_every, mark=self.mark, method=self.method,
                               **_common_options(self, context, obj))
         return self.steps()(obj, self.first_frame, self.last_frame, context=context, options=options)

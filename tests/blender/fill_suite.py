@@ -16,7 +16,7 @@ import bpy
 import numpy as np
 
 from bench.inbetween import delete_keys_inside
-from pvred_blender import api, compat, preview
+from pvred_blender import api, compat, fill_call, preview
 from tests import rig_conventions
 from tests.blender.blender_helpers import (
     CMU_MODEL,
@@ -322,6 +322,27 @@ def check_the_button_keeps_fractional_end_keys_and_a_second_click_finds_its_own_
     assert api.gap_in_view(obj, 10, ["lfemur", "ltibia"]) == (5.0, 15.0)
     refused(lambda: api.gap_in_view(obj, 10, []), "no bones selected: select the bones whose gap to fill")
     assert bpy.ops.pvred.fill_gap(selected_only=True) == {"FINISHED"}
+
+
+def check_a_props_keys_do_not_split_the_bodys_gap():
+    """A prop bone (in no mapping) keyed every 10 frames through the body's gap: the button fills
+    the body's whole gap, not the stretch between two of the prop's keys."""
+    obj, end = cmu_rig(150, 30)
+    bpy.context.view_layer.objects.active = obj
+    bpy.ops.object.mode_set(mode="EDIT")
+    prop = obj.data.edit_bones.new("sword")
+    prop.head, prop.tail, prop.parent = (0.0, 0.0, 0.0), (0.0, 0.3, 0.0), obj.data.edit_bones["rwrist"]
+    bpy.ops.object.mode_set(mode="OBJECT")
+    sword = obj.pose.bones["sword"]
+    for f in range(1, int(end) + 1, 10):
+        sword.rotation_quaternion = (1.0, 0.01 * f, 0.0, 0.0)
+        sword.keyframe_insert("rotation_quaternion", frame=f)
+    for fc in compat.action_fcurves(obj):
+        if '"sword"' not in fc.data_path:
+            delete_keys_inside_curve(fc, 24, 52)
+    assert api.gap_in_view(obj, 40) == (24.0, 52.0), (api.gap_in_view(obj, 40), end)
+    assert fill_call.gap_in_view(obj, 40) == (31.0, 41.0)  # counting every bone's keys, the prop's split it
+    assert outside_stays(obj, lambda: _click_inside(40), 24, 52, end) == {"FINISHED"}
 
 
 def delete_keys_inside_curve(fc, first, last):
