@@ -186,8 +186,8 @@ def gap_in_view(obj, frame, bones=None, scene_fps=None, counted=None):
     current frame in a gap is what the animator pointed at. Only the bones' transform curves count
     (of `bones`, names, where given: Selected Only; of `counted`, names, where given: the mapped
     bones); custom properties and objects' keys do not. scene_fps: a selected range longer than
-    Fill Gap fills is refused here, saying it was the selection's."""
-    scene_checks.check_object(obj, doing="fill")
+    Fill Gap fills is refused here, saying it was the selection's. obj: an armature with an action
+    (api.gap_in_view checks it first)."""
     if bones is not None and not len(bones):
         raise PVREDError("no bones selected: select the bones whose gap to fill, or turn off Selected Only (the PVRED "
                          "panel)")

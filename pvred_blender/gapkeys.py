@@ -226,17 +226,14 @@ def _handles_to_keep(fc, original, first, last):
 
 
 def _add_keys(kp, frames, values, key_type):
-    """Bezier keys with automatic handles at frames (sorted by the next update()), unselected: the
-    next click's gap is not this one (gap_in_view reads the selection)."""
+    """Bezier keys with automatic handles at frames (sorted by the next update()); their selection
+    is _restore_selection's, after the whole write."""
     n_old = len(kp)
     anim.append_keys(kp, frames, values, key_type)
     for prop, value in (("interpolation", _enum("interpolation", "BEZIER")),
                         ("handle_left_type", _enum("handle_left_type", "AUTO_CLAMPED")),
-                        ("handle_right_type", _enum("handle_right_type", "AUTO_CLAMPED")),
-                        ("select_control_point", False), ("select_left_handle", False),
-                        ("select_right_handle", False)):
-        kind = bool if isinstance(value, bool) else np.int32
-        array = _array(kp, prop, dtype=kind)
+                        ("handle_right_type", _enum("handle_right_type", "AUTO_CLAMPED"))):
+        array = _array(kp, prop, dtype=np.int32)
         array[n_old:] = value
         kp.foreach_set(prop, array)
 

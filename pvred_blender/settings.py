@@ -103,9 +103,9 @@ def settings_properties(options=frozenset()):
         "self_check": BoolProperty(name="Self-Check", default=True,
                                    description="Test the network on the action's own earlier motion first and "
                                    "lean on holding the pose or Linear continuation where it did worse there, as far "
-                                   "as the model file trusts that test (CMU + Extra, Auto's model for most rigs: on "
-                                   "all but the hands and toes; the Human3.6M and CMU files: not at all); a still "
-                                   "pose is held",
+                                   "as the model file trusts that test (CMU + Extra, Auto's model for most rigs: over "
+                                   "the first 0.3 s, on all but the hands, wrists, feet and toes; the Human3.6M and "
+                                   "CMU files: not at all); a still pose is held",
                                    **opts),
         "mark": BoolProperty(name="Mark Keys", default=True,
                              description="Give the new keys the Generated keyframe type (Jitter before Blender 4.2) "

@@ -101,7 +101,7 @@ def is_number(value, lo, hi):
 
 def valid_linear_frames(value):
     """Whether a self_check_linear_frames value is a whole number from 1 to MAX_LINEAR_FRAMES."""
-    return isinstance(value, int) and not isinstance(value, bool) and 1 <= value <= MAX_LINEAR_FRAMES
+    return is_whole(value, 1, MAX_LINEAR_FRAMES)
 
 
 def seam_skip_problem(names, skeleton):
